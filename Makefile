@@ -1,0 +1,33 @@
+# Every target creates the environment it needs: `make run` and `make test`
+# work on a fresh clone with nothing installed but Python 3.10+.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: run test lint schemas bench clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[dev,bench]'
+	touch $(STAMP)
+
+## run: the main job on the embedded default
+run: $(STAMP)
+	$(BIN)/pbd validate examples/*.json examples/objects/*.json
+
+## test: lint and the test suite
+test: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/pytest
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+schemas: $(STAMP)
+	$(BIN)/pbd schema --out schemas
+
+clean:
+	rm -rf $(VENV) .pytest_cache .ruff_cache

@@ -1,0 +1,27 @@
+"""Exit codes and error reporting shared by every CLI command.
+
+Exit codes (documented in the README): 0 ok, 1 invalid input or task failed,
+2 usage or environment error.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import NoReturn
+
+import typer
+
+EXIT_OK = 0
+EXIT_INVALID = 1
+EXIT_USAGE = 2
+
+
+def fail_usage(message: str) -> NoReturn:
+    """Report a usage or environment error on stderr and exit with code 2."""
+    typer.echo(f"error: {message}", err=True)
+    raise typer.Exit(EXIT_USAGE)
+
+
+def stdout_is_terminal() -> bool:
+    """Whether live progress can be drawn (not when piped or in CI)."""
+    return sys.stdout.isatty()

@@ -1,0 +1,61 @@
+"""The top-level file models: task files and object library files."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import Discriminator, Field, Tag
+
+from pbd.dsl.geometry_types import Pose, Strict
+from pbd.dsl.objects import ObjectsInclude, ObjectType
+from pbd.dsl.rules import FrameRules
+from pbd.dsl.steps import Step
+
+SCHEMA_VERSION = 1
+
+
+def _object_entry_kind(value: object) -> str:
+    if isinstance(value, dict):
+        return "include" if "include" in value else "object"
+    return "include" if isinstance(value, ObjectsInclude) else "object"
+
+
+ObjectEntry = Annotated[
+    Annotated[ObjectType, Tag("object")] | Annotated[ObjectsInclude, Tag("include")],
+    Discriminator(_object_entry_kind),
+]
+
+
+class JointConfiguration(Strict):
+    """A named arm configuration."""
+
+    joints: list[float] = Field(min_length=1, description="joint positions, rad")
+
+
+class DocumentBase(Strict):
+    schema_: str | None = Field(None, alias="$schema", description="JSON Schema of this file")
+    schema_version: Literal[1] = Field(description="version of the file format")
+    description: str = ""
+    frame_rules: FrameRules = Field(
+        default_factory=FrameRules, description="bounds of the grasp/place frame checks"
+    )
+
+
+class ObjectLibrary(DocumentBase):
+    """A reusable set of object types (taught once, shared by tasks)."""
+
+    kind: Literal["objects"] = "objects"
+    objects: list[ObjectEntry] = Field(min_length=1)
+
+
+class TaskFile(DocumentBase):
+    """A task: objects, named poses and configurations, and the steps to run."""
+
+    kind: Literal["task"] = "task"
+    name: str = Field(min_length=1)
+    objects: list[ObjectEntry] = Field(default_factory=list)
+    poses: dict[str, Pose] = Field(default_factory=dict, description="named poses")
+    configurations: dict[str, JointConfiguration] = Field(
+        default_factory=dict, description="named joint configurations"
+    )
+    steps: list[Step] = Field(min_length=1)

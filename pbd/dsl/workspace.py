@@ -1,0 +1,398 @@
+"""Semantic checks across files: references, includes and taught frames.
+
+A ``Workspace`` reads each file once, resolves object libraries and task
+includes (detecting cycles), and checks what the schema cannot: every
+reference resolves and every taught frame obeys the frame rules. Each finding
+lands in the file it is about, so an error in a library is reported there and
+not once per task that uses it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from pbd.dsl.diagnostics import pointer_join
+from pbd.dsl.files import ObjectLibrary, TaskFile
+from pbd.dsl.frame_checks import check_grasp, check_place
+from pbd.dsl.loader import FILE_KINDS, LoadedFile, read_file
+from pbd.dsl.objects import ObjectsInclude, ObjectType
+from pbd.dsl.steps import (
+    Fallback,
+    ForEach,
+    Grasp,
+    Include,
+    LookAt,
+    Move,
+    Perceive,
+    Place,
+    Repeat,
+    Retry,
+    Sequence,
+)
+
+ROBOT_FRAMES = ("world", "base", "tcp", "flange")
+
+
+@dataclass
+class ObjectDef:
+    """An object type and where it was defined."""
+
+    type: ObjectType
+    file: LoadedFile
+    pointer: str
+
+
+@dataclass
+class ResolvedTask:
+    """A task with its object types and included tasks resolved: what the compiler takes."""
+
+    file: LoadedFile
+    task: TaskFile
+    objects: dict[str, ObjectDef]
+    includes: dict[str, ResolvedTask] = field(default_factory=dict)
+
+
+class Workspace:
+    """Reads and checks files; one instance per validation run."""
+
+    def __init__(self, registry: dict | None = None) -> None:
+        self.registry = registry or FILE_KINDS
+        self.files: dict[Path, LoadedFile] = {}
+        self._checked: set[Path] = set()
+        self._objects: dict[Path, dict[str, ObjectDef]] = {}
+        self._tasks: dict[Path, ResolvedTask | None] = {}
+
+    # -- reading ----------------------------------------------------------------
+    def load(self, path: Path, display: str | None = None) -> LoadedFile:
+        key = path.resolve()
+        if key not in self.files:
+            self.files[key] = read_file(path, display or str(path), self.registry)
+        return self.files[key]
+
+    def _include(self, owner: LoadedFile, rel: str, pointer: str) -> LoadedFile | None:
+        target = owner.path.parent / rel
+        if not target.is_file():
+            owner.diag("error", "include-missing", f"included file {rel!r} does not exist", pointer)
+            return None
+        display = str(Path(owner.display).parent / rel) if owner.display else str(target)
+        return self.load(target, display)
+
+    # -- objects ----------------------------------------------------------------
+    def objects_of(self, lf: LoadedFile, chain: tuple[Path, ...] = ()) -> dict[str, ObjectDef]:
+        """Every object type visible in a task or library file, includes resolved."""
+        key = lf.path.resolve()
+        if key in self._objects:
+            return self._objects[key]
+        model = lf.model
+        found: dict[str, ObjectDef] = {}
+        if not isinstance(model, (TaskFile, ObjectLibrary)):
+            return found
+        for i, entry in enumerate(model.objects):
+            pointer = pointer_join("/objects", i)
+            if isinstance(entry, ObjectsInclude):
+                lib = self._include(lf, entry.include, pointer_join(pointer, "include"))
+                if lib is None:
+                    continue
+                if lib.path.resolve() in (*chain, key):
+                    lf.diag(
+                        "error",
+                        "include-cycle",
+                        f"including {entry.include!r} makes a cycle",
+                        pointer_join(pointer, "include"),
+                    )
+                    continue
+                if lib.model is not None and not isinstance(lib.model, ObjectLibrary):
+                    lf.diag(
+                        "error",
+                        "include-kind",
+                        f"{entry.include!r} is a {lib.kind} file, not an object library",
+                        pointer_join(pointer, "include"),
+                    )
+                    continue
+                self.check(lib)
+                for name, odef in self.objects_of(lib, (*chain, key)).items():
+                    self._add_object(lf, found, name, odef, pointer)
+            else:
+                self._add_object(lf, found, entry.name, ObjectDef(entry, lf, pointer), pointer)
+        self._objects[key] = found
+        return found
+
+    @staticmethod
+    def _add_object(lf: LoadedFile, found: dict, name: str, odef: ObjectDef, pointer: str) -> None:
+        if name in found:
+            lf.diag("error", "duplicate-object", f"object type {name!r} is defined twice", pointer)
+            return
+        for other in found.values():
+            ours = {(f.family, i) for f in odef.type.tags for i in f.ids}
+            theirs = {(f.family, i) for f in other.type.tags for i in f.ids}
+            shared = sorted(i for _, i in ours & theirs)
+            if shared:
+                lf.diag(
+                    "error",
+                    "duplicate-tag",
+                    f"tag ids {shared} of {name!r} are also used by {other.type.name!r}",
+                    pointer,
+                )
+        found[name] = odef
+
+    def _check_object_frames(self, lf: LoadedFile) -> None:
+        model = lf.model
+        if not isinstance(model, (TaskFile, ObjectLibrary)):
+            return
+        rules = model.frame_rules
+        for i, entry in enumerate(model.objects):
+            if not isinstance(entry, ObjectType):
+                continue
+            base = pointer_join("/objects", i)
+            for t, face in enumerate(entry.tags):
+                if face.pose.frame != "object":
+                    lf.diag(
+                        "error",
+                        "frame",
+                        f"tag pose must be in the 'object' frame, found {face.pose.frame!r}",
+                        pointer_join(base, "tags", t, "pose", "frame"),
+                    )
+            if entry.grasp is not None:
+                gp = pointer_join(base, "grasp")
+                check_grasp(entry, entry.grasp, rules, _reporter(lf, gp))
+            for target, place in entry.place_on.items():
+                pp = pointer_join(base, "place_on", target)
+                check_place(entry, place, rules, _reporter(lf, pp))
+
+    # -- tasks ------------------------------------------------------------------
+    def resolve_task(self, lf: LoadedFile, chain: tuple[Path, ...] = ()) -> ResolvedTask | None:
+        """The task with objects and includes resolved, or None if the schema rejected it."""
+        key = lf.path.resolve()
+        if key in self._tasks:
+            return self._tasks[key]
+        if not isinstance(lf.model, TaskFile):
+            return None
+        self._tasks[key] = None  # guards against re-entry while resolving a cycle
+        resolved = ResolvedTask(lf, lf.model, self.objects_of(lf))
+        _StepChecker(self, resolved, (*chain, key)).run()
+        self._tasks[key] = resolved
+        return resolved
+
+    def check(self, lf: LoadedFile) -> None:
+        """Run the semantic checks of a file once (schema-valid files only)."""
+        key = lf.path.resolve()
+        if key in self._checked or lf.model is None:
+            return
+        self._checked.add(key)
+        self._check_object_frames(lf)
+        if isinstance(lf.model, TaskFile):
+            self.resolve_task(lf)
+        elif isinstance(lf.model, ObjectLibrary):
+            self.objects_of(lf)
+
+
+def _reporter(lf: LoadedFile, base: str):
+    def report(severity: str, code: str, message: str, suffix: str) -> None:
+        lf.diag(severity, code, message, base + suffix)
+
+    return report
+
+
+class _StepChecker:
+    """Walks a task's steps with the for-each variables in scope."""
+
+    def __init__(self, ws: Workspace, resolved: ResolvedTask, chain: tuple[Path, ...]) -> None:
+        self.ws = ws
+        self.rt = resolved
+        self.lf = resolved.file
+        self.chain = chain
+        self.used: set[str] = set()
+
+    def run(self) -> None:
+        task = self.rt.task
+        for name, pose in task.poses.items():
+            self.frame(pose.frame, {}, pointer_join("/poses", name, "frame"))
+        for i, step in enumerate(task.steps):
+            self.step(step, {}, pointer_join("/steps", i))
+        for name, odef in self.rt.objects.items():
+            if name not in self.used and odef.file is self.lf:
+                self.lf.diag(
+                    "warning",
+                    "unused-object",
+                    f"object type {name!r} is not used by any step",
+                    odef.pointer,
+                )
+
+    # -- references -------------------------------------------------------------
+    def object_type(self, ref: str, scope: dict[str, str], pointer: str) -> ObjectDef | None:
+        """The object type a reference denotes, or a located error."""
+        if ref.startswith("$"):
+            var = ref[1:]
+            if var not in scope:
+                bound = ", ".join(f"${v}" for v in scope) or "none"
+                self.lf.diag(
+                    "error",
+                    "unbound-variable",
+                    f"variable {ref} is not bound by an enclosing ForEach (bound here: {bound})",
+                    pointer,
+                )
+                return None
+            type_name = scope[var]
+        else:
+            type_name, _, tag = ref.partition("#")
+            odef = self.rt.objects.get(type_name)
+            if odef is not None and tag and int(tag) not in odef.type.instance_tag_ids:
+                self.lf.diag(
+                    "error",
+                    "unknown-instance",
+                    f"{ref!r}: tag {tag} is not one of the ids of {type_name!r} "
+                    f"{odef.type.instance_tag_ids}",
+                    pointer,
+                )
+        odef = self.rt.objects.get(type_name)
+        if odef is None:
+            known = ", ".join(sorted(self.rt.objects)) or "none defined"
+            self.lf.diag(
+                "error",
+                "unknown-object",
+                f"object {ref!r} is not defined (known types: {known})",
+                pointer,
+            )
+            return None
+        self.used.add(type_name)
+        return odef
+
+    def frame(self, frame: str, scope: dict[str, str], pointer: str) -> None:
+        if frame in ROBOT_FRAMES:
+            return
+        if frame.startswith("$") or frame.split("#")[0] in self.rt.objects:
+            self.object_type(frame, scope, pointer)
+            return
+        self.lf.diag(
+            "error",
+            "unknown-frame",
+            f"frame {frame!r} is neither {', '.join(ROBOT_FRAMES)} nor an object",
+            pointer,
+        )
+
+    def named(self, table: dict, name: str, what: str, pointer: str) -> bool:
+        if name in table:
+            return True
+        known = ", ".join(sorted(table)) or "none defined"
+        self.lf.diag(
+            "error",
+            f"unknown-{what.replace(' ', '-')}",
+            f"{what} {name!r} is not defined (known: {known})",
+            pointer,
+        )
+        return False
+
+    # -- steps --------------------------------------------------------------------
+    def step(self, step, scope: dict[str, str], pointer: str) -> None:
+        p = lambda *parts: pointer_join(pointer, *parts)  # noqa: E731
+        task = self.rt.task
+        if isinstance(step, Move):
+            if step.configuration is not None:
+                self.named(
+                    task.configurations, step.configuration, "configuration", p("configuration")
+                )
+            if step.to is not None:
+                self.named(task.poses, step.to, "named pose", p("to"))
+            if step.pose is not None:
+                self.frame(step.pose.frame, scope, p("pose", "frame"))
+        elif isinstance(step, Grasp):
+            odef = self.object_type(step.object, scope, p("object"))
+            if odef is not None and odef.type.grasp is None:
+                self.lf.diag(
+                    "error",
+                    "no-grasp",
+                    f"object type {odef.type.name!r} has no taught grasp",
+                    p("object"),
+                )
+        elif isinstance(step, Place):
+            self.place(step, scope, p)
+        elif isinstance(step, LookAt):
+            if step.object is not None:
+                self.object_type(step.object, scope, p("object"))
+            if step.point is not None:
+                self.frame(step.point.frame, scope, p("point", "frame"))
+        elif isinstance(step, Perceive):
+            for i, ref in enumerate(step.objects):
+                self.object_type(ref, scope, p("objects", i))
+        elif isinstance(step, (Sequence, Retry, Repeat)):
+            for i, child in enumerate(step.steps):
+                self.step(child, scope, p("steps", i))
+        elif isinstance(step, Fallback):
+            if len(step.alternatives) == 1:
+                self.lf.diag(
+                    "warning",
+                    "single-alternative",
+                    "Fallback with one alternative never falls back",
+                    p("alternatives"),
+                )
+            for i, child in enumerate(step.alternatives):
+                self.step(child, scope, p("alternatives", i))
+        elif isinstance(step, ForEach):
+            if self.named(self.rt.objects, step.object, "object type", p("object")):
+                self.used.add(step.object)
+            if step.as_ in scope:
+                self.lf.diag(
+                    "warning",
+                    "shadowed-variable",
+                    f"${step.as_} hides the variable of an enclosing ForEach",
+                    p("as"),
+                )
+            inner = {**scope, step.as_: step.object}
+            for i, child in enumerate(step.steps):
+                self.step(child, inner, p("steps", i))
+        elif isinstance(step, Include):
+            self.include(step, p("task"))
+
+    def place(self, step: Place, scope: dict[str, str], p) -> None:
+        odef = self.object_type(step.object, scope, p("object"))
+        if step.on is not None:
+            target = self.object_type(step.on, scope, p("on"))
+            if odef is None or target is None:
+                return
+            needed = [target.type.name]
+            if step.stack and odef.type.name not in needed:
+                needed.append(odef.type.name)
+            for kind in needed:
+                if kind not in odef.type.place_on:
+                    self.lf.diag(
+                        "error",
+                        "no-placement",
+                        f"object type {odef.type.name!r} has no taught placement on "
+                        f"{kind!r} (place_on has: {', '.join(odef.type.place_on) or 'none'})",
+                        p("on"),
+                    )
+        else:
+            self.named(self.rt.task.poses, step.at, "named pose", p("at"))
+            if odef is not None and "table" not in odef.type.place_on:
+                self.lf.diag(
+                    "error",
+                    "no-placement",
+                    f"object type {odef.type.name!r} has no taught placement on 'table'"
+                    " (needed to place at a named pose)",
+                    p("at"),
+                )
+
+    def include(self, step: Include, pointer: str) -> None:
+        sub = self.ws._include(self.lf, step.task, pointer)
+        if sub is None:
+            return
+        if sub.path.resolve() in self.chain:
+            self.lf.diag(
+                "error", "include-cycle", f"including {step.task!r} makes a cycle", pointer
+            )
+            return
+        if sub.model is not None and not isinstance(sub.model, TaskFile):
+            self.lf.diag(
+                "error", "include-kind", f"{step.task!r} is a {sub.kind} file, not a task", pointer
+            )
+            return
+        self.ws._checked.add(sub.path.resolve())
+        self.ws._check_object_frames(sub)
+        resolved = self.ws.resolve_task(sub, self.chain)
+        if resolved is not None:
+            self.rt.includes[pointer.rsplit("/", 1)[0]] = resolved
+        elif sub.model is not None:
+            self.lf.diag(
+                "error", "include-cycle", f"including {step.task!r} makes a cycle", pointer
+            )
