@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 
 ## run: the main job on the embedded default
 run: $(STAMP)
-	$(BIN)/pbd validate examples/*.json examples/objects/*.json
+	$(BIN)/pbd run examples/wafer_tray_stacking.json --cell examples/cells/sim_panda.json
 
 ## test: lint and the test suite
 test: $(STAMP)

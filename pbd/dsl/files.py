@@ -15,13 +15,15 @@ SCHEMA_VERSION = 1
 
 
 def _object_entry_kind(value: object) -> str:
+    # Tags are class names: pydantic puts them in error locations, and a tag
+    # equal to a field name ("include") would be mistaken for that field.
     if isinstance(value, dict):
-        return "include" if "include" in value else "object"
-    return "include" if isinstance(value, ObjectsInclude) else "object"
+        return "ObjectsInclude" if "include" in value else "ObjectType"
+    return "ObjectsInclude" if isinstance(value, ObjectsInclude) else "ObjectType"
 
 
 ObjectEntry = Annotated[
-    Annotated[ObjectType, Tag("object")] | Annotated[ObjectsInclude, Tag("include")],
+    Annotated[ObjectType, Tag("ObjectType")] | Annotated[ObjectsInclude, Tag("ObjectsInclude")],
     Discriminator(_object_entry_kind),
 ]
 

@@ -21,9 +21,12 @@ FRAME_PATTERN = r"^(\$[A-Za-z_][A-Za-z0-9_]*|[A-Za-z_][A-Za-z0-9_\-]*(#[0-9]+)?)
 
 
 class Strict(BaseModel):
-    """Base of every file model: unknown fields are errors, not silently dropped."""
+    """Base of every file model: unknown fields are errors, not silently dropped.
 
-    model_config = ConfigDict(extra="forbid", populate_by_name=True)
+    Strict types too, as the JSON Schema says: ``"0.5"`` or ``true`` is not a number.
+    """
+
+    model_config = ConfigDict(extra="forbid", populate_by_name=True, strict=True)
 
 
 class Vector3(Strict):

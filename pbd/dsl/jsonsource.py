@@ -16,6 +16,8 @@ from typing import Any
 from pbd.dsl.diagnostics import pointer_join
 
 _WHITESPACE = " \t\n\r"
+_DIGITS = "0123456789"
+_HEX = "0123456789abcdefABCDEF"
 _ESCAPES = {'"': '"', "\\": "\\", "/": "/", "b": "\b", "f": "\f", "n": "\n", "r": "\r", "t": "\t"}
 
 
@@ -103,7 +105,7 @@ class _Reader:
             return self.array(pointer)
         if c == '"':
             return self.string()
-        if c == "-" or c.isdigit():
+        if c == "-" or (c and c in _DIGITS):
             return self.number()
         for word, val in (("true", True), ("false", False), ("null", None)):
             if self.text.startswith(word, self.pos):
@@ -194,12 +196,7 @@ class _Reader:
                     parts.append(_ESCAPES[esc])
                     self.pos += 2
                 elif esc == "u":
-                    digits = text[self.pos + 2 : self.pos + 6]
-                    try:
-                        parts.append(chr(int(digits, 16)))
-                    except ValueError:
-                        raise self.error(f"invalid unicode escape \\u{digits}") from None
-                    self.pos += 6
+                    parts.append(self.unicode_escape())
                 else:
                     raise self.error(f"invalid escape \\{esc} in a string")
                 start = self.pos
@@ -208,22 +205,42 @@ class _Reader:
                 raise self.error("control character in a string (missing closing quote?)")
             self.pos += 1
 
+    def unicode_escape(self) -> str:
+        """``\\uXXXX`` at ``pos``, joining a UTF-16 surrogate pair as ``json.loads`` does."""
+        code = self.hex4(self.pos + 2)
+        self.pos += 6
+        if 0xD800 <= code < 0xDC00 and self.text.startswith("\\u", self.pos):
+            low = self.hex4(self.pos + 2)
+            if 0xDC00 <= low < 0xE000:
+                self.pos += 6
+                return chr(0x10000 + ((code - 0xD800) << 10) + (low - 0xDC00))
+        return chr(code)
+
+    def hex4(self, start: int) -> int:
+        digits = self.text[start : start + 4]
+        if len(digits) != 4 or any(c not in _HEX for c in digits):
+            raise self.error(f"invalid unicode escape \\u{digits}")
+        return int(digits, 16)
+
     def number(self) -> int | float:
         text, start = self.text, self.pos
         n = len(text)
         if self.peek() == "-":
             self.pos += 1
         digits_start = self.pos
-        while self.pos < n and text[self.pos].isdigit():
+        while self.pos < n and text[self.pos] in _DIGITS:
             self.pos += 1
         if self.pos == digits_start:
             raise self.error("expected digits in a number")
+        if text[digits_start] == "0" and self.pos - digits_start > 1:
+            self.pos = digits_start
+            raise self.error("leading zeros are not allowed in a number")
         is_float = False
         if self.pos < n and text[self.pos] == ".":
             is_float = True
             self.pos += 1
             frac_start = self.pos
-            while self.pos < n and text[self.pos].isdigit():
+            while self.pos < n and text[self.pos] in _DIGITS:
                 self.pos += 1
             if self.pos == frac_start:
                 raise self.error("expected digits after the decimal point")
@@ -233,13 +250,16 @@ class _Reader:
             if self.pos < n and text[self.pos] in "+-":
                 self.pos += 1
             exp_start = self.pos
-            while self.pos < n and text[self.pos].isdigit():
+            while self.pos < n and text[self.pos] in _DIGITS:
                 self.pos += 1
             if self.pos == exp_start:
                 raise self.error("expected digits in the exponent")
         literal = text[start : self.pos]
         if not is_float:
-            return int(literal)
+            try:
+                return int(literal)
+            except ValueError:  # beyond Python's integer string conversion limit
+                raise self.error(f"integer of {len(literal)} digits is too long") from None
         value = float(literal)
         if math.isinf(value):
             raise self.error(f"number {literal} is out of range")
@@ -249,5 +269,8 @@ class _Reader:
 def parse_json(text: str) -> tuple[Any, SourceMap]:
     """Parse ``text``; return the value and its source map, or raise JsonSyntaxError."""
     reader = _Reader(text)
-    value = reader.document()
+    try:
+        value = reader.document()
+    except RecursionError:
+        raise reader.error("the JSON is nested too deeply") from None
     return value, reader.map

@@ -14,12 +14,17 @@ from typing import Any
 
 from pydantic import BaseModel, ValidationError
 
+from pbd.dsl.cell import CellFile
 from pbd.dsl.diagnostics import Diagnostic, pointer_join
 from pbd.dsl.files import ObjectLibrary, TaskFile
 from pbd.dsl.jsonsource import JsonSyntaxError, SourceMap, parse_json
 from pbd.dsl.steps import STEP_TYPES
 
-FILE_KINDS: dict[str, type[BaseModel]] = {"task": TaskFile, "objects": ObjectLibrary}
+FILE_KINDS: dict[str, type[BaseModel]] = {
+    "task": TaskFile,
+    "objects": ObjectLibrary,
+    "cell": CellFile,
+}
 
 
 @dataclass(eq=False)
@@ -65,6 +70,9 @@ def read_file(path: Path, display: str | None = None, registry: dict | None = No
     except UnicodeDecodeError as exc:
         loaded.diag("error", "encoding", f"file is not UTF-8 text: {exc.reason}")
         return loaded
+    except OSError as exc:
+        loaded.diag("error", "read", f"cannot read the file: {exc.strerror or exc}")
+        return loaded
     try:
         loaded.raw, loaded.source = parse_json(text)
     except JsonSyntaxError as exc:
@@ -80,10 +88,13 @@ def read_file(path: Path, display: str | None = None, registry: dict | None = No
         loaded.diag("error", "type", f"expected a JSON object, found {_type_name(loaded.raw)}")
         return loaded
     kind_value = loaded.raw.get("kind")
-    if kind_value is not None and kind_value not in registry:
+    if kind_value is not None and not (isinstance(kind_value, str) and kind_value in registry):
         kinds = ", ".join(sorted(registry))
         loaded.diag(
-            "error", "value", f"expected kind one of {kinds}, found {kind_value!r}", "/kind"
+            "error",
+            "value",
+            f"expected kind one of {kinds}, found {_describe(kind_value)}",
+            "/kind",
         )
         return loaded
     loaded.kind = infer_kind(loaded.raw, registry)
@@ -97,8 +108,8 @@ def read_file(path: Path, display: str | None = None, registry: dict | None = No
 
 
 def _report_schema_error(loaded: LoadedFile, error: dict) -> None:
-    pointer, node, parent = _pointer_of(loaded.raw, error["loc"])
     etype = error["type"]
+    pointer, node, parent = _pointer_of(loaded.raw, error["loc"], etype == "missing")
     found = _describe(error.get("input"))
     if etype == "missing":
         name = error["loc"][-1]
@@ -135,14 +146,18 @@ def _report_schema_error(loaded: LoadedFile, error: dict) -> None:
     loaded.diag("error", code, f"expected {_expected(message)}, found {found}", pointer)
 
 
-def _pointer_of(raw: Any, loc: tuple) -> tuple[str, Any, Any]:
-    """Follow a pydantic location through the raw document, skipping union tags."""
+def _pointer_of(raw: Any, loc: tuple, missing: bool = False) -> tuple[str, Any, Any]:
+    """Follow a pydantic location through the raw document, skipping union tags.
+
+    Only a missing field's pointer ends in a key the document lacks; any other
+    trailing part that is not in the document is a union tag.
+    """
     pointer, node, parent = "", raw, None
     for part in loc:
         if _has_child(node, part):
             parent, node = node, node[part]
             pointer = pointer_join(pointer, part)
-        elif isinstance(node, dict) and isinstance(part, str) and part == loc[-1]:
+        elif missing and isinstance(node, dict) and isinstance(part, str) and part == loc[-1]:
             pointer = pointer_join(pointer, part)
             parent, node = node, None
     return pointer, node, parent

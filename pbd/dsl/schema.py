@@ -8,6 +8,7 @@ from pathlib import Path
 
 from pydantic import BaseModel
 
+from pbd.dsl.cell import CellFile
 from pbd.dsl.files import ObjectLibrary, TaskFile
 
 DRAFT = "https://json-schema.org/draft/2020-12/schema"
@@ -15,13 +16,7 @@ DRAFT = "https://json-schema.org/draft/2020-12/schema"
 
 def schema_models() -> dict[str, type[BaseModel]]:
     """File name stem -> model, for every schema committed in ``schemas/``."""
-    models: dict[str, type[BaseModel]] = {"task": TaskFile, "objects": ObjectLibrary}
-    try:
-        from pbd.dsl.cell import CellFile
-    except ImportError:  # the cell model arrives with the engine
-        return models
-    models["cell"] = CellFile
-    return models
+    return {"task": TaskFile, "objects": ObjectLibrary, "cell": CellFile}
 
 
 def schema_of(model: type[BaseModel], stem: str) -> dict:

@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from pbd.dsl.cell import CellFile
 from pbd.dsl.diagnostics import pointer_join
 from pbd.dsl.files import ObjectLibrary, TaskFile
 from pbd.dsl.frame_checks import check_grasp, check_place
@@ -72,7 +73,11 @@ class Workspace:
 
     def _include(self, owner: LoadedFile, rel: str, pointer: str) -> LoadedFile | None:
         target = owner.path.parent / rel
-        if not target.is_file():
+        try:
+            exists = target.is_file()
+        except OSError:  # e.g. a name too long for the file system
+            exists = False
+        if not exists:
             owner.diag("error", "include-missing", f"included file {rel!r} does not exist", pointer)
             return None
         display = str(Path(owner.display).parent / rel) if owner.display else str(target)
@@ -86,7 +91,7 @@ class Workspace:
             return self._objects[key]
         model = lf.model
         found: dict[str, ObjectDef] = {}
-        if not isinstance(model, (TaskFile, ObjectLibrary)):
+        if not isinstance(model, (TaskFile, ObjectLibrary, CellFile)):
             return found
         for i, entry in enumerate(model.objects):
             pointer = pointer_join("/objects", i)
@@ -110,8 +115,11 @@ class Workspace:
                         pointer_join(pointer, "include"),
                     )
                     continue
+                # resolve with the chain before check() caches it without one, so a
+                # cycle is caught where it closes and its objects are not added twice
+                lib_objects = self.objects_of(lib, (*chain, key))
                 self.check(lib)
-                for name, odef in self.objects_of(lib, (*chain, key)).items():
+                for name, odef in lib_objects.items():
                     self._add_object(lf, found, name, odef, pointer)
             else:
                 self._add_object(lf, found, entry.name, ObjectDef(entry, lf, pointer), pointer)
@@ -138,7 +146,7 @@ class Workspace:
 
     def _check_object_frames(self, lf: LoadedFile) -> None:
         model = lf.model
-        if not isinstance(model, (TaskFile, ObjectLibrary)):
+        if not isinstance(model, (TaskFile, ObjectLibrary, CellFile)):
             return
         rules = model.frame_rules
         for i, entry in enumerate(model.objects):
@@ -185,6 +193,38 @@ class Workspace:
             self.resolve_task(lf)
         elif isinstance(lf.model, ObjectLibrary):
             self.objects_of(lf)
+        elif isinstance(lf.model, CellFile):
+            self._check_cell(lf, lf.model)
+
+    def _check_cell(self, lf: LoadedFile, cell: CellFile) -> None:
+        """Every scene instance must be of a known type and carry one of its tag ids."""
+        objects = self.objects_of(lf)
+        for i, inst in enumerate(cell.scene.instances):
+            pointer = pointer_join("/scene/instances", i)
+            odef = objects.get(inst.type)
+            if odef is None:
+                known = ", ".join(sorted(objects)) or "none defined"
+                lf.diag(
+                    "error",
+                    "unknown-object",
+                    f"object type {inst.type!r} is not defined (known types: {known})",
+                    pointer_join(pointer, "type"),
+                )
+            elif inst.tag_id not in odef.type.instance_tag_ids:
+                lf.diag(
+                    "error",
+                    "unknown-instance",
+                    f"tag {inst.tag_id} is not one of the ids of {inst.type!r} "
+                    f"{odef.type.instance_tag_ids}",
+                    pointer_join(pointer, "tag_id"),
+                )
+            if inst.pose.frame != "world":
+                lf.diag(
+                    "error",
+                    "frame",
+                    f"instance poses are written in 'world', found {inst.pose.frame!r}",
+                    pointer_join(pointer, "pose", "frame"),
+                )
 
 
 def _reporter(lf: LoadedFile, base: str):

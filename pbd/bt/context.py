@@ -1,0 +1,109 @@
+"""What every behaviour of a run shares: the cell, the scene memory, the task's
+objects, the for-each bindings, the clock and the event stream.
+
+One ``RunContext`` per run, passed to the behaviours when the tree is built:
+no global blackboard, so two engines can run side by side in one process.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from pbd.cell.sim import SimCell
+from pbd.dsl.objects import ObjectType
+from pbd.perception.scene_memory import ObjectEstimate, SceneMemory
+
+EventKind = Literal[
+    "run_started", "step_started", "step_succeeded", "step_failed", "step_retried",
+    "step_interrupted", "paused", "resumed", "stopped", "run_finished", "scene", "placement",
+    "operator",
+]  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Event:
+    """Something an observer of the run (CLI, HMI, MES bridge) may want to know."""
+
+    kind: EventKind
+    time: float
+    pointer: str = ""
+    label: str = ""
+    message: str = ""
+    data: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class Placement:
+    """Where a placed object came to rest against where the task meant it to go."""
+
+    object: str
+    target: str
+    error_m: float
+    fell: bool
+    pointer: str
+
+
+class RunContext:
+    """Shared state of one run."""
+
+    def __init__(
+        self,
+        cell: SimCell,
+        objects: dict[str, ObjectType],
+        memory: SceneMemory,
+        emit: Callable[[Event], None],
+    ) -> None:
+        self.cell = cell
+        self.objects = objects
+        self.memory = memory
+        self._emit = emit
+        self.bindings: dict[str, str] = {}
+        self.stacks: dict[str, str] = {}
+        """target instance -> instance on top of its stack."""
+        self.placements: list[Placement] = []
+        self.confirmations: int = 0
+        """Operator confirmations received and not yet consumed."""
+        self.paused_total = 0.0
+        """Seconds spent paused; step timeouts do not count them."""
+
+    def now(self) -> float:
+        return self.cell.now()
+
+    def active_time(self) -> float:
+        """Time that counts towards step timeouts (paused time excluded)."""
+        return self.cell.now() - self.paused_total
+
+    def emit(self, kind: EventKind, pointer: str = "", label: str = "", message: str = "",
+             **data: Any) -> None:  # fmt: skip
+        self._emit(Event(kind, self.now(), pointer, label, message, data))
+
+    # -- references ---------------------------------------------------------------
+    def resolve(self, ref: str) -> tuple[str, str | None]:
+        """(object type, instance id or None) of a step's object reference."""
+        if ref.startswith("$"):
+            instance = self.bindings[ref[1:]]
+            return instance.split("#")[0], instance
+        type_name, _, tag = ref.partition("#")
+        return type_name, (ref if tag else None)
+
+    def estimate(self, ref: str, *, exclude_held: bool = True) -> ObjectEstimate | None:
+        """The scene memory's belief about the instance a reference denotes."""
+        type_name, instance = self.resolve(ref)
+        if instance is not None:
+            return self.memory.get(instance)
+        candidates = [e for e in self.memory.instances(type_name) if not (exclude_held and e.held)]
+        if not candidates:
+            return None
+        tcp = self.cell.arm.tcp_pose()[:3, 3]
+        return min(candidates, key=lambda e: float(np.linalg.norm(e.pose[:3, 3] - tcp)))
+
+    def stack_top(self, instance_id: str) -> str:
+        """The instance at the top of the stack standing on ``instance_id``."""
+        top = instance_id
+        while top in self.stacks:
+            top = self.stacks[top]
+        return top

@@ -1,0 +1,223 @@
+"""The engine: load and validate a task and a cell, then run, tick, pause,
+resume and stop it, with events for observers and a report at the end.
+
+One tick = one behaviour-tree tick, then the cell advances by the tick
+period (running its control steps). On simulated time a run goes as fast as
+the machine computes; ``realtime`` paces it to the wall clock.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import py_trees
+from py_trees.common import Status
+
+from pbd.bt.cell_factory import build_sim_cell
+from pbd.bt.compiler import Compiler
+from pbd.bt.context import Event, RunContext
+from pbd.bt.primitives.base import StepRecord
+from pbd.cell.sim import SimCell
+from pbd.dsl.cell import CellFile
+from pbd.dsl.validate import FileReport, InvalidFiles, load_task, validate_paths
+from pbd.dsl.workspace import ResolvedTask, Workspace
+from pbd.perception.scene_memory import SceneEvent, SceneMemory
+
+
+@dataclass
+class RunReport:
+    """The outcome of a run, for people (``summary()``) and machines (``as_json()``)."""
+
+    task: str
+    cell: str
+    status: str
+    success: bool
+    sim_time_s: float
+    wall_time_s: float
+    failure: str = ""
+    steps: list[StepRecord] = field(default_factory=list)
+    placements: list = field(default_factory=list)
+
+    def as_json(self) -> dict:
+        data = asdict(self)
+        data["steps"] = [
+            {k: v for k, v in asdict(s).items() if k not in ("started",)} for s in self.steps
+        ]
+        return data
+
+
+def load_cell(path: Path) -> tuple[CellFile, dict, list[FileReport]]:
+    """Validate a cell file; return it with its object types, or raise InvalidFiles."""
+    ws = Workspace()
+    reports = validate_paths([path], workspace=ws)
+    if not all(r.valid for r in reports):
+        raise InvalidFiles(reports)
+    lf = ws.load(path)
+    if not isinstance(lf.model, CellFile):
+        diag = lf.diag("error", "kind", f"expected a cell file, found a {lf.kind} file")
+        raise InvalidFiles([FileReport(lf.display, False, [diag])])
+    objects = {name: odef.type for name, odef in ws.objects_of(lf).items()}
+    return lf.model, objects, reports
+
+
+class Engine:
+    """Runs one task on one cell."""
+
+    def __init__(
+        self,
+        task: ResolvedTask,
+        cell_file: CellFile,
+        cell_objects: dict,
+        *,
+        cell_dir: Path = Path("."),
+        realtime: bool = False,
+        auto_confirm: bool = False,
+        max_sim_time: float = 3600.0,
+    ) -> None:
+        self.task = task
+        self.cell_file = cell_file
+        objects = {**cell_objects, **{n: d.type for n, d in task.objects.items()}}
+        self.cell: SimCell = build_sim_cell(cell_file, objects, cell_dir)
+        self._listeners: list[Callable[[Event], None]] = []
+        self.memory = SceneMemory(on_event=self._scene_event)
+        self.ctx = RunContext(self.cell, objects, self.memory, self._emit)
+        self.compiler = Compiler(self.ctx)
+        self.root = self.compiler.compile(task)
+        self.tree = py_trees.trees.BehaviourTree(self.root)
+        self.tick_period = 1.0 / cell_file.sim.tick_rate_hz
+        self.realtime = realtime
+        self.auto_confirm = auto_confirm
+        self.max_sim_time = max_sim_time
+        self.status = "ready"
+        self._paused_goal = None
+        self._wall_start: float | None = None
+        self._wall_end: float | None = None
+
+    @classmethod
+    def load(cls, task_path: Path, cell_path: Path, **kwargs) -> Engine:
+        """Validate both files (raising :class:`InvalidFiles`) and build the engine."""
+        task, _ = load_task(task_path)
+        cell_file, cell_objects, _ = load_cell(cell_path)
+        return cls(task, cell_file, cell_objects, cell_dir=cell_path.parent, **kwargs)
+
+    # -- observing ----------------------------------------------------------------
+    def subscribe(self, listener: Callable[[Event], None]) -> None:
+        """Call ``listener(event)`` on every event of the run."""
+        self._listeners.append(listener)
+
+    def _emit(self, event: Event) -> None:
+        if event.kind == "operator" and self.auto_confirm:
+            self.ctx.confirmations += 1
+        for listener in self._listeners:
+            listener(event)
+
+    def _scene_event(self, event: SceneEvent) -> None:
+        self.ctx.emit("scene", "", event.instance_id, event.kind)
+
+    # -- control ------------------------------------------------------------------
+    @property
+    def finished(self) -> bool:
+        return self.status in ("success", "failure", "stopped")
+
+    def tick(self) -> str:
+        """One tree tick and one tick period of the cell; returns the run status."""
+        if self.finished:
+            return self.status
+        if self.status == "ready":
+            self.status = "running"
+            self._wall_start = time.perf_counter()
+            self.ctx.emit("run_started", label=self.task.task.name)
+        if self.status == "paused":
+            self.cell.advance(self.tick_period)
+            self.ctx.paused_total += self.tick_period
+        else:
+            self.tree.tick()
+            self.cell.advance(self.tick_period)
+            self.memory.update_held(self.cell.arm.tcp_pose(), self.cell.now())
+            if self.root.status in (Status.SUCCESS, Status.FAILURE):
+                self._finish("success" if self.root.status is Status.SUCCESS else "failure")
+            elif self.cell.now() > self.max_sim_time:
+                self.stop()
+                self._finish("failure")
+        if self.realtime and self._wall_start is not None:
+            lag = self.cell.now() - (time.perf_counter() - self._wall_start)
+            if lag > 0:
+                time.sleep(lag)
+        return self.status
+
+    def run(self) -> RunReport:
+        """Tick until the task succeeds, fails or is stopped; return the report."""
+        while not self.finished:
+            self.tick()
+        return self.report()
+
+    def pause(self) -> None:
+        """Hold the arm (decelerating); the running step resumes where it was."""
+        if self.status == "running":
+            self._paused_goal = self.cell.arm.goal
+            self.cell.arm.hold()
+            self.status = "paused"
+            self.ctx.emit("paused")
+
+    def resume(self) -> None:
+        if self.status == "paused":
+            self.cell.arm.set_goal(self._paused_goal)
+            self.status = "running"
+            self.ctx.emit("resumed")
+
+    def stop(self) -> None:
+        """Interrupt the running step; the arm decelerates and holds."""
+        if self.finished:
+            return
+        self.root.stop(Status.INVALID)
+        self.cell.arm.hold()
+        settle_until = self.cell.now() + 2.0
+        while not self.cell.arm.progress().arrived and self.cell.now() < settle_until:
+            self.cell.advance(self.tick_period)
+        self.ctx.emit("stopped")
+        self._finish("stopped")
+
+    def confirm(self) -> None:
+        """The operator's answer to a Confirm step."""
+        self.ctx.confirmations += 1
+
+    def _finish(self, status: str) -> None:
+        if self.finished:
+            return
+        self.status = status
+        self._wall_end = time.perf_counter()
+        self.ctx.emit("run_finished", label=self.task.task.name, message=status)
+
+    # -- results ------------------------------------------------------------------
+    def records(self) -> list[StepRecord]:
+        records = [r for leaf in self.compiler.primitives for r in leaf.records]
+        return sorted(records, key=lambda r: r.started)
+
+    def failure_message(self) -> str:
+        failed = [r for r in self.records() if r.status == "failure"]
+        if not failed or self.status != "failure":
+            return "stopped by request" if self.status == "stopped" else ""
+        last = failed[-1]
+        return f"step {last.pointer} ({last.label}): {last.message}"
+
+    def report(self) -> RunReport:
+        wall = 0.0
+        if self._wall_start is not None:
+            wall = (self._wall_end or time.perf_counter()) - self._wall_start
+        return RunReport(
+            task=self.task.file.display,
+            cell=self.cell_file.name,
+            status=self.status,
+            success=self.status == "success",
+            sim_time_s=round(self.cell.now(), 4),
+            wall_time_s=round(wall, 4),
+            failure=self.failure_message(),
+            steps=self.records(),
+            placements=[asdict(p) for p in self.ctx.placements],
+        )
+
+    def ascii_tree(self) -> str:
+        return py_trees.display.unicode_tree(self.root, show_status=True)

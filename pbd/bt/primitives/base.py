@@ -1,0 +1,157 @@
+"""The lifecycle every primitive shares: phases advanced one tick at a time.
+
+A primitive is a py_trees behaviour whose ``update()`` advances a small
+state machine by one tick and never blocks. Each phase has a ``start`` (issue
+a command: a motion goal, a gripper command) and a ``poll`` (is it done?);
+a phase raises :class:`StepFailure` with a reason a person can act on.
+``terminate()`` on preemption leaves the arm holding, never moving.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import py_trees
+from py_trees.common import Status
+
+from pbd.bt.context import RunContext
+from pbd.cell.arm import JointGoal, PoseGoal
+
+
+class StepFailure(Exception):
+    """A primitive cannot complete; the message says why."""
+
+
+@dataclass
+class Phase:
+    """One stage of a primitive: ``start`` once, then ``poll`` each tick until True."""
+
+    name: str
+    start: Callable[[], None]
+    poll: Callable[[], bool]
+
+
+@dataclass
+class StepRecord:
+    """What one execution of one step did (for the run report)."""
+
+    pointer: str
+    primitive: str
+    label: str
+    status: str
+    started: float
+    duration_s: float = 0.0
+    message: str = ""
+    line: int = 0
+
+
+class Primitive(py_trees.behaviour.Behaviour):
+    """Base of Move, Grasp, Place, LookAt, Perceive, Wait and Confirm."""
+
+    kind = "Primitive"
+
+    def __init__(self, ctx: RunContext, step, pointer: str, line: int, label: str) -> None:
+        super().__init__(name=label)
+        self.ctx = ctx
+        self.step = step
+        self.pointer = pointer
+        self.line = line
+        self.label = label
+        self.phases: list[Phase] = []
+        self.record: StepRecord | None = None
+        self.records: list[StepRecord] = []
+        self._index = 0
+        self._started_at = 0.0
+
+    # -- what subclasses provide ------------------------------------------------
+    def plan(self) -> list[Phase]:
+        """The phases of this execution, computed when the step starts."""
+        raise NotImplementedError
+
+    @property
+    def timeout(self) -> float | None:
+        return getattr(self.step, "timeout", None)
+
+    # -- helpers for subclasses -------------------------------------------------
+    def motion(self, name: str, goal_fn: Callable[[], PoseGoal | JointGoal]) -> Phase:
+        """A phase that moves the arm to a goal computed when the phase starts."""
+        arm = self.ctx.cell.arm
+
+        def start() -> None:
+            arm.set_goal(goal_fn())
+
+        return Phase(name, start, lambda: arm.progress().arrived)
+
+    def label_now(self) -> str:
+        """The label with for-each variables resolved (``Grasp $tray`` -> ``wafer_tray#2``)."""
+        label = self.label
+        for var, instance in self.ctx.bindings.items():
+            label = label.replace(f"${var}", instance)
+        return label
+
+    # -- py_trees lifecycle -----------------------------------------------------
+    def initialise(self) -> None:
+        self._index = 0
+        self._started_at = self.ctx.active_time()
+        self.record = StepRecord(
+            self.pointer, self.kind, self.label_now(), "running", self.ctx.now(), line=self.line
+        )
+        self.records.append(self.record)
+        self.ctx.emit("step_started", self.pointer, self.record.label)
+        try:
+            self.phases = self.plan()
+            if self.phases:
+                self.phases[0].start()
+        except StepFailure as failure:
+            self.phases = []
+            self._fail_message = str(failure)
+        else:
+            self._fail_message = ""
+
+    def update(self) -> Status:
+        if self._fail_message:
+            return self._finish(Status.FAILURE, self._fail_message)
+        try:
+            while self._index < len(self.phases):
+                phase = self.phases[self._index]
+                self.feedback_message = phase.name
+                if not phase.poll():
+                    break
+                self._index += 1
+                if self._index < len(self.phases):
+                    self.phases[self._index].start()
+            else:
+                return self._finish(Status.SUCCESS, "")
+        except StepFailure as failure:
+            return self._finish(Status.FAILURE, str(failure))
+        elapsed = self.ctx.active_time() - self._started_at
+        if self.timeout is not None and elapsed > self.timeout:
+            phase = self.phases[self._index].name
+            return self._finish(
+                Status.FAILURE, f"timed out after {self.timeout:g} s while in '{phase}'"
+            )
+        return Status.RUNNING
+
+    def _finish(self, status: Status, message: str) -> Status:
+        self.feedback_message = message or status.value
+        if status is Status.FAILURE:
+            self.ctx.cell.arm.hold()
+        return status
+
+    def terminate(self, new_status: Status) -> None:
+        record = self.record
+        if record is None or record.status != "running":
+            return
+        record.duration_s = self.ctx.now() - record.started
+        if new_status is Status.SUCCESS:
+            record.status = "success"
+            self.ctx.emit("step_succeeded", self.pointer, record.label)
+        elif new_status is Status.FAILURE:
+            record.status = "failure"
+            record.message = self.feedback_message
+            self.ctx.emit("step_failed", self.pointer, record.label, record.message)
+        else:  # preempted: hold where we are
+            record.status = "interrupted"
+            self.ctx.cell.arm.hold()
+            self.ctx.emit("step_interrupted", self.pointer, record.label)

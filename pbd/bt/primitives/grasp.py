@@ -1,0 +1,109 @@
+"""Grasp: pre-grasp at the perceived object, approach, close, verify, retreat.
+
+Targets come from the object's pose in the scene memory when the step
+starts, composed with the taught ``object_T_tcp`` frames: the taught grasp
+holds wherever the object is. Closure is verified on contact pressure: it
+must stay within the taught range for the settle time; above the maximum the
+gripper opens at once (a fragile part is protected), below the minimum at
+full force the closure is unstable, and closing without contact is a miss.
+"""
+
+from __future__ import annotations
+
+from pbd import geometry
+from pbd.bt.primitives.base import Phase, Primitive, StepFailure
+from pbd.cell.arm import PoseGoal
+from pbd.dsl.steps import Grasp
+
+APPROACH_SPEED = 0.3
+"""Fraction of the maximum TCP speed for the last centimetres to the object."""
+
+
+class GraspBehaviour(Primitive):
+    kind = "Grasp"
+    step: Grasp
+
+    def plan(self) -> list[Phase]:
+        ctx = self.ctx
+        type_name, _ = ctx.resolve(self.step.object)
+        params = ctx.objects[type_name].grasp
+        estimate = ctx.estimate(self.step.object)
+        if estimate is None:
+            raise StepFailure(f"{self.step.object} is not in the scene memory (Perceive it first)")
+        if estimate.held:
+            raise StepFailure(f"{estimate.instance_id} is already held")
+        instance = estimate.instance_id
+        self.instance = instance
+        world_T_obj = estimate.pose
+        pre, at, post = (
+            world_T_obj @ p.matrix() for p in (params.pre_grasp, params.grasp, params.post_grasp)
+        )
+        gripper = ctx.cell.gripper
+        force = self.step.force or params.gripper.force
+        pressure = params.pressure
+        state = {"stable_since": None}
+
+        def open_and_go() -> None:
+            gripper.move(params.gripper.opening_width)
+            ctx.cell.arm.set_goal(PoseGoal(pre))
+
+        def opened_and_arrived() -> bool:
+            return ctx.cell.arm.progress().arrived and not gripper.status().moving
+
+        def close() -> None:
+            gripper.grasp(0.0, params.gripper.closing_speed, force)
+
+        def closed() -> bool:
+            status = gripper.status()
+            if status.object_detected:
+                return True
+            if not status.moving:
+                raise StepFailure(
+                    f"missed grasp: fingers closed to {status.width_m * 1000:.1f} mm "
+                    f"without touching {instance}"
+                )
+            return False
+
+        def stable() -> bool:
+            p = ctx.cell.contact_pressure()
+            if p > pressure.max:
+                gripper.move(params.gripper.opening_width)
+                raise StepFailure(
+                    f"fragile part protected: contact pressure {p / 1000:.1f} kPa exceeds the "
+                    f"taught maximum {pressure.max / 1000:.1f} kPa; gripper opened"
+                )
+            if not gripper.status().object_detected:
+                raise StepFailure(f"lost contact with {instance} while closing")
+            now = ctx.active_time()
+            if p < pressure.min:
+                state["stable_since"] = None
+                if gripper.status().force_n >= force - 1e-6:
+                    raise StepFailure(
+                        f"unstable closure: contact pressure {p / 1000:.1f} kPa at full force "
+                        f"stays below the taught minimum {pressure.min / 1000:.1f} kPa"
+                    )
+                return False
+            if state["stable_since"] is None:
+                state["stable_since"] = now
+            if now - state["stable_since"] >= params.settle_time:
+                tcp = ctx.cell.arm.tcp_pose()
+                ctx.memory.attach(instance, geometry.invert(tcp) @ world_T_obj)
+                return True
+            return False
+
+        def still_holding() -> bool:
+            if not gripper.status().object_detected:
+                raise StepFailure(f"{instance} slipped out of the gripper while retreating")
+            return ctx.cell.arm.progress().arrived
+
+        return [
+            Phase("opening and moving to pre-grasp", open_and_go, opened_and_arrived),
+            self.motion("approaching", lambda: PoseGoal(at, speed=APPROACH_SPEED)),
+            Phase("closing", close, closed),
+            Phase("verifying closure", lambda: None, stable),
+            Phase(
+                "retreating to post-grasp",
+                lambda: ctx.cell.arm.set_goal(PoseGoal(post)),
+                still_holding,
+            ),
+        ]

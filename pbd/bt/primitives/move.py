@@ -1,0 +1,47 @@
+"""Move: to a named configuration, joint positions, a named pose or a pose in any frame."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pbd.bt.primitives.base import Phase, Primitive, StepFailure
+from pbd.bt.primitives.frames import pose_to_world
+from pbd.cell.arm import JointGoal, PoseGoal
+from pbd.dsl.files import TaskFile
+from pbd.dsl.steps import Move
+
+
+class MoveBehaviour(Primitive):
+    kind = "Move"
+    step: Move
+
+    def __init__(self, *args, task: TaskFile, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.task = task
+
+    def plan(self) -> list[Phase]:
+        step, arm = self.step, self.ctx.cell.arm
+        if step.configuration is not None or step.joints is not None:
+            joints = (
+                self.task.configurations[step.configuration].joints
+                if step.configuration is not None
+                else step.joints
+            )
+            q = np.asarray(joints, dtype=float)
+            if q.shape != (arm.model.nq,):
+                raise StepFailure(
+                    f"expected {arm.model.nq} joint positions for {arm.model.name}, found {q.size}"
+                )
+            if not arm.model.within_limits(q):
+                raise StepFailure("joint target is outside the joint limits")
+            goal = JointGoal(q, tolerance=step.tolerance.orientation, speed=step.speed)
+            return [self.motion("moving joints", lambda: goal)]
+        pose = step.pose if step.pose is not None else self.task.poses[step.to]
+        target = pose_to_world(self.ctx, pose)
+        tol = step.tolerance
+        return [
+            self.motion(
+                "moving TCP",
+                lambda: PoseGoal(target, tol.position, tol.orientation, step.speed),
+            )
+        ]

@@ -1,0 +1,58 @@
+"""Perceive: look with the camera until the required objects are in the scene memory."""
+
+from __future__ import annotations
+
+from pbd.bt.primitives.base import Phase, Primitive, StepFailure
+from pbd.dsl.steps import Perceive
+
+
+class PerceiveBehaviour(Primitive):
+    kind = "Perceive"
+    step: Perceive
+
+    MIN_LOOK_S = 0.1
+    """Look at least this long, so the memory sees an object more than once."""
+
+    def refs(self) -> list[str]:
+        return list(self.step.objects) or sorted(self.ctx.objects)
+
+    @property
+    def timeout(self) -> float | None:
+        return None  # the look phase enforces its own deadline with a better message
+
+    def found(self, ref: str, since: float) -> bool:
+        """Whether ``ref`` was seen during this step with enough confidence."""
+        type_name, instance = self.ctx.resolve(ref)
+        if instance is not None:
+            candidates = [e for e in [self.ctx.memory.get(instance)] if e is not None]
+            needed = 1
+        else:
+            candidates = self.ctx.memory.instances(type_name)
+            needed = self.step.min_count
+        good = [
+            e for e in candidates
+            if e.last_seen >= since and e.confidence >= self.step.min_confidence
+        ]  # fmt: skip
+        return len(good) >= needed
+
+    def plan(self) -> list[Phase]:
+        ctx, step = self.ctx, self.step
+        start = ctx.active_time()
+        seen_since = ctx.now()
+
+        def look() -> bool:
+            ctx.memory.update(ctx.cell.observe(), ctx.now())
+            refs = self.refs()
+            hits = [self.found(r, seen_since) for r in refs]
+            done = {"all": all(hits), "any": any(hits), "none": False}[step.require]
+            elapsed = ctx.active_time() - start
+            if done and elapsed >= self.MIN_LOOK_S:
+                return True
+            if elapsed >= step.timeout:
+                if step.require == "none":
+                    return True
+                missing = [r for r, hit in zip(refs, hits, strict=True) if not hit]
+                raise StepFailure(f"not found within {step.timeout:g} s: {', '.join(missing)}")
+            return False
+
+        return [Phase("looking", lambda: None, look)]

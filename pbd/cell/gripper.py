@@ -1,0 +1,123 @@
+"""The simulated parallel gripper: width, speed and force, contact with the world.
+
+It implements the same interface as the real gripper drivers
+(``move``, ``grasp``, ``status``, ``stop``). Fingers close until they reach
+the commanded width or meet an object between them; on contact the squeezing
+force ramps up to the commanded force at ``force_rate`` (a real gripper's
+force controller does not step), which is what lets a tactile check stop it
+before a fragile part is over-squeezed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pbd import geometry
+from pbd.cell.world import Release, SimObject, SimWorld
+from pbd.geometry import Matrix
+
+
+@dataclass(frozen=True)
+class GripperStatus:
+    """What the gripper reports (same fields as the device drivers')."""
+
+    width_m: float
+    moving: bool
+    object_detected: bool
+    force_n: float
+    fault: str | None = None
+
+
+def width_across_fingers(obj: SimObject, world_T_tcp: Matrix) -> float:
+    """Extent of the object's box along the TCP's y axis (the closing axis)."""
+    axis = (geometry.invert(obj.pose) @ world_T_tcp)[:3, 1]
+    half = np.array(obj.size) / 2.0
+    return float(2.0 * np.abs(axis) @ half)
+
+
+class SimGripper:
+    """A parallel gripper whose fingers meet the objects of a :class:`SimWorld`."""
+
+    def __init__(
+        self,
+        world: SimWorld,
+        *,
+        max_width: float = 0.08,
+        max_speed: float = 0.1,
+        max_force: float = 70.0,
+        pad_area: float = 4e-4,
+        force_rate: float = 100.0,
+    ) -> None:
+        self.world = world
+        self.max_width = max_width
+        self.max_speed = max_speed
+        self.max_force = max_force
+        self.pad_area = pad_area
+        self.force_rate = force_rate
+        self.width = max_width
+        self._target = max_width
+        self._speed = max_speed
+        self._force_goal = 0.0
+        self.force = 0.0
+        self.contact: str | None = None
+
+    # -- the driver interface -----------------------------------------------------
+    def move(self, width_m: float, speed_mps: float | None = None) -> None:
+        """Open or close to a width without squeezing (releases what it holds)."""
+        self._target = float(np.clip(width_m, 0.0, self.max_width))
+        self._speed = min(speed_mps or self.max_speed, self.max_speed)
+        self._force_goal = 0.0
+
+    def grasp(self, width_m: float, speed_mps: float, force_n: float) -> None:
+        """Close towards ``width_m``; squeeze with ``force_n`` on contact."""
+        self.move(width_m, speed_mps)
+        self._force_goal = min(force_n, self.max_force)
+
+    def stop(self) -> None:
+        self._target = self.width
+        self._force_goal = self.force
+
+    def status(self) -> GripperStatus:
+        moving = abs(self.width - self._target) > 1e-6 and not (
+            self.contact is not None and self._target < self.width
+        )
+        return GripperStatus(self.width, moving, self.contact is not None, self.force)
+
+    # -- simulation ---------------------------------------------------------------
+    def contact_pressure(self) -> float:
+        """Mean contact pressure on a finger pad, Pa (what the tactile sensor sees)."""
+        return self.force / self.pad_area if self.contact else 0.0
+
+    def step(self, dt: float, world_T_tcp: Matrix) -> Release | None:
+        """Advance the fingers by ``dt``; return what was released, if anything."""
+        released = None
+        if self.contact is not None:
+            obj = self.world.objects[self.contact]
+            grip_width = width_across_fingers(obj, world_T_tcp)
+            if self._target > grip_width + 5e-4:
+                released = self.world.release(self.contact)
+                self.contact, self.force = None, 0.0
+            else:
+                delta = self._force_goal - self.force
+                self.force += float(np.clip(delta, -self.force_rate * dt, self.force_rate * dt))
+                return None
+        delta = self._target - self.width
+        self.width += float(np.clip(delta, -self._speed * dt, self._speed * dt))
+        if delta < 0.0 and self._force_goal > 0.0:
+            obj = self._object_between_fingers(world_T_tcp)
+            if obj is not None:
+                grip_width = width_across_fingers(obj, world_T_tcp)
+                if self.width <= grip_width:
+                    self.width = grip_width
+                    self.contact = obj.instance_id
+                    self.world.attach(obj.instance_id, world_T_tcp)
+        return released
+
+    def _object_between_fingers(self, world_T_tcp: Matrix) -> SimObject | None:
+        tcp = world_T_tcp[:3, 3]
+        for obj in self.world.objects.values():
+            if not obj.held and obj.contains(tcp, margin=0.002):
+                return obj
+        return None

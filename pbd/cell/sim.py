@@ -1,0 +1,85 @@
+"""The simulated cell: arm, gripper, camera and world on simulated time.
+
+``advance(dt)`` runs the control steps that fit in ``dt`` of simulated time;
+nothing here sleeps, so a run goes as fast as the machine computes (the
+engine slows it to wall time with ``--realtime``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from pbd.cell.arm import SimArm
+from pbd.cell.gripper import SimGripper
+from pbd.cell.observe import GroundTruthObserver
+from pbd.cell.world import Release, SimWorld
+from pbd.geometry import Matrix
+from pbd.perception.scene_memory import ObjectObservation
+
+
+@dataclass(frozen=True)
+class CameraMount:
+    """Where the in-hand camera sits: a robot frame and ``frame_T_camera``."""
+
+    frame: str
+    frame_T_camera: Matrix
+
+
+class SimCell:
+    """Everything the engine drives, simulated."""
+
+    def __init__(
+        self,
+        arm: SimArm,
+        gripper: SimGripper,
+        world: SimWorld,
+        camera_mount: CameraMount,
+        observer: GroundTruthObserver,
+        *,
+        control_rate_hz: float = 500.0,
+    ) -> None:
+        self.arm = arm
+        self.gripper = gripper
+        self.world = world
+        self.camera_mount = camera_mount
+        self.observer = observer
+        self.control_dt = 1.0 / control_rate_hz
+        self.time = 0.0
+        self.releases: list[Release] = []
+        self.on_release: Callable[[Release], None] | None = None
+
+    def now(self) -> float:
+        return self.time
+
+    def camera_pose(self) -> Matrix:
+        """world_T_camera (optical frame)."""
+        return self.arm.frame_pose(self.camera_mount.frame) @ self.camera_mount.frame_T_camera
+
+    def observe(self) -> list[ObjectObservation]:
+        """What the camera sees now, in the world frame."""
+        return self.observer.observe(self.camera_pose(), self.time)
+
+    def advance(self, dt: float) -> None:
+        """Run the control steps of ``dt`` seconds of simulated time."""
+        steps = max(1, round(dt / self.control_dt))
+        for _ in range(steps):
+            self.arm.step(self.control_dt)
+            tcp = self.arm.tcp_pose()
+            self.world.carry(tcp)
+            released = self.gripper.step(self.control_dt, tcp)
+            if released is not None:
+                self.releases.append(released)
+                if self.on_release is not None:
+                    self.on_release(released)
+            self.time += self.control_dt
+
+    def true_pose(self, instance_id: str) -> np.ndarray:
+        """Ground truth (sim only): for placement reports, never for control."""
+        return self.world.objects[instance_id].pose.copy()
+
+    def contact_pressure(self) -> float:
+        """Contact pressure the tactile sensor reports, Pa."""
+        return self.gripper.contact_pressure()
