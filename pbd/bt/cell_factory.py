@@ -7,21 +7,11 @@ from pathlib import Path
 from pbd.cell.arm import SimArm
 from pbd.cell.gripper import SimGripper
 from pbd.cell.observe import GroundTruthObserver, PinholeView
+from pbd.cell.robots import load_robot
 from pbd.cell.sim import CameraMount, SimCell
 from pbd.cell.world import SimObject, SimWorld, Table, TagFaceSpec
-from pbd.control.robot import RobotModel, builtin_names
-from pbd.dsl.cell import CellFile, RobotSpec
+from pbd.dsl.cell import CellFile
 from pbd.dsl.objects import ObjectType
-
-
-def load_robot(spec: RobotSpec, base_dir: Path) -> RobotModel:
-    """A built-in robot by name, or a URDF by path (relative to the cell file)."""
-    if spec.model in builtin_names():
-        return RobotModel.builtin(spec.model)
-    urdf = (base_dir / spec.model).resolve()
-    if not spec.tcp_frame:
-        raise ValueError(f"robot {spec.model!r}: a URDF needs 'tcp_frame'")
-    return RobotModel.from_urdf(urdf, spec.tcp_frame, joints=spec.joints, home=spec.home)
 
 
 def sim_object(instance_id: str, otype: ObjectType, tag_id: int, pose) -> SimObject:
@@ -39,7 +29,10 @@ def sim_object(instance_id: str, otype: ObjectType, tag_id: int, pose) -> SimObj
 
 def build_sim_cell(cell: CellFile, objects: dict[str, ObjectType], base_dir: Path) -> SimCell:
     """The simulated cell a cell file describes, at its home configuration."""
-    robot = load_robot(cell.robot, base_dir)
+    spec = cell.robot
+    robot = load_robot(
+        spec.model, base_dir, tcp_frame=spec.tcp_frame, joints=spec.joints, home=spec.home
+    )
     home = robot.home if cell.robot.home is None else cell.robot.home
     arm = SimArm(robot, cell.robot.base.matrix(), home)
     t = cell.scene.table

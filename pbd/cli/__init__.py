@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import typer
 
+from pbd.cli import run as _run
 from pbd.cli import validate as _validate
 
 app = typer.Typer(
@@ -15,6 +16,7 @@ app = typer.Typer(
 )
 
 _validate.register(app)
+_run.register(app)
 
 
 def main() -> None:

@@ -9,6 +9,7 @@ from typing import Annotated
 
 import typer
 
+from pbd.bt.reachability import reachability_check
 from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage
 from pbd.dsl.schema import write_schemas
 from pbd.dsl.validate import validate_paths
@@ -25,15 +26,23 @@ def validate(
     output: Annotated[
         OutputFormat, typer.Option("--format", help="text lines or one JSON object")
     ] = OutputFormat.text,
+    cell: Annotated[
+        Path | None, typer.Option("--cell", help="also check reachability on this cell")
+    ] = None,
 ) -> None:
     """Check files against the language and its semantic rules.
 
-    Exit 0 when every file is valid, 1 when one is not, 2 on usage errors.
+    With --cell, every grasp and place frame of the tasks must also be reachable
+    at the cell's object poses. Exit 0 when every file is valid, 1 when one is
+    not, 2 on usage errors.
     """
-    for path in files:
+    for path in [*files, *([cell] if cell else [])]:
         if not path.is_file():
             fail_usage(f"{path}: no such file")
-    reports = validate_paths(files, strict=strict)
+    checks = [reachability_check(path, cell) for path in files] if cell else []
+    reports = validate_paths(
+        [*files, *([cell] if cell else [])], strict=strict, extra_checks=checks
+    )
     if output is OutputFormat.json:
         typer.echo(json.dumps({"files": [r.as_json() for r in reports]}, indent=2))
     else:

@@ -123,7 +123,8 @@ class PlaceBehaviour(Primitive):
             truth = ctx.cell.true_pose(target) @ geometry.invert(world_T_target) @ intended
         error = float(np.linalg.norm(ctx.cell.true_pose(instance)[:3, 3] - truth[:3, 3]))
         fell = release is not None and release.fell
-        ctx.placements.append(Placement(instance, target or "table", error, bool(fell), self.pointer))
+        placement = Placement(instance, target or "table", error, bool(fell), self.pointer)
+        ctx.placements.append(placement)
         ctx.emit(
             "placement",
             self.pointer,
