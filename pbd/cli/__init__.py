@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import typer
 
+from pbd.cli import devices as _devices
 from pbd.cli import run as _run
 from pbd.cli import validate as _validate
 
@@ -17,6 +18,7 @@ app = typer.Typer(
 
 _validate.register(app)
 _run.register(app)
+_devices.register(app)
 
 
 def main() -> None:
