@@ -49,7 +49,6 @@ def build_sim_cell(cell: CellFile, objects: dict[str, ObjectType], base_dir: Pat
         max_width=g.max_width,
         max_speed=g.max_speed,
         max_force=g.max_force,
-        pad_area=g.pad_area,
     )
     c = cell.camera
     view = PinholeView(c.width, c.height, c.fx, c.fy, c.cx, c.cy)
@@ -61,4 +60,12 @@ def build_sim_cell(cell: CellFile, objects: dict[str, ObjectType], base_dir: Pat
         seed=cell.sim.seed,
     )
     mount = CameraMount(robot.flange_frame, c.mount.matrix())
-    return SimCell(arm, gripper, world, mount, observer, control_rate_hz=cell.sim.control_rate_hz)
+    return SimCell(
+        arm,
+        gripper,
+        world,
+        mount,
+        observer,
+        control_rate_hz=cell.sim.control_rate_hz,
+        seed=cell.sim.seed,
+    )

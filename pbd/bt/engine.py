@@ -13,6 +13,7 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+import numpy as np
 import py_trees
 from py_trees.common import Status
 
@@ -20,6 +21,7 @@ from pbd.bt.cell_factory import build_sim_cell
 from pbd.bt.compiler import Compiler
 from pbd.bt.context import Event, RunContext
 from pbd.bt.primitives.base import StepRecord
+from pbd.cell.errors import CellError
 from pbd.cell.sim import SimCell
 from pbd.dsl.cell import CellFile
 from pbd.dsl.validate import FileReport, InvalidFiles, load_task, validate_paths
@@ -93,8 +95,10 @@ class Engine:
         self.max_sim_time = max_sim_time
         self.status = "ready"
         self._paused_goal = None
+        self._over_time = False
         self._wall_start: float | None = None
         self._wall_end: float | None = None
+        self._cell_failure = ""
 
     @classmethod
     def load(cls, task_path: Path, cell_path: Path, **kwargs) -> Engine:
@@ -134,13 +138,22 @@ class Engine:
             self.cell.advance(self.tick_period)
             self.ctx.paused_total += self.tick_period
         else:
-            self.tree.tick()
-            self.cell.advance(self.tick_period)
+            try:
+                self.tree.tick()
+                self.cell.advance(self.tick_period)
+            except CellError as exc:
+                # The cell cannot be trusted to advance: interrupt and hold, no settling.
+                self._cell_failure = str(exc)
+                self.root.stop(Status.INVALID)
+                self.cell.arm.hold()
+                self._finish("failure")
+                return self.status
             self.memory.update_held(self.cell.arm.tcp_pose(), self.cell.now())
             if self.root.status in (Status.SUCCESS, Status.FAILURE):
                 self._finish("success" if self.root.status is Status.SUCCESS else "failure")
             elif self.cell.now() > self.max_sim_time:
-                self.stop()
+                self._halt()
+                self._over_time = True
                 self._finish("failure")
         if self.realtime and self._wall_start is not None:
             lag = self.cell.now() - (time.perf_counter() - self._wall_start)
@@ -172,13 +185,27 @@ class Engine:
         """Interrupt the running step; the arm decelerates and holds."""
         if self.finished:
             return
+        self._halt()
+        self.ctx.emit("stopped")
+        self._finish("stopped")
+
+    def _halt(self) -> None:
+        """Interrupt the running step and let the arm come to rest."""
         self.root.stop(Status.INVALID)
         self.cell.arm.hold()
         settle_until = self.cell.now() + 2.0
-        while not self.cell.arm.progress().arrived and self.cell.now() < settle_until:
+        while np.any(self.cell.arm.qdot) and self.cell.now() < settle_until:
             self.cell.advance(self.tick_period)
-        self.ctx.emit("stopped")
-        self._finish("stopped")
+
+    def close(self) -> None:
+        """Release the cell's devices (simulator threads, ptys). Idempotent."""
+        self.cell.close()
+
+    def __enter__(self) -> Engine:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     def confirm(self) -> None:
         """The operator's answer to a Confirm step."""
@@ -197,6 +224,8 @@ class Engine:
         return sorted(records, key=lambda r: r.started)
 
     def failure_message(self) -> str:
+        if self._over_time:
+            return f"the run exceeded its simulated-time limit of {self.max_sim_time:g} s"
         failed = [r for r in self.records() if r.status == "failure"]
         if not failed or self.status != "failure":
             return "stopped by request" if self.status == "stopped" else ""

@@ -47,14 +47,12 @@ class SimGripper:
         max_width: float = 0.08,
         max_speed: float = 0.1,
         max_force: float = 70.0,
-        pad_area: float = 4e-4,
         force_rate: float = 100.0,
     ) -> None:
         self.world = world
         self.max_width = max_width
         self.max_speed = max_speed
         self.max_force = max_force
-        self.pad_area = pad_area
         self.force_rate = force_rate
         self.width = max_width
         self._target = max_width
@@ -86,9 +84,17 @@ class SimGripper:
         return GripperStatus(self.width, moving, self.contact is not None, self.force)
 
     # -- simulation ---------------------------------------------------------------
-    def contact_pressure(self) -> float:
-        """Mean contact pressure on a finger pad, Pa (what the tactile sensor sees)."""
-        return self.force / self.pad_area if self.contact else 0.0
+    def moving(self) -> bool:
+        """Whether the fingers are travelling or the squeezing force is changing."""
+        return self.squeezing() or (self.contact is None and abs(self.width - self._target) > 1e-6)
+
+    def squeezing(self) -> bool:
+        """Whether the fingers are in contact and the force is still rising."""
+        return self.contact is not None and self.force < self._force_goal
+
+    def squeeze_force(self) -> float:
+        """Force on the finger pads, N (what the tactile sensor feels)."""
+        return self.force if self.contact else 0.0
 
     def step(self, dt: float, world_T_tcp: Matrix) -> Release | None:
         """Advance the fingers by ``dt``; return what was released, if anything."""

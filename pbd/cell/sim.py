@@ -15,6 +15,7 @@ import numpy as np
 from pbd.cell.arm import SimArm
 from pbd.cell.gripper import SimGripper
 from pbd.cell.observe import GroundTruthObserver
+from pbd.cell.tactile import SimTactile
 from pbd.cell.world import Release, SimWorld
 from pbd.geometry import Matrix
 from pbd.perception.scene_memory import ObjectObservation
@@ -40,6 +41,7 @@ class SimCell:
         observer: GroundTruthObserver,
         *,
         control_rate_hz: float = 500.0,
+        seed: int = 0,
     ) -> None:
         self.arm = arm
         self.gripper = gripper
@@ -50,6 +52,11 @@ class SimCell:
         self.time = 0.0
         self.releases: list[Release] = []
         self.on_release: Callable[[Release], None] | None = None
+        self.on_step: Callable[[SimCell], None] | None = None
+        """Called after every control step (recorders, tests); must not command the cell."""
+        self.pressure_limit: float | None = None
+        self.tactile = SimTactile(gripper.squeeze_force, self.now, seed=seed)
+        self.tactile.tare(self.advance)
 
     def now(self) -> float:
         return self.time
@@ -61,6 +68,15 @@ class SimCell:
     def observe(self) -> list[ObjectObservation]:
         """What the camera sees now, in the world frame."""
         return self.observer.observe(self.camera_pose(), self.time)
+
+    def limit_pressure(self, max_pa: float | None) -> None:
+        """Watch the tactile stream; stop squeezing in the step the pressure exceeds ``max_pa``.
+
+        The behaviour tree ticks ~10x slower than the control loop; a fragile
+        part needs the cut-off at the sensor's rate, so the overshoot is at
+        most one control step of the force ramp. None removes the limit.
+        """
+        self.pressure_limit = max_pa
 
     def advance(self, dt: float) -> None:
         """Run the control steps of ``dt`` seconds of simulated time."""
@@ -74,12 +90,29 @@ class SimCell:
                 self.releases.append(released)
                 if self.on_release is not None:
                     self.on_release(released)
+            limit = self.pressure_limit
+            squeezing = limit is not None and self.gripper.squeezing()
+            if squeezing and self.tactile.pressure(self.time) > limit:
+                self.gripper.stop()
             self.time += self.control_dt
+            if self.on_step is not None:
+                self.on_step(self)
+            self.tactile.set_active(self.gripper.moving() or limit is not None, self.time)
+        if self.tactile.active:
+            # Back-pressure: the simulation never outruns its 1 kHz tactile
+            # stream, so every sample of simulated time reaches the driver.
+            self.tactile.pressure(self.time)
 
     def true_pose(self, instance_id: str) -> np.ndarray:
         """Ground truth (sim only): for placement reports, never for control."""
         return self.world.objects[instance_id].pose.copy()
 
     def contact_pressure(self) -> float:
-        """Contact pressure the tactile sensor reports, Pa."""
-        return self.gripper.contact_pressure()
+        """Peak contact pressure the tactile sensor reports now, Pa."""
+        return self.tactile.pressure(self.time)
+
+    def close(self) -> None:
+        """Stop the device simulators and close their drivers (idempotent)."""
+        if self.tactile is not None:
+            self.tactile.close()
+            self.tactile = None

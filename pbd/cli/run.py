@@ -123,6 +123,8 @@ def run(
     except KeyboardInterrupt:
         engine.stop()
         report = engine.report()
+    finally:
+        engine.close()
     typer.echo(summary(report))
     if report_path is not None:
         write_atomic(report_path, json.dumps(report.as_json(), indent=2) + "\n")

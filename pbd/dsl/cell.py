@@ -52,14 +52,18 @@ class GripperSpec(Strict):
     max_width: float = Field(0.08, gt=0, description="largest finger opening, m")
     max_speed: float = Field(0.1, gt=0, description="finger speed, m/s")
     max_force: float = Field(70.0, gt=0, description="grasp force, N")
-    pad_area: float = Field(4e-4, gt=0, description="contact area of one finger pad, m^2")
     url: str | None = Field(None, description="real backend: gripper device URL")
 
 
 class DeviceSpec(Strict):
-    """A device opened by URL (``/dev/ttyACM0``, ``socket://host:port``, ``loop://``)."""
+    """A device opened by URL (``/dev/ttyACM0``, ``socket://host:port``, ``loop://``).
 
-    url: str | None = Field(None, description="device URL; the sim starts a simulator if null")
+    The sim backend always serves its own device simulators on ptys (their
+    readings follow the simulated world) and reads them with the real drivers;
+    ``url`` is for real backends.
+    """
+
+    url: str | None = Field(None, description="device URL of a real backend")
 
 
 class TableSpec(Strict):

@@ -10,6 +10,8 @@ full force the closure is unstable, and closing without contact is a miss.
 
 from __future__ import annotations
 
+from py_trees.common import Status
+
 from pbd import geometry
 from pbd.bt.primitives.base import Phase, Primitive, StepFailure
 from pbd.cell.arm import PoseGoal
@@ -23,6 +25,10 @@ class GraspBehaviour(Primitive):
     kind = "Grasp"
     step: Grasp
 
+    def terminate(self, new_status: Status) -> None:
+        self.ctx.cell.limit_pressure(None)
+        super().terminate(new_status)
+
     def plan(self) -> list[Phase]:
         ctx = self.ctx
         type_name, _ = ctx.resolve(self.step.object)
@@ -34,12 +40,13 @@ class GraspBehaviour(Primitive):
             raise StepFailure(f"{estimate.instance_id} is already held")
         instance = estimate.instance_id
         self.instance = instance
+        gripper = ctx.cell.gripper
         world_T_obj = estimate.pose
         pre, at, post = (
             world_T_obj @ p.matrix() for p in (params.pre_grasp, params.grasp, params.post_grasp)
         )
-        gripper = ctx.cell.gripper
-        force = self.step.force or params.gripper.force
+        # the gripper clamps a command above its maximum: "full force" is what it can give
+        force = min(self.step.force or params.gripper.force, gripper.max_force)
         pressure = params.pressure
         state = {"stable_since": None}
 
@@ -51,6 +58,7 @@ class GraspBehaviour(Primitive):
             return ctx.cell.arm.progress().arrived and not gripper.status().moving
 
         def close() -> None:
+            ctx.cell.limit_pressure(pressure.max)
             gripper.grasp(0.0, params.gripper.closing_speed, force)
 
         def closed() -> bool:
@@ -78,6 +86,7 @@ class GraspBehaviour(Primitive):
             if p < pressure.min:
                 state["stable_since"] = None
                 if gripper.status().force_n >= force - 1e-6:
+                    gripper.move(params.gripper.opening_width)
                     raise StepFailure(
                         f"unstable closure: contact pressure {p / 1000:.1f} kPa at full force "
                         f"stays below the taught minimum {pressure.min / 1000:.1f} kPa"
@@ -86,6 +95,7 @@ class GraspBehaviour(Primitive):
             if state["stable_since"] is None:
                 state["stable_since"] = now
             if now - state["stable_since"] >= params.settle_time:
+                ctx.cell.limit_pressure(None)
                 tcp = ctx.cell.arm.tcp_pose()
                 ctx.memory.attach(instance, geometry.invert(tcp) @ world_T_obj)
                 return True

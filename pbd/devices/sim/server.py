@@ -157,6 +157,10 @@ class DeviceServer:
         """Whether a host is attached (always True for a pty)."""
         return self._master is not None or self._client is not None
 
+    def wake(self) -> None:
+        """Re-read the clock now: a simulated clock moved (samples may be due)."""
+        self._kick()
+
     # --- internals -------------------------------------------------------------------------
 
     def _emit(self, data: bytes, droppable: bool) -> bool:

@@ -123,6 +123,15 @@ class TactileSimulator(PbdFirmware):
                 "commands": self.commands,
             }
 
+    def skip_until(self, now: float) -> None:
+        """Take no samples before ``now``: a simulation fast-forwarding idle time.
+
+        Sequence numbers continue unbroken after the skip (nothing was sampled,
+        so nothing is lost); device time jumps with the simulated clock.
+        """
+        with self.lock:
+            self._next_tick = max(self._next_tick, now)
+
     def set_fault_flags(self, flags: int) -> None:
         """Raise device fault bits (e.g. ``TactileFlag.ILLUMINATION_FAULT``); 0 clears."""
         with self.lock:

@@ -1,0 +1,107 @@
+"""The simulated cell's tactile sensor: the real driver reading the real protocol.
+
+The firmware emulator runs on the cell's simulated clock and turns the sim
+gripper's squeezing force into taxel pressures; it is served on a pty and
+read by the same :class:`TactileSensor` driver a real cell uses. Because the
+emulator samples on simulated time, a reading is synchronised: ``pressure``
+waits (briefly, in wall time) until the driver holds the sample of the
+current simulated instant, so fast-forwarded runs see what a 1 kHz sensor
+would have seen.
+
+A simulation fast-forwards simulated time far beyond what a pty carries at
+1 kHz, so the stream runs only while the gripper moves or touches something
+(``set_active``): idle time is skipped on the device, sequence numbers stay
+unbroken, and the driver's stall watchdog is relaxed to match.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+
+from pbd.cell.errors import CellError
+from pbd.devices.errors import DeviceError
+from pbd.devices.sim.tactile import TactileSimulator
+from pbd.devices.tactile import TactileSensor
+
+SYNC_TIMEOUT_S = 1.0
+"""Longest wall-clock wait for the sample of the current simulated instant."""
+IDLE_STALL_S = 3600.0
+"""Stall watchdog of the simulated link: idle stretches send nothing by design."""
+
+
+class TactileUnavailable(CellError):
+    """The tactile stream did not deliver the sample a reading needs."""
+
+
+class SimTactile:
+    """Tactile simulator on a pty + the real driver on its URL."""
+
+    def __init__(
+        self,
+        force_fn: Callable[[], float],
+        clock: Callable[[], float],
+        *,
+        seed: int = 0,
+        rate_hz: int = 1000,
+    ) -> None:
+        self.simulator = TactileSimulator(force_fn, clock=clock, seed=seed)
+        self.url = self.simulator.serve("pty", tx_capacity=1 << 20)
+        self.sensor = TactileSensor(
+            self.url, rate_hz=rate_hz, stall_timeout_s=IDLE_STALL_S, reconnect_after_s=2.0
+        )
+        self.active = True
+        self.sensor.start()
+        self.period = 1.0 / rate_hz
+
+    def tare(self, advance: Callable[[float], None], seconds: float = 0.05) -> None:
+        """Zero the unloaded sensor online while the simulated clock runs."""
+        done = threading.Event()
+        failure: list[BaseException] = []
+
+        def run() -> None:
+            try:
+                self.sensor.tare(seconds, timeout_s=5.0)
+            except BaseException as exc:  # reported in the caller's thread
+                failure.append(exc)
+            finally:
+                done.set()
+
+        worker = threading.Thread(target=run, name="tactile-tare", daemon=True)
+        worker.start()
+        deadline = time.monotonic() + 10.0
+        while not done.is_set() and time.monotonic() < deadline:
+            advance(0.002)
+            time.sleep(0.0002)
+        worker.join(1.0)
+        if failure or not done.is_set():
+            raise TactileUnavailable(f"tactile sensor at {self.url} could not be tared: {failure}")
+
+    def set_active(self, active: bool, now: float) -> None:
+        """Stream while the gripper moves or touches; skip idle simulated time."""
+        if not active:
+            self.simulator.skip_until(now)
+        self.active = active
+
+    def pressure(self, now: float) -> float:
+        """Peak taxel pressure (Pa) of the sample at simulated time ``now``."""
+        need_us = int((now - 1.5 * self.period) * 1e6)
+        self.simulator.server.wake()
+        deadline = time.monotonic() + SYNC_TIMEOUT_S
+        sample = self.sensor.latest()
+        while sample is None or sample.device_time_us < need_us:
+            if time.monotonic() > deadline:
+                raise TactileUnavailable(
+                    f"tactile sensor at {self.url}: no sample for t={now:.3f} s "
+                    f"(state {self.sensor.state.value})"
+                )
+            try:
+                sample = self.sensor.wait_sample(0.05, sample.seq if sample else None)
+            except DeviceError:
+                sample = self.sensor.latest()
+        return sample.peak_pa
+
+    def close(self) -> None:
+        self.sensor.close()
+        self.simulator.stop()
