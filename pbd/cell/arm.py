@@ -65,6 +65,7 @@ class SimArm:
         self._max_linear = self.pose_controller.pid.max_linear_speed
         self._max_angular = self.pose_controller.pid.max_angular_speed
         self.goal: PoseGoal | JointGoal | None = None
+        self._tracking = False
 
     # -- state ------------------------------------------------------------------
     def tcp_pose(self) -> Matrix:
@@ -75,8 +76,20 @@ class SimArm:
         return self.world_T_base @ self.model.frame_pose(self.q, frame)
 
     # -- commands ---------------------------------------------------------------
+    def track(self, target: Matrix, speed: float = 1.0) -> None:
+        """Follow a streamed TCP target (teleoperation): the PID keeps its state
+        between updates, so a moving target is tracked smoothly, not restarted."""
+        if isinstance(self.goal, PoseGoal) and self._tracking:
+            self.goal = PoseGoal(
+                target, self.goal.position_tolerance, self.goal.orientation_tolerance, speed
+            )
+            return
+        self.set_goal(PoseGoal(target, speed=speed))
+        self._tracking = True
+
     def set_goal(self, goal: PoseGoal | JointGoal | None) -> None:
         """Start a new goal from the current state (no jump); None holds."""
+        self._tracking = False
         if goal is self.goal:
             return
         self.goal = goal
