@@ -259,10 +259,12 @@ class _Reader:
             try:
                 return int(literal)
             except ValueError:  # beyond Python's integer string conversion limit
+                self.pos = start
                 raise self.error(f"integer of {len(literal)} digits is too long") from None
         value = float(literal)
         if math.isinf(value):
-            raise self.error(f"number {literal} is out of range")
+            self.pos = start
+            raise self.error(f"number {literal[:40]} is out of range")
         return value
 
 

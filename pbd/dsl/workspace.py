@@ -63,6 +63,7 @@ class Workspace:
         self._checked: set[Path] = set()
         self._objects: dict[Path, dict[str, ObjectDef]] = {}
         self._tasks: dict[Path, ResolvedTask | None] = {}
+        self._incomplete: set[Path] = set()  # files with a failed object include
 
     # -- reading ----------------------------------------------------------------
     def load(self, path: Path, display: str | None = None) -> LoadedFile:
@@ -98,6 +99,7 @@ class Workspace:
             if isinstance(entry, ObjectsInclude):
                 lib = self._include(lf, entry.include, pointer_join(pointer, "include"))
                 if lib is None:
+                    self._incomplete.add(key)
                     continue
                 if lib.path.resolve() in (*chain, key):
                     lf.diag(
@@ -114,10 +116,19 @@ class Workspace:
                         f"{entry.include!r} is a {lib.kind} file, not an object library",
                         pointer_join(pointer, "include"),
                     )
+                    self._incomplete.add(key)
                     continue
                 # resolve with the chain before check() caches it without one, so a
                 # cycle is caught where it closes and its objects are not added twice
                 lib_objects = self.objects_of(lib, (*chain, key))
+                if lib.model is None or lib.path.resolve() in self._incomplete:
+                    lf.diag(
+                        "error",
+                        "include-invalid",
+                        f"included library {entry.include!r} is invalid (see its own diagnostics)",
+                        pointer_join(pointer, "include"),
+                    )
+                    self._incomplete.add(key)
                 self.check(lib)
                 for name, odef in lib_objects.items():
                     self._add_object(lf, found, name, odef, pointer)
@@ -125,6 +136,11 @@ class Workspace:
                 self._add_object(lf, found, entry.name, ObjectDef(entry, lf, pointer), pointer)
         self._objects[key] = found
         return found
+
+    def objects_complete(self, lf: LoadedFile) -> bool:
+        """Whether every object include of ``lf`` resolved: if not, a reference to an
+        unknown type may be defined in the broken file, and is not reported again."""
+        return lf.path.resolve() not in self._incomplete
 
     @staticmethod
     def _add_object(lf: LoadedFile, found: dict, name: str, odef: ObjectDef, pointer: str) -> None:
@@ -203,13 +219,14 @@ class Workspace:
             pointer = pointer_join("/scene/instances", i)
             odef = objects.get(inst.type)
             if odef is None:
-                known = ", ".join(sorted(objects)) or "none defined"
-                lf.diag(
-                    "error",
-                    "unknown-object",
-                    f"object type {inst.type!r} is not defined (known types: {known})",
-                    pointer_join(pointer, "type"),
-                )
+                if self.objects_complete(lf):  # else reported at the failed include
+                    known = ", ".join(sorted(objects)) or "none defined"
+                    lf.diag(
+                        "error",
+                        "unknown-object",
+                        f"object type {inst.type!r} is not defined (known types: {known})",
+                        pointer_join(pointer, "type"),
+                    )
             elif inst.tag_id not in odef.type.instance_tag_ids:
                 lf.diag(
                     "error",
@@ -243,6 +260,7 @@ class _StepChecker:
         self.lf = resolved.file
         self.chain = chain
         self.used: set[str] = set()
+        self.complete = ws.objects_complete(resolved.file)
 
     def run(self) -> None:
         task = self.rt.task
@@ -286,6 +304,8 @@ class _StepChecker:
                     pointer,
                 )
         odef = self.rt.objects.get(type_name)
+        if odef is None and (ref.startswith("$") or not self.complete):
+            return None  # reported at the ForEach, or at the broken include
         if odef is None:
             known = ", ".join(sorted(self.rt.objects)) or "none defined"
             self.lf.diag(
@@ -304,6 +324,8 @@ class _StepChecker:
         if frame.startswith("$") or frame.split("#")[0] in self.rt.objects:
             self.object_type(frame, scope, pointer)
             return
+        if not self.complete:
+            return  # may be an object of the broken include
         self.lf.diag(
             "error",
             "unknown-frame",
@@ -369,7 +391,8 @@ class _StepChecker:
             for i, child in enumerate(step.alternatives):
                 self.step(child, scope, p("alternatives", i))
         elif isinstance(step, ForEach):
-            if self.named(self.rt.objects, step.object, "object type", p("object")):
+            checkable = self.complete or step.object in self.rt.objects
+            if checkable and self.named(self.rt.objects, step.object, "object type", p("object")):
                 self.used.add(step.object)
             if step.as_ in scope:
                 self.lf.diag(
