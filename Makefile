@@ -1,6 +1,7 @@
 # Every target creates the environment it needs: `make run` and `make test`
 # work on a fresh clone with nothing installed but Python 3.10+.
 PYTHON ?= python3
+export OPENBLAS_NUM_THREADS ?= 1
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed

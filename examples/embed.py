@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 
 from pbd.bt.context import Event
-from pbd.bt.engine import Engine
+from pbd.bt.engine import Engine, RunReport
 from pbd.dsl import InvalidFiles
 
 HERE = Path(__file__).resolve().parent
@@ -46,22 +46,10 @@ class Bridge:
             print(f"{event.time:7.2f}s {event.kind}{where} {event.label}{text}")
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("task", type=Path, nargs="?", default=HERE / "sort_parts.json")
-    parser.add_argument("--cell", type=Path, default=HERE / "cells" / "sim_sorting.json")
-    parser.add_argument("--report", type=Path, help="write the run report (JSON) here")
-    args = parser.parse_args(argv)
-
-    try:
-        engine = Engine.load(args.task, args.cell)  # validates both files first
-    except InvalidFiles as exc:
-        print(exc, file=sys.stderr)  # every error, each with file:line:column and pointer
-        return 1
-
+def drive(engine: Engine) -> RunReport:
+    """The application's own loop: tick, answer the operator, pause and resume."""
     bridge = Bridge()
     engine.subscribe(bridge.on_event)
-
     paused_at: float | None = None
     while not engine.finished:
         engine.tick()  # one tree tick + one tick period of the cell; never blocks
@@ -75,8 +63,24 @@ def main(argv: list[str] | None = None) -> int:
         paused_for = engine.cell.now() - paused_at if paused_at is not None else 0.0
         if engine.status == "paused" and paused_for >= PAUSE_S:
             engine.resume()  # the same Grasp continues; finished steps are not redone
+    return engine.report()
 
-    report = engine.report()
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("task", type=Path, nargs="?", default=HERE / "sort_parts.json")
+    parser.add_argument("--cell", type=Path, default=HERE / "cells" / "sim_sorting.json")
+    parser.add_argument("--report", type=Path, help="write the run report (JSON) here")
+    args = parser.parse_args(argv)
+
+    try:
+        engine = Engine.load(args.task, args.cell)  # validates both files first
+    except InvalidFiles as exc:
+        print(exc, file=sys.stderr)  # every error, each with file:line:column and pointer
+        return 1
+
+    with engine:  # closing it stops the cell's device simulators (threads, ptys)
+        report = drive(engine)
     print(json.dumps(report.as_json(), indent=2))
     if args.report is not None:
         args.report.write_text(json.dumps(report.as_json(), indent=2) + "\n")

@@ -224,6 +224,10 @@ class Engine:
         return sorted(records, key=lambda r: r.started)
 
     def failure_message(self) -> str:
+        if self._cell_failure:
+            running = [r for r in self.records() if r.status == "interrupted"]
+            where = f"step {running[-1].pointer} ({running[-1].label}): " if running else ""
+            return f"{where}the cell failed: {self._cell_failure}"
         if self._over_time:
             return f"the run exceeded its simulated-time limit of {self.max_sim_time:g} s"
         failed = [r for r in self.records() if r.status == "failure"]

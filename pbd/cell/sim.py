@@ -90,11 +90,12 @@ class SimCell:
                 self.releases.append(released)
                 if self.on_release is not None:
                     self.on_release(released)
+            self.time += self.control_dt
             limit = self.pressure_limit
             squeezing = limit is not None and self.gripper.squeezing()
+            # read at the new instant: that sample already feels this step's force
             if squeezing and self.tactile.pressure(self.time) > limit:
                 self.gripper.stop()
-            self.time += self.control_dt
             if self.on_step is not None:
                 self.on_step(self)
             self.tactile.set_active(self.gripper.moving() or limit is not None, self.time)

@@ -25,8 +25,9 @@ from pbd.devices.errors import DeviceError
 from pbd.devices.sim.tactile import TactileSimulator
 from pbd.devices.tactile import TactileSensor
 
-SYNC_TIMEOUT_S = 1.0
-"""Longest wall-clock wait for the sample of the current simulated instant."""
+SYNC_TIMEOUT_S = 10.0
+"""Longest wall-clock wait for the sample of the current simulated instant (generous:
+the machine may be shared and busy; a healthy link delivers in well under 1 ms)."""
 IDLE_STALL_S = 3600.0
 """Stall watchdog of the simulated link: idle stretches send nothing by design."""
 

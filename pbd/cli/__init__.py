@@ -2,11 +2,18 @@
 
 from __future__ import annotations
 
+import os
+
+# The control step multiplies 6x7 matrices: BLAS threads only add overhead
+# (measured 3.7x slower sim runs with two threads). Set before numpy loads.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import typer
 
 from pbd.cli import devices as _devices
 from pbd.cli import run as _run
 from pbd.cli import validate as _validate
+from pbd.cli import view as _view
 
 app = typer.Typer(
     name="pbd",
@@ -19,6 +26,7 @@ app = typer.Typer(
 _validate.register(app)
 _run.register(app)
 _devices.register(app)
+_view.register(app)
 
 
 def main() -> None:

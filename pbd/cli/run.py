@@ -14,6 +14,7 @@ import typer
 from pbd.bt.context import Event
 from pbd.bt.engine import Engine, RunReport
 from pbd.bt.render import render_tree
+from pbd.cell.errors import CellError
 from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage, stdout_is_terminal
 from pbd.dsl.validate import InvalidFiles, load_task
 
@@ -107,7 +108,7 @@ def run(
     except InvalidFiles as exc:
         _print_invalid(exc)
         raise typer.Exit(EXIT_INVALID) from None
-    except (ValueError, OSError) as exc:
+    except (ValueError, OSError, CellError) as exc:
         fail_usage(f"cannot build the cell from {cell}: {exc}")
     view = LiveView(len(engine.compiler.primitives), stdout_is_terminal())
     engine.subscribe(view)

@@ -1,0 +1,105 @@
+"""``pbd view``: the live 3D view of a cell (and a task's taught frames) in a browser."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from pbd.bt.cell_factory import build_sim_cell
+from pbd.bt.engine import load_cell
+from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage
+from pbd.control.robot import builtin_names, builtin_urdf_path
+from pbd.dsl.cell import CellFile
+from pbd.dsl.validate import InvalidFiles, load_task
+from pbd.view.frame_editor import object_defs
+from pbd.view.server import ViewerServer, is_loopback
+
+REFRESH_HZ = 30.0
+
+
+def cell_urdf(cell: CellFile, cell_dir: Path) -> Path:
+    """The URDF a cell's robot is built from (a shipped robot or a path in the cell)."""
+    model = cell.robot.model
+    if model in builtin_names():
+        return builtin_urdf_path(model)
+    return (cell_dir / model).resolve()
+
+
+def exposure_warning(host: str) -> str | None:
+    """The stderr warning for a bind address other than loopback, else None."""
+    if is_loopback(host):
+        return None
+    return (
+        f"warning: binding {host}: the viewer can move taught frames and save files; "
+        "anyone who reaches this address can use it"
+    )
+
+
+def _print_invalid(exc: InvalidFiles) -> None:
+    for report in exc.reports:
+        for d in report.diagnostics:
+            if d.severity == "error":
+                typer.echo(d.format_text(), err=True)
+
+
+def view(
+    cell: Annotated[Path, typer.Option("--cell", help="cell file")],
+    task: Annotated[
+        Path | None, typer.Option("--task", help="task whose taught frames to show")
+    ] = None,
+    host: Annotated[
+        str, typer.Option("--host", help="address to bind (default loopback only)")
+    ] = "127.0.0.1",
+    port: Annotated[int, typer.Option("--port", help="port (0: any free port)")] = 8080,
+) -> None:
+    """Serve a live 3D view of a cell until Ctrl-C. Exit 0 on Ctrl-C, 1 invalid files, 2 usage."""
+    for path in (cell, *((task,) if task else ())):
+        if not path.is_file():
+            fail_usage(f"{path}: no such file")
+    if not 0 <= port <= 65535:
+        fail_usage(f"--port {port}: expected 0 to 65535")
+    try:
+        cell_file, cell_objects, _ = load_cell(cell)
+        resolved = load_task(task)[0] if task is not None else None
+    except InvalidFiles as exc:
+        _print_invalid(exc)
+        raise typer.Exit(EXIT_INVALID) from None
+    objects = dict(cell_objects)
+    if resolved is not None:
+        objects.update({n: d.type for n, d in resolved.objects.items()})
+    try:
+        sim = build_sim_cell(cell_file, objects, cell.parent)
+    except (ValueError, OSError) as exc:
+        fail_usage(f"cannot build the cell from {cell}: {exc}")
+    warning = exposure_warning(host)
+    if warning is not None:
+        typer.echo(warning, err=True)
+    viewer = ViewerServer(
+        sim,
+        host=host,
+        port=port,
+        objects=object_defs(cell),
+        task=resolved,
+        urdf=cell_urdf(cell_file, cell.parent),
+    )
+    try:
+        viewer.start()
+    except OSError as exc:
+        fail_usage(f"cannot serve on {host}:{port}: {exc}")
+    typer.echo(f"viewer: {viewer.url} (Ctrl-C to stop)")
+    try:
+        while True:
+            time.sleep(1.0 / REFRESH_HZ)
+            viewer.update()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        viewer.stop()
+    raise typer.Exit(EXIT_OK)
+
+
+def register(app: typer.Typer) -> None:
+    app.command()(view)

@@ -1,0 +1,7 @@
+"""Live 3D browser view of a cell (viser): robot, objects, taught frames, scene
+memory and the behaviour tree's status; the virtual handheld controller
+(teleoperation source) and the taught-frame editor.
+
+Imports ``pbd.cell`` and ``pbd.dsl`` only (the engine is passed in and used
+through its public methods; the scene memory through a protocol).
+"""

@@ -1,0 +1,205 @@
+"""The live viewer: one viser server showing one cell, its task and its run.
+
+``ViewerServer`` composes the scene graph (:mod:`pbd.view.scene`), the
+behaviour-tree panel (:mod:`pbd.view.status`), the virtual handheld
+controller (:mod:`pbd.view.teleop`) and the frame editor
+(:mod:`pbd.view.editor_panel`). It binds 127.0.0.1 unless told otherwise:
+the page can move frames and save files, so exposing it is a decision
+(logged as a warning, and the CLI prints one).
+
+Threading: ``update()`` may be called from the engine's loop thread (at
+~30 Hz of wall time); viser's own threads run the GUI callbacks. Nothing
+here blocks on the browser.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import ipaddress
+import logging
+import socket
+import time
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import viser
+
+from pbd.cell.sim import SimCell
+from pbd.dsl.objects import ObjectType
+from pbd.dsl.workspace import ObjectDef, ResolvedTask
+from pbd.geometry import Matrix
+from pbd.view.editor_panel import FrameEditorPanel
+from pbd.view.frame_editor import FrameEditor
+from pbd.view.scene import CellScene, Memory
+from pbd.view.status import TreeStatus
+from pbd.view.teleop import GizmoTeleopSource
+
+log = logging.getLogger(__name__)
+
+
+def is_loopback(host: str) -> bool:
+    """Whether binding ``host`` keeps the viewer on this machine."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def check_bindable(host: str) -> None:
+    """Raise OSError if no socket can be bound on ``host`` (viser would retry forever)."""
+    for family, kind, proto, _, address in socket.getaddrinfo(host, 0, type=socket.SOCK_STREAM):
+        with socket.socket(family, kind, proto) as probe:
+            probe.bind(address)
+            return
+
+
+class ViewerServer:
+    """A browser view of a cell; start() serves it, update() refreshes it."""
+
+    def __init__(
+        self,
+        cell: SimCell,
+        *,
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        objects: Mapping[str, ObjectDef] | None = None,
+        task: ResolvedTask | None = None,
+        urdf: Path | None = None,
+        clock: Callable[[], float] = time.monotonic,
+        refresh_hz: float = 30.0,
+    ) -> None:
+        self.cell = cell
+        self.host = host
+        self.port = port
+        self.task = task
+        self.urdf = urdf
+        self.clock = clock
+        self.refresh_period = 1.0 / refresh_hz
+        self._next_refresh = -float("inf")
+        self._defs: dict[str, ObjectDef] = dict(objects or {})
+        if task is not None:
+            self._defs.update(task.objects)
+        self.status = TreeStatus(task=task.task.name if task is not None else "")
+        self.memory: Memory | None = None
+        self.server: viser.ViserServer | None = None
+        self.scene: CellScene | None = None
+        self.teleop: GizmoTeleopSource | None = None
+        self.editor: FrameEditorPanel | None = None
+        self._status_md: Any = None
+        self._status_version = -1
+
+    # -- lifecycle ------------------------------------------------------------------
+    def start(self) -> None:
+        """Bind, build the scene and the panels; returns at once (viser serves in threads).
+
+        Raises OSError when ``host`` cannot be bound (not an address of this machine).
+        """
+        if self.server is not None:
+            return
+        check_bindable(self.host)
+        if not is_loopback(self.host):
+            log.info("viewer bound to %s (not loopback): reachable from other hosts", self.host)
+        with contextlib.redirect_stdout(io.StringIO()):  # viser prints a banner on stdout
+            server = viser.ViserServer(host=self.host, port=self.port, verbose=False,
+                                       label="pbd")  # fmt: skip
+        self.server = server
+        self.port = server.get_port()
+        table = self.cell.world.table
+        server.initial_camera.position = (table.center_x + 0.95, table.center_y - 0.85, 0.75)
+        server.initial_camera.look_at = (table.center_x - 0.15, table.center_y, 0.15)
+        self.scene = CellScene(server, self.cell, objects=self._frame_types(), urdf=self.urdf)
+        with server.gui.add_folder("Behaviour tree"):
+            self._status_md = server.gui.add_markdown(self.status.markdown())
+        self.teleop = GizmoTeleopSource(server, initial_pose=self.cell.arm.tcp_pose(),
+                                        clock=self.clock)  # fmt: skip
+        self.editor = FrameEditorPanel(server, FrameEditor(self._defs), self._locate,
+                                       on_saved=self._frame_saved)  # fmt: skip
+        self.update()
+        log.info("viewer serving %s", self.url)
+
+    def stop(self) -> None:
+        """Close the server (idempotent)."""
+        if self.server is not None:
+            with contextlib.redirect_stdout(io.StringIO()):
+                self.server.stop()
+            self.server = None
+
+    @property
+    def url(self) -> str:
+        host = f"[{self.host}]" if ":" in self.host else self.host
+        return f"http://{host}:{self.port}/"
+
+    # -- the run --------------------------------------------------------------------
+    def attach_engine(self, engine: Any) -> None:
+        """Follow a ``pbd.bt.engine.Engine``: its events, scene memory and task frames.
+
+        The engine's loop (or any thread) then calls :meth:`update` at ~30 Hz.
+        """
+        engine.subscribe(self.status)
+        self.memory = engine.memory
+        if self.task is None:
+            self.task = engine.task
+            self._defs.update(engine.task.objects)
+            if self.scene is not None:
+                self.scene.objects = self._frame_types()
+            if self.editor is not None:
+                self.editor.editor.objects.update(engine.task.objects)
+                self.editor.refresh_frames()
+        if self.server is not None:
+            self.update()
+
+    def update(self) -> None:
+        """Refresh the robot, objects, frames, memory ghosts and tree panel (cheap)."""
+        if self.scene is None:
+            return
+        self.scene.update(self.memory)
+        if self.status.version != self._status_version:
+            self._status_version = self.status.version
+            self._status_md.content = self.status.markdown()
+
+    def update_if_due(self) -> bool:
+        """``update()`` if a refresh period (wall clock) has passed; call it after every tick.
+
+        A simulated run ticks far faster than a browser redraws; this keeps the
+        viewer's cost to ~30 refreshes per second of wall time whatever the tick rate.
+        """
+        now = self.clock()
+        if now < self._next_refresh:
+            return False
+        # fixed rate, but no burst to catch up after a stall
+        self._next_refresh += self.refresh_period
+        if self._next_refresh <= now:
+            self._next_refresh = now + self.refresh_period
+        self.update()
+        return True
+
+    def node_names(self) -> list[str]:
+        """Every node of the scene graph (for tests and integrators)."""
+        return [] if self.scene is None else self.scene.node_names()
+
+    # -- internals ------------------------------------------------------------------
+    def _frame_types(self) -> dict[str, ObjectType]:
+        """Types whose taught frames are drawn: the task's, else every known type."""
+        names = self.task.objects.keys() if self.task is not None else self._defs.keys()
+        return {n: self._defs[n].type for n in names if n in self._defs}
+
+    def _locate(self, object_type: str) -> Matrix | None:
+        if self.memory is not None:
+            for est in self.memory.instances():
+                if est.object_type == object_type:
+                    return est.pose
+            return None
+        for obj in sorted(self.cell.world.objects.values(), key=lambda o: o.instance_id):
+            if obj.object_type == object_type:
+                return obj.pose
+        return None
+
+    def _frame_saved(self, name: str, otype: ObjectType) -> None:
+        if name in self._defs:
+            self._defs[name] = ObjectDef(otype, self._defs[name].file, self._defs[name].pointer)
+        if self.scene is not None:
+            self.scene.objects = self._frame_types()

@@ -1,0 +1,55 @@
+"""Fixtures of the viewer tests: private copies of the examples, an engine, a viewer.
+
+Every server binds 127.0.0.1 on port 0 (the OS picks a free port).
+"""
+
+from __future__ import annotations
+
+import shutil
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from pbd.bt.engine import Engine
+from pbd.cli.view import cell_urdf
+from pbd.view.frame_editor import object_defs
+from pbd.view.server import ViewerServer
+
+REPO = Path(__file__).resolve().parents[2]
+CELL = "cells/sim_panda.json"
+TASK = "wafer_tray_stacking.json"
+
+
+@pytest.fixture
+def examples(tmp_path: Path) -> Path:
+    """A private, writable copy of ``examples/`` (the frame editor writes into it)."""
+    return Path(shutil.copytree(REPO / "examples", tmp_path / "examples"))
+
+
+def make_viewer(examples: Path, engine: Engine | None = None) -> ViewerServer:
+    cell = examples / CELL
+    source = engine.cell if engine is not None else Engine.load(examples / TASK, cell).cell
+    viewer = ViewerServer(
+        source,
+        port=0,
+        objects=object_defs(cell),
+        task=engine.task if engine is not None else None,
+        urdf=cell_urdf(engine.cell_file if engine is not None else _cell_file(cell), cell.parent),
+    )
+    viewer.start()
+    return viewer
+
+
+def _cell_file(path: Path):
+    from pbd.bt.engine import load_cell
+
+    return load_cell(path)[0]
+
+
+@pytest.fixture
+def viewer(examples: Path) -> Iterator[ViewerServer]:
+    """A viewer of the panda cell with no engine (static scene, editable frames)."""
+    v = make_viewer(examples)
+    yield v
+    v.stop()

@@ -1,0 +1,84 @@
+"""``pbd view``: serves until Ctrl-C, and bad input gets one line and an exit code."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import urllib.request
+from pathlib import Path
+
+from typer.testing import CliRunner
+
+from pbd.cli import app
+
+from .conftest import CELL, REPO, TASK
+
+runner = CliRunner()
+
+
+def test_missing_cell_is_a_usage_error(tmp_path: Path) -> None:
+    result = runner.invoke(app, ["view", "--cell", str(tmp_path / "nope.json")])
+    assert result.exit_code == 2
+    assert "no such file" in result.output
+
+
+def test_invalid_cell_exits_1_with_located_errors(examples: Path) -> None:
+    cell = examples / CELL
+    data = json.loads(cell.read_text())
+    data["scene"]["instances"][0]["type"] = "no_such_type"
+    cell.write_text(json.dumps(data, indent=2))
+    result = runner.invoke(app, ["view", "--cell", str(cell)])
+    assert result.exit_code == 1
+    assert "unknown-object" in result.output
+    assert "Traceback" not in result.output
+
+
+def test_bad_port_is_a_usage_error(examples: Path) -> None:
+    result = runner.invoke(app, ["view", "--cell", str(examples / CELL), "--port", "70000"])
+    assert result.exit_code == 2
+    assert "--port" in result.output
+
+
+def test_serves_the_cell_until_interrupted(examples: Path) -> None:
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    cmd = [
+        sys.executable, "-c", "from pbd.cli import main; main()", "view",
+        "--cell", str(examples / CELL), "--task", str(examples / TASK), "--port", "0",
+    ]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=env)  # fmt: skip
+    try:
+        line = proc.stdout.readline()
+        assert line.startswith("viewer: http://127.0.0.1:"), line
+        url = line.split()[1]
+        with urllib.request.urlopen(url, timeout=10) as response:
+            assert response.status == 200
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, err
+    assert "warning" not in err  # loopback: no exposure warning
+
+
+def test_exposure_warning_only_off_loopback() -> None:
+    from pbd.cli.view import exposure_warning
+
+    assert exposure_warning("127.0.0.1") is None
+    assert exposure_warning("localhost") is None
+    message = exposure_warning("0.0.0.0")
+    assert message is not None and message.startswith("warning: binding 0.0.0.0")
+
+
+def test_exposed_host_warns_and_an_unbindable_one_is_a_usage_error(examples: Path) -> None:
+    # 192.0.2.1 (TEST-NET-1) is no address of this machine: the bind fails locally,
+    # nothing is served and no packet leaves.
+    result = runner.invoke(app, ["view", "--cell", str(examples / CELL), "--host", "192.0.2.1"])
+    assert result.exit_code == 2
+    assert "warning: binding 192.0.2.1" in result.output
+    assert "cannot serve on 192.0.2.1" in result.output

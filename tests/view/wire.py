@@ -1,0 +1,74 @@
+"""A minimal viser client speaking the browser's wire protocol (msgpack over a websocket).
+
+The browser sends exactly these messages when a person drags a gizmo or
+clicks a button; sending them from a test exercises the real server path
+(socket, decoding, dispatch, callbacks) without a browser.
+"""
+
+from __future__ import annotations
+
+import time
+
+import msgspec.msgpack
+import viser
+from websockets.sync.client import ClientConnection, connect
+
+
+class WireClient:
+    """One connected viser client."""
+
+    def __init__(self, port: int) -> None:
+        self.ws: ClientConnection = connect(
+            f"ws://127.0.0.1:{port}",
+            subprotocols=[f"viser-v{viser.__version__}"],  # type: ignore[list-item]
+            max_size=None,
+            open_timeout=10,
+        )
+        # The browser reports its camera first; viser counts a client as
+        # connected (and dispatches its GUI events) from that message on.
+        self.send(
+            "ViewerCameraMessage",
+            wxyz=[1.0, 0.0, 0.0, 0.0],
+            position=[2.0, 0.0, 1.0],
+            fov=1.3,
+            near=0.01,
+            far=100.0,
+            image_height=800,
+            image_width=1280,
+            look_at=[0.0, 0.0, 0.0],
+            up_direction=[0.0, 0.0, 1.0],
+        )
+
+    def send(self, message_type: str, **fields) -> None:
+        self.ws.send(msgspec.msgpack.encode({"type": message_type, **fields}))
+
+    def drag(self, name: str, wxyz, position) -> None:
+        """Drag a transform gizmo: start, one update, end (as the browser does)."""
+        self.send("TransformControlsDragStartMessage", name=name, owner="")
+        self.send(
+            "TransformControlsUpdateMessage",
+            name=name,
+            wxyz=list(map(float, wxyz)),
+            position=list(map(float, position)),
+            owner="",
+        )
+        self.send("TransformControlsDragEndMessage", name=name, owner="")
+
+    def click(self, uuid: str) -> None:
+        self.send("GuiUpdateMessage", uuid=uuid, updates={"value": True})
+
+    def set_value(self, uuid: str, value) -> None:
+        self.send("GuiUpdateMessage", uuid=uuid, updates={"value": value})
+
+    def close(self) -> None:
+        self.ws.close()
+
+
+def wait_for(predicate, timeout: float = 10.0) -> bool:
+    """Poll ``predicate`` until it holds or ``timeout`` seconds pass."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        time.sleep(0.01)
+    return predicate()
