@@ -22,6 +22,14 @@ def fail_usage(message: str) -> NoReturn:
     raise typer.Exit(EXIT_USAGE)
 
 
+def print_invalid(exc) -> None:
+    """Print the located errors of an :class:`~pbd.dsl.validate.InvalidFiles` on stderr."""
+    for report in exc.reports:
+        for d in report.diagnostics:
+            if d.severity == "error":
+                typer.echo(d.format_text(), err=True)
+
+
 def stdout_is_terminal() -> bool:
     """Whether live progress can be drawn (not when piped or in CI)."""
     return sys.stdout.isatty()

@@ -15,20 +15,13 @@ from pbd.bt.context import Event
 from pbd.bt.engine import Engine, RunReport
 from pbd.bt.render import render_tree
 from pbd.cell.errors import CellError
-from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage, stdout_is_terminal
+from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage, print_invalid, stdout_is_terminal
 from pbd.dsl.validate import InvalidFiles, load_task
 
 
 def _require_file(path: Path) -> None:
     if not path.is_file():
         fail_usage(f"{path}: no such file")
-
-
-def _print_invalid(exc: InvalidFiles) -> None:
-    for report in exc.reports:
-        for d in report.diagnostics:
-            if d.severity == "error":
-                typer.echo(d.format_text(), err=True)
 
 
 def write_atomic(path: Path, text: str) -> None:
@@ -99,6 +92,11 @@ def run(
         Path | None, typer.Option("--json", help="write the run report here")
     ] = None,
     yes: Annotated[bool, typer.Option("--yes", help="answer Confirm steps with yes")] = False,
+    view: Annotated[
+        bool, typer.Option("--view", help="watch it in the browser (implies --realtime)")
+    ] = False,
+    host: Annotated[str, typer.Option("--host", help="viewer bind address")] = "127.0.0.1",
+    port: Annotated[int, typer.Option("--port", help="viewer port (0: any free)")] = 8080,
 ) -> None:
     """Run a task on a cell. Exit 0 on success, 1 when the task fails or is invalid."""
     _require_file(task)
@@ -106,7 +104,7 @@ def run(
     try:
         engine = Engine.load(task, cell, realtime=realtime, auto_confirm=yes)
     except InvalidFiles as exc:
-        _print_invalid(exc)
+        print_invalid(exc)
         raise typer.Exit(EXIT_INVALID) from None
     except (ValueError, OSError, CellError) as exc:
         fail_usage(f"cannot build the cell from {cell}: {exc}")
@@ -119,14 +117,36 @@ def run(
             and typer.echo(f"operator: {e.message} (run with --yes to confirm automatically)")
         )
     )
+    viewer = None
+    if view:
+        from pbd.cli.view import start_viewer
+
+        engine.realtime = True
+        viewer = start_viewer(engine.cell, cell, engine.cell_file, host, port, task=engine.task)
+        viewer.attach_engine(engine)
+        typer.echo(f"viewer: {viewer.url}")
     try:
-        report = engine.run()
+        while not engine.finished:
+            engine.tick()
+            if viewer is not None:
+                viewer.update_if_due()
+        report = engine.report()
+        interrupted = False
     except KeyboardInterrupt:
         engine.stop()
         report = engine.report()
-    finally:
-        engine.close()
-    typer.echo(summary(report))
+        interrupted = True
+    if viewer is not None:
+        from pbd.cli.view import serve_until_interrupted
+
+        typer.echo(summary(report))
+        if not interrupted:
+            typer.echo(f"run finished; the viewer stays at {viewer.url} until Ctrl-C")
+            serve_until_interrupted(viewer)
+        viewer.stop()
+    engine.close()
+    if viewer is None:
+        typer.echo(summary(report))
     if report_path is not None:
         write_atomic(report_path, json.dumps(report.as_json(), indent=2) + "\n")
     raise typer.Exit(EXIT_OK if report.success else EXIT_INVALID)
@@ -145,7 +165,7 @@ def compile_task(
     try:
         resolved, _ = load_task(task)
     except InvalidFiles as exc:
-        _print_invalid(exc)
+        print_invalid(exc)
         raise typer.Exit(EXIT_INVALID) from None
     from pbd.bt.compiler import Compiler
 

@@ -10,7 +10,7 @@ import typer
 
 from pbd.bt.cell_factory import build_sim_cell
 from pbd.bt.engine import load_cell
-from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage
+from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage, print_invalid
 from pbd.control.robot import builtin_names, builtin_urdf_path
 from pbd.dsl.cell import CellFile
 from pbd.dsl.validate import InvalidFiles, load_task
@@ -38,13 +38,6 @@ def exposure_warning(host: str) -> str | None:
     )
 
 
-def _print_invalid(exc: InvalidFiles) -> None:
-    for report in exc.reports:
-        for d in report.diagnostics:
-            if d.severity == "error":
-                typer.echo(d.format_text(), err=True)
-
-
 def view(
     cell: Annotated[Path, typer.Option("--cell", help="cell file")],
     task: Annotated[
@@ -59,13 +52,11 @@ def view(
     for path in (cell, *((task,) if task else ())):
         if not path.is_file():
             fail_usage(f"{path}: no such file")
-    if not 0 <= port <= 65535:
-        fail_usage(f"--port {port}: expected 0 to 65535")
     try:
         cell_file, cell_objects, _ = load_cell(cell)
         resolved = load_task(task)[0] if task is not None else None
     except InvalidFiles as exc:
-        _print_invalid(exc)
+        print_invalid(exc)
         raise typer.Exit(EXIT_INVALID) from None
     objects = dict(cell_objects)
     if resolved is not None:
@@ -74,6 +65,20 @@ def view(
         sim = build_sim_cell(cell_file, objects, cell.parent)
     except (ValueError, OSError) as exc:
         fail_usage(f"cannot build the cell from {cell}: {exc}")
+    viewer = start_viewer(sim, cell, cell_file, host, port, task=resolved)
+    typer.echo(f"viewer: {viewer.url} (Ctrl-C to stop)")
+    try:
+        serve_until_interrupted(viewer)
+    finally:
+        viewer.stop()
+        sim.close()
+    raise typer.Exit(EXIT_OK)
+
+
+def start_viewer(sim, cell: Path, cell_file: CellFile, host: str, port: int, *, task=None):
+    """Start a viewer of ``sim`` (warning on stderr when not bound to loopback)."""
+    if not 0 <= port <= 65535:
+        fail_usage(f"--port {port}: expected 0 to 65535")
     warning = exposure_warning(host)
     if warning is not None:
         typer.echo(warning, err=True)
@@ -82,23 +87,24 @@ def view(
         host=host,
         port=port,
         objects=object_defs(cell),
-        task=resolved,
+        task=task,
         urdf=cell_urdf(cell_file, cell.parent),
     )
     try:
         viewer.start()
     except OSError as exc:
         fail_usage(f"cannot serve on {host}:{port}: {exc}")
-    typer.echo(f"viewer: {viewer.url} (Ctrl-C to stop)")
+    return viewer
+
+
+def serve_until_interrupted(viewer: ViewerServer) -> None:
+    """Keep the view live until Ctrl-C."""
     try:
         while True:
             time.sleep(1.0 / REFRESH_HZ)
             viewer.update()
     except KeyboardInterrupt:
         pass
-    finally:
-        viewer.stop()
-    raise typer.Exit(EXIT_OK)
 
 
 def register(app: typer.Typer) -> None:
