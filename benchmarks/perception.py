@@ -1,0 +1,401 @@
+"""Tag-pose benchmark: our pipeline vs raw pupil-apriltags vs OpenCV aruco, in one run.
+
+Rendered 640x480 and 1280x720 images of four 40 mm tags (on the top faces of boxes)
+seen from 0.2, 0.5 and 1.0 m, clean and degraded (blur, noise, low contrast). Each
+scene is a short sequence: the in-hand camera jitters by a few millimetres and
+degrees between frames, so the pipeline can track (the scene memory's last pose is
+the prior for the two-solution ambiguity), as it does on the cell.
+
+Reported per method and image size: ``ms_per_frame`` (median, detection + pose of
+all tags of a frame); per condition and distance: translation error of the tag
+centre (median, p95, mm), rotation error (median, deg), recall, the rate of
+flipped solutions (an estimate nearer the mirror IPPE solution of the true corners
+than the truth, where the two differ by more than 5°; overall and while tracking,
+i.e. from a scene's second frame on), and false ids. Also
+the corner offsets of every backend against the rendered truth (the measurement
+the detector choice rests on).
+
+Renders use a fine tag supersampling (``tag_supersample_px=1024``) so the renderer's
+own quantisation (<0.01 px) stays far below what is measured.
+
+    python benchmarks/perception.py --json        # one JSON object on stdout
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pupil_apriltags
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from pbd.geometry import axis_angle, invert, rotation_angle, transform
+from pbd.perception import (
+    AprilTagDetector,
+    CameraModel,
+    Perceiver,
+    SceneMemory,
+    SimCamera,
+    SimObject,
+    SimScene,
+    SimTable,
+    TagFace,
+    TagMount,
+    TagTable,
+)
+
+# pupil-apriltags' own Detector with only its destructor order fixed (see detector.py).
+from pbd.perception.detector import _SafeDetector as SafeDetector
+from pbd.perception.pose import square_points, tag_candidates
+from pbd.perception.refine import refine_corners
+from pbd.perception.sim_camera import tag_corners
+
+TAG = 0.04
+BOX = (0.05, 0.05, 0.03)
+TOP = transform(None, (0.0, 0.0, BOX[2]))
+IDS = (0, 1, 2, 3)
+SIZES = {"640x480": (640, 480, 60.0), "1280x720": (1280, 720, 69.4)}
+DISTANCES = (0.2, 0.5, 1.0)
+CONDITIONS = {
+    "clean": {},
+    "degraded": {"blur_sigma_px": 1.0, "noise_sigma": 3.0, "contrast": 0.5},
+}
+FLIP_MIN_GAP_DEG = 5.0
+# pupil-apriltags' tag frame is ours turned half a turn about y (its z points into the tag).
+PUPIL_TO_OURS = axis_angle([0.0, 1.0, 0.0], np.pi)
+
+
+class PbdMethod:
+    """Our pipeline: corrected pupil corners, edge refit, IPPE + priors, memory tracking."""
+
+    name = "pbd"
+
+    def __init__(self, camera: CameraModel) -> None:
+        table = TagTable([TagMount(i, TAG, f"box#{i}", "box", TOP) for i in IDS])
+        self.perceiver = Perceiver(camera, table)
+        self.memory = SceneMemory()
+
+    def reset(self) -> None:
+        self.memory = SceneMemory()
+
+    def run(self, img: np.ndarray, world_T_camera: np.ndarray, stamp: float
+            ) -> dict[int, np.ndarray]:
+        priors = {e.instance_id: e.pose for e in self.memory.instances()}
+        result = self.perceiver.perceive(img, world_T_camera, stamp, priors)
+        self.memory.update(result.observations, stamp)
+        cam_T_world = invert(world_T_camera)
+        out = {int(o.instance_id.split("#")[1]): cam_T_world @ o.pose @ TOP
+               for o in result.observations}
+        for d in result.unknown:
+            out[d.tag_id] = np.eye(4)
+        return out
+
+
+class PupilRaw:
+    """pupil-apriltags as shipped: its corners and its own pose estimate."""
+
+    name = "pupil_apriltags"
+
+    def __init__(self, camera: CameraModel) -> None:
+        self.detector = SafeDetector(families="tag36h11", quad_decimate=1.0, refine_edges=1)
+        self.params = (camera.fx, camera.fy, camera.cx, camera.cy)
+
+    def reset(self) -> None:
+        """Stateless."""
+
+    def run(self, img, world_T_camera, stamp) -> dict[int, np.ndarray]:
+        out = {}
+        for d in self.detector.detect(img, estimate_tag_pose=True, camera_params=self.params,
+                                      tag_size=TAG):
+            out[int(d.tag_id)] = transform(d.pose_R @ PUPIL_TO_OURS, np.ravel(d.pose_t))
+        return out
+
+
+class ArucoRaw:
+    """OpenCV aruco (APRILTAG dictionary) + solvePnP IPPE_SQUARE, best-reprojection pose."""
+
+    def __init__(self, camera: CameraModel, refinement: int, name: str) -> None:
+        params = cv2.aruco.DetectorParameters()
+        params.cornerRefinementMethod = refinement
+        dictionary = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36h11)
+        self.detector = cv2.aruco.ArucoDetector(dictionary, params)
+        self.camera = camera
+        self.name = name
+
+    def reset(self) -> None:
+        """Stateless."""
+
+    def run(self, img, world_T_camera, stamp) -> dict[int, np.ndarray]:
+        corners, ids, _ = self.detector.detectMarkers(img)
+        out = {}
+        if ids is None:
+            return out
+        for c, i in zip(corners, ids.ravel(), strict=True):
+            ok, rvec, tvec = cv2.solvePnP(square_points(TAG), c.reshape(4, 1, 2),
+                                          self.camera.matrix, self.camera.dist_coeffs,
+                                          flags=cv2.SOLVEPNP_IPPE_SQUARE)
+            if ok:
+                out[int(i)] = transform(cv2.Rodrigues(rvec)[0], tvec.ravel())
+        return out
+
+
+def mirror_pose(camera: CameraModel, cam_T_tag: np.ndarray) -> np.ndarray:
+    """The other IPPE solution for the tag's true (noise-free) corners: where a flip lands."""
+    corners = camera.project(square_points(TAG) @ cam_T_tag[:3, :3].T + cam_T_tag[:3, 3])
+    candidates = tag_candidates(corners, TAG, camera)
+    return max(candidates, key=lambda c: rotation_angle(c.cam_T_tag[:3, :3],
+                                                        cam_T_tag[:3, :3])).cam_T_tag
+
+
+def is_flipped(est: np.ndarray, truth: np.ndarray, mirror: np.ndarray) -> int:
+    """1 if the estimate is nearer the mirror solution than the truth (and they differ)."""
+    gap = np.degrees(rotation_angle(mirror[:3, :3], truth[:3, :3]))
+    to_truth = rotation_angle(est[:3, :3], truth[:3, :3])
+    to_mirror = rotation_angle(est[:3, :3], mirror[:3, :3])
+    return int(gap > FLIP_MIN_GAP_DEG and to_mirror < to_truth)
+
+
+def make_scene(rng: np.random.Generator, distance: float, hfov_deg: float):
+    """Four boxes in a square that fits the view, and a camera pose looking down at them."""
+    # Centres at least 70 mm apart (boxes are 50 mm), within the middle of the view.
+    spread = max(0.07, distance * np.tan(np.radians(hfov_deg) / 2.0) * 0.45)
+    objects = []
+    for k, tag_id in enumerate(IDS):
+        x = (k % 2 - 0.5) * spread + rng.uniform(-0.003, 0.003)
+        y = (k // 2 - 0.5) * max(0.07, spread * 0.75) + rng.uniform(-0.003, 0.003)
+        yaw = rng.uniform(-np.pi, np.pi)
+        objects.append(SimObject(BOX, transform(axis_angle([0, 0, 1], yaw), (x, y, 0.0)),
+                                 [TagFace(tag_id, TAG, TOP)]))
+    tilt_axis = np.array([*rng.normal(size=2), 0.0])
+    rot = (axis_angle([0, 0, 1], rng.uniform(-np.pi, np.pi))
+           @ axis_angle(tilt_axis, rng.uniform(0.0, np.radians(15))) @ axis_angle([1, 0, 0], np.pi))
+    # Aim the optical axis at the centre of the tags, ``distance`` away along it.
+    eye = np.array([0.0, 0.0, BOX[2]]) - rot[:, 2] * distance
+    return SimScene(table=SimTable(), objects=objects), transform(rot, eye)
+
+
+def jitter(rng: np.random.Generator, pose: np.ndarray) -> np.ndarray:
+    """Small in-hand camera motion between frames: ~2 mm, ~0.5°."""
+    delta = transform(axis_angle(rng.normal(size=3), np.radians(rng.uniform(0, 0.5))),
+                      rng.normal(0.0, 0.002, 3))
+    return pose @ delta
+
+
+def corner_offsets(camera: CameraModel, rng: np.random.Generator, n: int) -> dict:
+    """Mean corner offset, radial offset and rms of each backend against rendered truth."""
+    sim = SimCamera(camera, tag_supersample_px=1024)
+    backends = {
+        "pupil_apriltags_raw": SafeDetector(families="tag36h11"),
+        "aruco_no_refinement": ArucoRaw(camera, cv2.aruco.CORNER_REFINE_NONE, "").detector,
+        "aruco_apriltag_refinement": ArucoRaw(camera, cv2.aruco.CORNER_REFINE_APRILTAG,
+                                              "").detector,
+        "aruco_subpix_refinement": ArucoRaw(camera, cv2.aruco.CORNER_REFINE_SUBPIX, "").detector,
+        "pbd_corrected": AprilTagDetector(),
+        "pbd_corrected_and_refit": None,
+    }
+    errs: dict[str, list] = {k: [] for k in backends}
+    radial: dict[str, list] = {k: [] for k in backends}
+    pbd_det = AprilTagDetector()
+    for _ in range(n):
+        rot = axis_angle([0, 0, 1], rng.uniform(-np.pi, np.pi)) @ axis_angle(
+            rng.normal(size=3), rng.uniform(0.0, 0.6))
+        pose = transform(rot, [rng.uniform(-0.04, 0.04), rng.uniform(-0.04, 0.04),
+                               rng.uniform(0.2, 0.8)]) @ transform(axis_angle([1, 0, 0], np.pi))
+        tag = TagFace(3, TAG, pose)
+        img = sim.render(SimScene(tags=[tag]), np.eye(4))
+        truth = camera.project(tag_corners(tag) @ pose[:3, :3].T + pose[:3, 3])
+        found: dict[str, np.ndarray] = {}
+        d = backends["pupil_apriltags_raw"].detect(img)
+        if d:
+            found["pupil_apriltags_raw"] = np.asarray(d[0].corners)[[1, 0, 3, 2]]
+        for key in ("aruco_no_refinement", "aruco_apriltag_refinement",
+                    "aruco_subpix_refinement"):
+            c, ids, _ = backends[key].detectMarkers(img)
+            if ids is not None:
+                found[key] = c[0].reshape(4, 2).astype(float)
+        d = pbd_det.detect(img)
+        if d:
+            found["pbd_corrected"] = d[0].corners
+            found["pbd_corrected_and_refit"] = refine_corners(img, [d[0].corners], [8])[0][0]
+        centre = truth.mean(axis=0)
+        outward = (truth - centre) / np.linalg.norm(truth - centre, axis=1, keepdims=True)
+        for key, corners in found.items():
+            e = corners - truth
+            errs[key].append(e)
+            radial[key].append((e * outward).sum(axis=1))
+    out = {}
+    for key in backends:
+        e = np.concatenate(errs[key]) if errs[key] else np.zeros((0, 2))
+        r = np.concatenate(radial[key]) if radial[key] else np.zeros(0)
+        out[key] = {
+            "tags": len(errs[key]),
+            "mean_offset_px": [round(float(v), 4) for v in e.mean(axis=0)] if len(e) else None,
+            "mean_radial_px": round(float(r.mean()), 4) if len(r) else None,
+            "rms_px": round(float(np.sqrt((e**2).sum(axis=1).mean())), 4) if len(e) else None,
+        }
+    return out
+
+
+def run(frames_per_scene: int, scenes: int, seed: int) -> dict:
+    rng = np.random.default_rng(seed)
+    results: dict = {"methods": {}}
+    timing: dict = {}
+    for size_name, (w, h, hfov) in SIZES.items():
+        camera = CameraModel.ideal(w, h, np.radians(hfov))
+        methods = [PbdMethod(camera), PupilRaw(camera),
+                   ArucoRaw(camera, cv2.aruco.CORNER_REFINE_NONE, "opencv_aruco"),
+                   ArucoRaw(camera, cv2.aruco.CORNER_REFINE_APRILTAG,
+                            "opencv_aruco_apriltag_refine")]
+        for m in methods:
+            results["methods"].setdefault(m.name, {})[size_name] = {}
+            timing[(m.name, size_name)] = []
+        for cond_name, degradation in CONDITIONS.items():
+            sim = SimCamera(camera, tag_supersample_px=1024, rng=rng, **degradation)
+            for distance in DISTANCES:
+                acc = {m.name: {"t": [], "r": [], "hits": 0, "visible": 0, "flips": 0,
+                                "flips_tracking": 0, "tracking": 0, "false": 0}
+                       for m in methods}
+                for _ in range(scenes):
+                    scene, base = make_scene(rng, distance, hfov)
+                    for m in methods:
+                        m.reset()
+                    pose = base
+                    for f in range(frames_per_scene):
+                        pose = jitter(rng, base)
+                        img = sim.render(scene, pose)
+                        cam_T_world = invert(pose)
+                        truth = {o.tags[0].tag_id: cam_T_world @ o.world_T_object @ TOP
+                                 for o in scene.objects}
+                        mirrors = {i: mirror_pose(camera, t) for i, t in truth.items()}
+                        for m in methods:
+                            t0 = time.perf_counter()
+                            got = m.run(img, pose, float(f))
+                            timing[(m.name, size_name)].append(time.perf_counter() - t0)
+                            a = acc[m.name]
+                            a["false"] += sum(1 for i in got if i not in truth)
+                            for tag_id, c_T_tag in truth.items():
+                                a["visible"] += 1
+                                if tag_id not in got:
+                                    continue
+                                a["hits"] += 1
+                                est = got[tag_id]
+                                a["t"].append(np.linalg.norm(est[:3, 3] - c_T_tag[:3, 3]) * 1e3)
+                                rot = np.degrees(rotation_angle(est[:3, :3], c_T_tag[:3, :3]))
+                                a["r"].append(rot)
+                                flip = is_flipped(est, c_T_tag, mirrors[tag_id])
+                                a["flips"] += flip
+                                if f > 0:
+                                    a["tracking"] += 1
+                                    a["flips_tracking"] += flip
+                for m in methods:
+                    a = acc[m.name]
+                    t = np.array(a["t"]) if a["t"] else np.array([np.nan])
+                    r = np.array(a["r"]) if a["r"] else np.array([np.nan])
+                    results["methods"][m.name][size_name].setdefault(cond_name, {})[
+                        f"{distance:.1f}m"] = {
+                        "translation_error_mm_median": round(float(np.median(t)), 4),
+                        "translation_error_mm_p95": round(float(np.percentile(t, 95)), 4),
+                        "rotation_error_deg_median": round(float(np.median(r)), 4),
+                        "recall": round(a["hits"] / max(a["visible"], 1), 4),
+                        "flip_rate": round(a["flips"] / max(a["hits"], 1), 4),
+                        "flip_rate_tracking": round(a["flips_tracking"] / max(a["tracking"], 1),
+                                                    4),
+                        "false_ids": a["false"],
+                        "tags": a["hits"],
+                    }
+        for m in methods:
+            ts = np.array(timing[(m.name, size_name)]) * 1e3
+            entry = results["methods"][m.name][size_name]
+            entry["ms_per_frame"] = round(float(np.median(ts)), 3)
+            entry["ms_per_frame_p99"] = round(float(np.percentile(ts, 99)), 3)
+    cam = CameraModel.ideal(640, 480, np.radians(60.0))
+    results["corner_offsets_640x480"] = corner_offsets(cam, rng, 40)
+    results["sim_render_ms"] = render_times(rng)
+    return results
+
+
+def render_times(rng: np.random.Generator, n: int = 20) -> dict:
+    """Median time of one render with the sim defaults (what a sim Perceive pays)."""
+    out = {}
+    for size_name, (w, h, hfov) in SIZES.items():
+        camera = CameraModel.ideal(w, h, np.radians(hfov))
+        sim = SimCamera(camera)
+        per_distance = {}
+        for distance in DISTANCES:
+            scene, pose = make_scene(rng, distance, hfov)
+            ts = []
+            for _ in range(n):
+                t0 = time.perf_counter()
+                sim.render(scene, pose)
+                ts.append(time.perf_counter() - t0)
+            per_distance[f"{distance:.1f}m"] = round(float(np.median(ts)) * 1e3, 3)
+        out[size_name] = per_distance
+    return out
+
+
+def _false_ids(method: dict) -> int:
+    return sum(cell["false_ids"] for size in method.values() for cond in CONDITIONS
+               for cell in size[cond].values())
+
+
+def bars(results: dict) -> dict:
+    pbd = results["methods"]["pbd"]["640x480"]
+    clean = pbd["clean"]
+    worst_flip = max(s[c]["1.0m"]["flip_rate_tracking"]
+                     for s in results["methods"]["pbd"].values() for c in CONDITIONS)
+    return {
+        "ms_per_frame_640x480_le_6": bool(pbd["ms_per_frame"] <= 6.0),
+        "translation_median_0.5m_le_0.3mm": bool(
+            clean["0.5m"]["translation_error_mm_median"] <= 0.3),
+        "translation_median_1.0m_le_1mm": bool(clean["1.0m"]["translation_error_mm_median"] <= 1.0),
+        "flip_rate_tracking_1.0m_le_1pct": bool(worst_flip <= 0.01),
+        "no_false_ids_pbd": _false_ids(results["methods"]["pbd"]) == 0,
+        "false_ids_per_method": {k: _false_ids(v) for k, v in results["methods"].items()},
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--scenes", type=int, default=6, help="scenes per configuration")
+    parser.add_argument("--frames", type=int, default=5, help="frames per scene")
+    parser.add_argument("--seed", type=int, default=2026)
+    parser.add_argument("--out", type=Path,
+                        default=Path(__file__).parent / "results" / "perception.json")
+    args = parser.parse_args()
+    t0 = time.perf_counter()
+    results = run(args.frames, args.scenes, args.seed)
+    doc = {
+        "benchmark": "perception",
+        "python": platform.python_version(),
+        "opencv": cv2.__version__,
+        "pupil_apriltags": getattr(pupil_apriltags, "__version__", "unknown"),
+        "config": {"scenes": args.scenes, "frames_per_scene": args.frames, "seed": args.seed,
+                   "tag_size_m": TAG, "tags_per_frame": len(IDS),
+                   "distances_m": list(DISTANCES), "conditions": CONDITIONS,
+                   "sizes": {k: {"hfov_deg": v[2]} for k, v in SIZES.items()},
+                   "flip_min_gap_deg": FLIP_MIN_GAP_DEG},
+        **results,
+        "bars": bars(results),
+        "wall_s": round(time.perf_counter() - t0, 1),
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(doc, indent=2) + "\n")
+    if args.json:
+        print(json.dumps(doc))
+    else:
+        for name, sizes in doc["methods"].items():
+            for size, entry in sizes.items():
+                print(f"{name:30s} {size:9s} {entry['ms_per_frame']:7.2f} ms/frame")
+        print(json.dumps(doc["bars"], indent=2))
+
+
+if __name__ == "__main__":
+    main()

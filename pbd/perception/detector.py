@@ -1,0 +1,180 @@
+"""AprilTag detection backends, returning corners in one convention.
+
+Every backend returns :class:`TagDetection` corners in OpenCV pixel coordinates
+(centre of the top-left pixel at ``(0, 0)``), ordered top-left, top-right,
+bottom-right, bottom-left as the tag is read — the order of
+:func:`pbd.perception.sim_camera.tag_corners` and ``SOLVEPNP_IPPE_SQUARE``.
+
+The backend was chosen by measurement on rendered images with known corners
+(``benchmarks/perception.py``, ``corner_offsets_640x480``: 40 random poses, 0.2-0.8 m):
+
+==================================  ================  ===========  ========
+backend                             mean offset (px)  radial (px)  rms (px)
+==================================  ================  ===========  ========
+pupil-apriltags as shipped          (+0.50, +0.49)    0.00         0.71
+aruco, no refinement                (0.00, 0.00)      -0.56        0.71
+aruco, CORNER_REFINE_APRILTAG       (+0.42, +0.43)    -0.01        0.61
+aruco, CORNER_REFINE_SUBPIX         (-0.01, -0.01)    -0.20        0.35
+pupil, half pixel subtracted        (-0.01, -0.01)    0.01         0.09
+==================================  ================  ===========  ========
+
+pupil-apriltags puts pixel centres at ``(0.5, 0.5)``; subtracting that half pixel
+makes it the most accurate, so it is the default (:class:`AprilTagDetector`).
+Plain aruco corners sit half a pixel inside the true ones (its AprilTag refinement
+moves them out but inherits the AprilTag code's half-pixel offset); the aruco
+backend (:class:`ArucoTagDetector`) uses sub-pixel refinement instead.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import ClassVar, Protocol
+
+import cv2
+import numpy as np
+import pupil_apriltags
+
+from pbd.perception.sim_camera import TAG_DICTIONARIES
+
+
+@dataclass(frozen=True)
+class TagDetection:
+    """One decoded tag in one image (corners in the module's convention)."""
+
+    family: str
+    tag_id: int
+    corners: np.ndarray  # (4, 2) float64 pixels: TL, TR, BR, BL as the tag is read
+    hamming: int = 0
+    decision_margin: float = 0.0
+
+
+class TagDetector(Protocol):
+    """What ``perceive`` needs from a backend."""
+
+    def detect(self, gray: np.ndarray) -> list[TagDetection]: ...
+
+
+def as_gray(image: np.ndarray) -> np.ndarray:
+    """Contiguous 8-bit grey image (BGR is converted; other depths are refused)."""
+    img = np.asarray(image)
+    if img.ndim == 3:
+        img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+    if img.dtype != np.uint8:
+        raise ValueError(f"expected an 8-bit image, got {img.dtype}")
+    return np.ascontiguousarray(img)
+
+
+class _SafeDetector(pupil_apriltags.Detector):
+    """pupil-apriltags with its destructor's order fixed.
+
+    pupil-apriltags 1.0.4 frees the tag families before the detector, whose destroy
+    still reads them: an intermittent segfault at garbage collection or exit (known
+    upstream: pupil-labs/apriltags#46, duckietown/lib-dt-apriltags#33). The C
+    ``apriltag_detector_destroy`` clears the families first, so destroy it first.
+    """
+
+    def __del__(self) -> None:
+        ptr = getattr(self, "tag_detector_ptr", None)
+        if ptr is None:
+            return
+        self.tag_detector_ptr = None
+        self.libc.apriltag_detector_destroy.restype = None
+        self.libc.apriltag_detector_destroy(ptr)
+        for family, tf in self.tag_families.items():
+            destroy = getattr(self.libc, f"{family}_destroy")
+            destroy.restype = None
+            destroy(tf)
+
+
+class AprilTagDetector:
+    """pupil-apriltags backend with the measured half-pixel corner correction."""
+
+    #: pupil-apriltags reports corners with pixel centres at (0.5, 0.5): measured +0.50 px.
+    CORNER_OFFSET_PX = 0.5
+    # pupil's corner order is (TR, TL, BL, BR) as the tag is read: reorder to TL, TR, BR, BL.
+    _ORDER = (1, 0, 3, 2)
+
+    def __init__(
+        self,
+        families: Sequence[str] = ("tag36h11",),
+        *,
+        nthreads: int = 1,
+        quad_decimate: float = 1.0,
+        quad_sigma: float = 0.0,
+        decode_sharpening: float = 0.25,
+        max_hamming: int = 1,
+        min_decision_margin: float = 15.0,
+    ) -> None:
+        unknown = set(families) - set(TAG_DICTIONARIES)
+        if unknown:
+            raise ValueError(f"unknown tag families {sorted(unknown)}")
+        if quad_decimate != 1.5 and (quad_decimate < 1.0 or quad_decimate != int(quad_decimate)):
+            # Measured: the AprilTag library finds nothing at e.g. 1.25 (only 1.5 is special).
+            raise ValueError(f"quad_decimate must be 1.5 or a whole number >= 1, got "
+                             f"{quad_decimate}")
+        self.max_hamming = max_hamming
+        self.min_decision_margin = min_decision_margin
+        self._detector = _SafeDetector(
+            families=" ".join(families),
+            nthreads=nthreads,
+            quad_decimate=quad_decimate,
+            quad_sigma=quad_sigma,
+            refine_edges=1,
+            decode_sharpening=decode_sharpening,
+        )
+
+    def detect(self, gray: np.ndarray) -> list[TagDetection]:
+        out = []
+        for d in self._detector.detect(as_gray(gray)):
+            if d.hamming > self.max_hamming or d.decision_margin < self.min_decision_margin:
+                continue
+            family = d.tag_family.decode() if isinstance(d.tag_family, bytes) else d.tag_family
+            corners = np.asarray(d.corners, dtype=float)[list(self._ORDER)] - self.CORNER_OFFSET_PX
+            out.append(TagDetection(family, int(d.tag_id), corners, int(d.hamming),
+                                    float(d.decision_margin)))
+        return out
+
+
+class ArucoTagDetector:
+    """OpenCV aruco backend for AprilTag dictionaries (sub-pixel refinement by default)."""
+
+    _REFINEMENT: ClassVar[dict[str, int]] = {
+        "none": cv2.aruco.CORNER_REFINE_NONE,
+        "subpix": cv2.aruco.CORNER_REFINE_SUBPIX,
+        "apriltag": cv2.aruco.CORNER_REFINE_APRILTAG,
+    }
+
+    def __init__(self, families: Sequence[str] = ("tag36h11",), *,
+                 refinement: str = "subpix") -> None:
+        if refinement not in self._REFINEMENT:
+            raise ValueError(f"refinement must be one of {sorted(self._REFINEMENT)}")
+        params = cv2.aruco.DetectorParameters()
+        params.cornerRefinementMethod = self._REFINEMENT[refinement]
+        self._detectors = []
+        for family in families:
+            if family not in TAG_DICTIONARIES:
+                raise ValueError(f"unknown tag family {family!r}")
+            dictionary = cv2.aruco.getPredefinedDictionary(TAG_DICTIONARIES[family][0])
+            self._detectors.append((family, cv2.aruco.ArucoDetector(dictionary, params)))
+
+    def detect(self, gray: np.ndarray) -> list[TagDetection]:
+        img = as_gray(gray)
+        out = []
+        for family, detector in self._detectors:
+            corners, ids, _ = detector.detectMarkers(img)
+            if ids is None:
+                continue
+            for c, i in zip(corners, ids.reshape(-1), strict=True):
+                out.append(TagDetection(family, int(i), np.asarray(c, dtype=float).reshape(4, 2)))
+        return out
+
+
+def make_detector(backend: str = "apriltag", families: Sequence[str] = ("tag36h11",),
+                  **options: object) -> TagDetector:
+    """Detector by name: ``"apriltag"`` (pupil-apriltags, default) or ``"aruco"``."""
+    if backend == "apriltag":
+        return AprilTagDetector(families, **options)  # type: ignore[arg-type]
+    if backend == "aruco":
+        return ArucoTagDetector(families, **options)  # type: ignore[arg-type]
+    raise ValueError(f"unknown detector backend {backend!r} (apriltag, aruco)")

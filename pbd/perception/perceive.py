@@ -1,0 +1,329 @@
+"""One perception cycle: image → tag detections → tag poses → object observations.
+
+This is the single entry point the engine's Perceive primitive and the
+``pbd perceive`` command call. It takes everything as arguments (camera model,
+camera pose, the tag → object table, optional pose priors) and returns plain data,
+so it runs the same on the simulated and the real cell.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections import Counter
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from pbd.geometry import Matrix, invert, matrix_to_quat
+from pbd.perception.camera import CameraModel
+from pbd.perception.detector import AprilTagDetector, TagDetection, TagDetector, as_gray
+from pbd.perception.pose import (
+    PoseCandidate,
+    choose_candidate,
+    refine_object_pose,
+    square_points,
+    tag_candidates,
+)
+from pbd.perception.refine import REFUSED, refine_corners
+from pbd.perception.scene_memory import ObjectEstimate, ObjectObservation
+from pbd.perception.sim_camera import TAG_DICTIONARIES
+
+WORLD_UP = np.array([0.0, 0.0, 1.0])
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class TagMount:
+    """Where one tag sits on one object instance.
+
+    ``upright`` says the object stands on the table (its z axis is world up), which
+    fixes the angle between the tag normal and world up and so helps the ambiguity.
+    """
+
+    tag_id: int
+    size_m: float
+    instance_id: str
+    object_type: str
+    object_T_tag: np.ndarray = field(default_factory=lambda: np.eye(4))
+    family: str = "tag36h11"
+    upright: bool = True
+
+
+class TagTable:
+    """The tag → object table: which decoded tag belongs to which instance, and where."""
+
+    def __init__(self, mounts: Iterable[TagMount]) -> None:
+        self._mounts: dict[tuple[str, int], TagMount] = {}
+        for m in mounts:
+            key = (m.family, m.tag_id)
+            if key in self._mounts:
+                raise ValueError(f"tag {m.family}:{m.tag_id} is mounted twice "
+                                 f"({self._mounts[key].instance_id}, {m.instance_id})")
+            if m.size_m <= 0.0:
+                raise ValueError(f"tag {m.family}:{m.tag_id} has a non-positive size")
+            self._mounts[key] = m
+
+    def get(self, family: str, tag_id: int) -> TagMount | None:
+        return self._mounts.get((family, tag_id))
+
+    def for_instance(self, instance_id: str) -> list[TagMount]:
+        return [m for m in self._mounts.values() if m.instance_id == instance_id]
+
+    @property
+    def families(self) -> tuple[str, ...]:
+        return tuple(sorted({f for f, _ in self._mounts}))
+
+    def __iter__(self) -> Iterator[TagMount]:
+        return iter(self._mounts.values())
+
+    def __len__(self) -> int:
+        return len(self._mounts)
+
+
+@dataclass(frozen=True)
+class TagPose:
+    """The pose chosen for one detected tag, with both IPPE candidates kept."""
+
+    detection: TagDetection
+    mount: TagMount
+    cam_T_tag: Matrix
+    rms_px: float
+    candidates: tuple[PoseCandidate, ...]
+    chosen: int
+    margin: float  # cost gap to the rejected candidate: small means ambiguous
+
+
+@dataclass(frozen=True)
+class PerceptionResult:
+    """Everything one image yielded: raw detections, tag poses, object observations."""
+
+    detections: list[TagDetection]
+    tags: list[TagPose]
+    observations: list[ObjectObservation]
+    unknown: list[TagDetection]  # decoded tags that are not in the tag table
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form (poses as position + quaternion ``x, y, z, w``)."""
+        return {
+            "detections": [
+                {"family": d.family, "tag_id": d.tag_id, "corners_px": d.corners.round(3).tolist(),
+                 "hamming": d.hamming, "decision_margin": round(d.decision_margin, 2)}
+                for d in self.detections
+            ],
+            "tags": [
+                {"family": t.detection.family, "tag_id": t.detection.tag_id,
+                 "instance_id": t.mount.instance_id,
+                 "camera_T_tag": pose_to_dict(t.cam_T_tag), "rms_px": round(t.rms_px, 4),
+                 "ambiguity_margin": round(min(t.margin, 1e6), 3)}
+                for t in self.tags
+            ],
+            "objects": [
+                {"instance_id": o.instance_id, "object_type": o.object_type,
+                 "world_T_object": pose_to_dict(o.pose), "tag_ids": list(o.tag_ids),
+                 "reprojection_error_px": round(o.reprojection_error_px, 4), "stamp": o.stamp}
+                for o in self.observations
+            ],
+            "unknown_tags": [{"family": d.family, "tag_id": d.tag_id} for d in self.unknown],
+        }
+
+
+def pose_to_dict(pose: Matrix) -> dict[str, dict[str, float]]:
+    """Pose as ``{"position": {x,y,z}, "orientation": {x,y,z,w}}`` (metres)."""
+    q = matrix_to_quat(pose[:3, :3])
+    p = pose[:3, 3]
+    return {
+        "position": {"x": round(float(p[0]), 6), "y": round(float(p[1]), 6),
+                     "z": round(float(p[2]), 6)},
+        "orientation": {k: round(v, 8) for k, v in zip("xyzw", q, strict=True)},
+    }
+
+
+class Perceiver:
+    """A camera, a tag table and a detector, ready to turn images into observations.
+
+    The default detector is pupil-apriltags at ``quad_decimate=1.5, quad_sigma=0.8``:
+    measured on the benchmark's renders, decimation halves the quad search at full
+    recall on clean images to 1 m, and the light blur keeps noisy images as fast as clean ones
+    (unblurred, noise makes the quad search 5-10x slower). Neither costs accuracy:
+    ``refine`` refits every detected tag's edges on the full-resolution pixels
+    (:mod:`.refine`). What the fast pass can miss (small, blurred, low-contrast
+    tags) is searched again when a prior predicts it: ``redetect`` runs the
+    full-resolution, unblurred ``roi_detector`` on a window around each predicted
+    tag that was not found — cheap, because the window is small.
+    """
+
+    def __init__(self, camera: CameraModel, tag_table: TagTable,
+                 detector: TagDetector | None = None, *, refine: bool = True,
+                 redetect: bool = True, roi_detector: TagDetector | None = None,
+                 world_up: Sequence[float] = WORLD_UP) -> None:
+        self.camera = camera
+        self.tag_table = tag_table
+        families = tag_table.families or ("tag36h11",)
+        self.detector = detector if detector is not None else AprilTagDetector(
+            families, quad_decimate=1.5, quad_sigma=0.8)
+        self.roi_detector = roi_detector if roi_detector is not None else AprilTagDetector(
+            families)
+        self.refine = refine
+        self.redetect = redetect
+        self.world_up = np.asarray(world_up, dtype=float) / np.linalg.norm(world_up)
+
+    def perceive(self, image: np.ndarray, world_T_camera: np.ndarray, stamp: float = 0.0,
+                 priors: Mapping[str, np.ndarray] | None = None) -> PerceptionResult:
+        """Detect, solve and fuse; ``priors`` maps instance id → last known world pose."""
+        image = as_gray(image)
+        world_T_camera = np.asarray(world_T_camera, dtype=float)
+        cam_T_world = invert(world_T_camera)
+        up_cam = cam_T_world[:3, :3] @ self.world_up
+        detections = self.detector.detect(image)
+        if self.redetect and priors:
+            detections += self._redetect(image, cam_T_world, priors, detections)
+        if self.refine and detections:
+            detections = self._refine(image, detections)
+        tags: list[TagPose] = []
+        unknown: list[TagDetection] = []
+        by_instance: dict[str, list[TagPose]] = {}
+        counts = Counter((d.family, d.tag_id) for d in detections)
+        for det in detections:
+            mount = self.tag_table.get(det.family, det.tag_id)
+            if mount is None:
+                unknown.append(det)
+                continue
+            if counts[(det.family, det.tag_id)] > 1:
+                log.warning("tag %s:%d seen %d times in one image: ignored (which one is %s?)",
+                            det.family, det.tag_id, counts[(det.family, det.tag_id)],
+                            mount.instance_id)
+                continue
+            candidates = tag_candidates(det.corners, mount.size_m, self.camera)
+            prior = None
+            if priors is not None and mount.instance_id in priors:
+                prior = cam_T_world @ np.asarray(priors[mount.instance_id]) @ mount.object_T_tag
+            chosen, margin = choose_candidate(
+                candidates,
+                prior_cam_T_tag=prior,
+                up_cam=up_cam if mount.upright else None,
+                expected_up_cos=float(mount.object_T_tag[2, 2]) if mount.upright else None,
+            )
+            tp = TagPose(det, mount, candidates[chosen].cam_T_tag, candidates[chosen].rms_px,
+                         tuple(candidates), chosen, margin)
+            tags.append(tp)
+            by_instance.setdefault(mount.instance_id, []).append(tp)
+        observations = [self._fuse(tps, world_T_camera, up_cam, stamp)
+                        for tps in by_instance.values()]
+        return PerceptionResult(detections, tags, observations, unknown)
+
+    def _refine(self, image: np.ndarray, detections: list[TagDetection]) -> list[TagDetection]:
+        """Refit every tag's edges; a quad its own pixels refuse is detected again at full
+        resolution around where it was, and dropped if the pixels refuse that one too."""
+        refined, status = _refit(image, detections)
+        out = []
+        for det, corners, st in zip(detections, refined, status, strict=True):
+            if st != REFUSED:
+                out.append(replace(det, corners=corners))
+                continue
+            again = self._search(image, det.corners, det.family, det.tag_id)
+            if again is not None:
+                [corners2], [st2] = _refit(image, [again])
+                if st2 != REFUSED:
+                    out.append(replace(again, corners=corners2))
+                    continue
+            log.debug("tag %s:%d dropped: its corners disagree with its edges",
+                      det.family, det.tag_id)
+        return out
+
+    def _search(self, image: np.ndarray, corners: np.ndarray, family: str, tag_id: int
+                ) -> TagDetection | None:
+        """Run the ROI detector in a window of three tag widths around ``corners``."""
+        h, w = image.shape[:2]
+        span = float(np.ptp(corners, axis=0).max())
+        lo = np.floor(corners.min(axis=0) - span).astype(int)
+        hi = np.ceil(corners.max(axis=0) + span).astype(int)
+        x0, y0 = max(lo[0], 0), max(lo[1], 0)
+        x1, y1 = min(hi[0], w), min(hi[1], h)
+        if span < 8.0 or x1 - x0 < 16 or y1 - y0 < 16:
+            return None
+        for d in self.roi_detector.detect(image[y0:y1, x0:x1]):
+            if (d.family, d.tag_id) == (family, tag_id):
+                return replace(d, corners=d.corners + np.array([x0, y0], float))
+        return None
+
+    def _redetect(self, image: np.ndarray, cam_T_world: Matrix,
+                  priors: Mapping[str, np.ndarray], found: list[TagDetection]
+                  ) -> list[TagDetection]:
+        """Search windows around tags the priors put in view but the fast pass missed."""
+        have = {(d.family, d.tag_id) for d in found}
+        out = []
+        for mount in self.tag_table:
+            if (mount.family, mount.tag_id) in have or mount.instance_id not in priors:
+                continue
+            cam_T_tag = cam_T_world @ np.asarray(priors[mount.instance_id]) @ mount.object_T_tag
+            pts = square_points(mount.size_m) @ cam_T_tag[:3, :3].T + cam_T_tag[:3, 3]
+            if np.any(pts[:, 2] <= 0.01) or cam_T_tag[:3, 2] @ cam_T_tag[:3, 3] >= 0.0:
+                continue
+            found_again = self._search(image, self.camera.project(pts), mount.family,
+                                       mount.tag_id)
+            if found_again is not None:
+                out.append(found_again)
+                have.add((mount.family, mount.tag_id))
+        return out
+
+    def _fuse(self, tps: list[TagPose], world_T_camera: Matrix, up_cam: np.ndarray,
+              stamp: float) -> ObjectObservation:
+        seed = max(tps, key=lambda t: t.margin)
+        cam_T_object = seed.cam_T_tag @ invert(seed.mount.object_T_tag)
+        obj_pts, img_pts = [], []
+        for t in tps:
+            pts = square_points(t.mount.size_m)
+            obj_pts.append(pts @ t.mount.object_T_tag[:3, :3].T + t.mount.object_T_tag[:3, 3])
+            img_pts.append(t.detection.corners)
+        upright = all(t.mount.upright for t in tps)
+        cam_T_object, rms = refine_object_pose(cam_T_object, np.vstack(obj_pts),
+                                               np.vstack(img_pts), self.camera,
+                                               up_cam=up_cam if upright else None)
+        return ObjectObservation(
+            instance_id=seed.mount.instance_id,
+            object_type=seed.mount.object_type,
+            pose=world_T_camera @ cam_T_object,
+            stamp=stamp,
+            tag_ids=tuple(sorted(t.detection.tag_id for t in tps)),
+            reprojection_error_px=rms,
+        )
+
+
+def _refit(image: np.ndarray, detections: Sequence[TagDetection]
+           ) -> tuple[list[np.ndarray], list[str]]:
+    cells = [TAG_DICTIONARIES[d.family][1] + 2 for d in detections]
+    return refine_corners(image, [d.corners for d in detections], cells)
+
+
+def perceive(image: np.ndarray, camera: CameraModel, world_T_camera: np.ndarray,
+             tag_table: TagTable, *, stamp: float = 0.0,
+             priors: Mapping[str, np.ndarray] | None = None,
+             detector: TagDetector | None = None) -> PerceptionResult:
+    """One-shot convenience over :class:`Perceiver` (builds a detector if none is given)."""
+    return Perceiver(camera, tag_table, detector).perceive(image, world_T_camera, stamp, priors)
+
+
+def expected_visible(camera: CameraModel, world_T_camera: np.ndarray, tag_table: TagTable,
+                     estimates: Iterable[ObjectEstimate], *, min_tag_px: float = 12.0,
+                     margin_px: float = 4.0) -> list[str]:
+    """Instances whose last known pose puts a tag, facing the camera and large enough to
+    decode, inside the image: what ``SceneMemory.mark_not_seen`` should hear about when
+    they were not detected."""
+    cam_T_world = invert(np.asarray(world_T_camera, dtype=float))
+    out = []
+    for est in estimates:
+        if est.held:
+            continue
+        for mount in tag_table.for_instance(est.instance_id):
+            cam_T_tag = cam_T_world @ est.pose @ mount.object_T_tag
+            centre = cam_T_tag[:3, 3]
+            if centre[2] <= 0.0 or cam_T_tag[:3, 2] @ centre >= 0.0:
+                continue
+            apparent_px = camera.fx * mount.size_m * abs(cam_T_tag[:3, 2] @ centre) / (
+                np.linalg.norm(centre) * centre[2])
+            if apparent_px >= min_tag_px and camera.sees(centre, margin_px + apparent_px / 2):
+                out.append(est.instance_id)
+                break
+    return out
