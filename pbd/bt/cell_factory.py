@@ -5,13 +5,14 @@ from __future__ import annotations
 from pathlib import Path
 
 from pbd.cell.arm import SimArm
+from pbd.cell.camera import RenderedCamera
 from pbd.cell.gripper import SimGripper
-from pbd.cell.observe import GroundTruthObserver, PinholeView
 from pbd.cell.robots import load_robot
 from pbd.cell.sim import CameraMount, SimCell
 from pbd.cell.world import SimObject, SimWorld, Table, TagFaceSpec
 from pbd.dsl.cell import CellFile
 from pbd.dsl.objects import ObjectType
+from pbd.perception.camera import CameraModel
 
 
 def sim_object(instance_id: str, otype: ObjectType, tag_id: int, pose) -> SimObject:
@@ -51,12 +52,12 @@ def build_sim_cell(cell: CellFile, objects: dict[str, ObjectType], base_dir: Pat
         max_force=g.max_force,
     )
     c = cell.camera
-    view = PinholeView(c.width, c.height, c.fx, c.fy, c.cx, c.cy)
-    observer = GroundTruthObserver(
+    model = CameraModel(c.width, c.height, c.fx, c.fy, c.cx, c.cy, tuple(c.distortion))
+    camera = RenderedCamera(
         world,
-        view,
-        noise_m=cell.sim.perception_noise_m,
-        noise_rad=cell.sim.perception_noise_rad,
+        model,
+        noise_sigma=cell.sim.image_noise,
+        blur_sigma_px=cell.sim.image_blur_px,
         seed=cell.sim.seed,
     )
     mount = CameraMount(robot.flange_frame, c.mount.matrix())
@@ -65,7 +66,7 @@ def build_sim_cell(cell: CellFile, objects: dict[str, ObjectType], base_dir: Pat
         gripper,
         world,
         mount,
-        observer,
+        camera,
         control_rate_hz=cell.sim.control_rate_hz,
         seed=cell.sim.seed,
     )

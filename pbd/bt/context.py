@@ -15,7 +15,7 @@ import numpy as np
 
 from pbd.cell.sim import SimCell
 from pbd.dsl.objects import ObjectType
-from pbd.perception.scene_memory import ObjectEstimate, SceneMemory
+from pbd.perception.scene_memory import ObjectEstimate, ObjectObservation, SceneMemory
 
 EventKind = Literal[
     "run_started", "step_started", "step_succeeded", "step_failed", "step_retried",
@@ -80,6 +80,23 @@ class RunContext:
     def emit(self, kind: EventKind, pointer: str = "", label: str = "", message: str = "",
              **data: Any) -> None:  # fmt: skip
         self._emit(Event(kind, self.now(), pointer, label, message, data))
+
+    def look(self) -> list[ObjectObservation]:
+        """One camera frame into the scene memory.
+
+        The memory's own estimates are the detector's priors (they resolve the
+        pose ambiguity and guide re-detection); instances it expected in view
+        but did not find lose confidence.
+        """
+        estimates = [e for e in self.memory.instances() if not e.held]
+        observations = self.cell.observe({e.instance_id: e.pose for e in estimates})
+        now = self.now()
+        self.memory.update(observations, now)
+        seen = {o.instance_id for o in observations}
+        missed = [i for i in self.cell.expected_in_view(estimates) if i not in seen]
+        if missed:
+            self.memory.mark_not_seen(missed, now)
+        return observations
 
     # -- references ---------------------------------------------------------------
     def resolve(self, ref: str) -> tuple[str, str | None]:

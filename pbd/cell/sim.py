@@ -7,18 +7,18 @@ engine slows it to wall time with ``--realtime``).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
 from pbd.cell.arm import SimArm
+from pbd.cell.camera import RenderedCamera
 from pbd.cell.gripper import SimGripper
-from pbd.cell.observe import GroundTruthObserver
 from pbd.cell.tactile import SimTactile
 from pbd.cell.world import Release, SimWorld
 from pbd.geometry import Matrix
-from pbd.perception.scene_memory import ObjectObservation
+from pbd.perception.scene_memory import ObjectEstimate, ObjectObservation
 
 
 @dataclass(frozen=True)
@@ -38,7 +38,7 @@ class SimCell:
         gripper: SimGripper,
         world: SimWorld,
         camera_mount: CameraMount,
-        observer: GroundTruthObserver,
+        camera: RenderedCamera,
         *,
         control_rate_hz: float = 500.0,
         seed: int = 0,
@@ -47,7 +47,7 @@ class SimCell:
         self.gripper = gripper
         self.world = world
         self.camera_mount = camera_mount
-        self.observer = observer
+        self.camera = camera
         self.control_dt = 1.0 / control_rate_hz
         self.time = 0.0
         self.releases: list[Release] = []
@@ -65,9 +65,13 @@ class SimCell:
         """world_T_camera (optical frame)."""
         return self.arm.frame_pose(self.camera_mount.frame) @ self.camera_mount.frame_T_camera
 
-    def observe(self) -> list[ObjectObservation]:
-        """What the camera sees now, in the world frame."""
-        return self.observer.observe(self.camera_pose(), self.time)
+    def observe(self, priors: Mapping[str, Matrix] | None = None) -> list[ObjectObservation]:
+        """What the camera sees now (rendered pixels through the tag detector), in world."""
+        return self.camera.observe(self.camera_pose(), self.time, priors)
+
+    def expected_in_view(self, estimates: list[ObjectEstimate]) -> list[str]:
+        """Instances the camera should see now if they are where the estimates say."""
+        return self.camera.expected_in_view(self.camera_pose(), estimates)
 
     def limit_pressure(self, max_pa: float | None) -> None:
         """Watch the tactile stream; stop squeezing in the step the pressure exceeds ``max_pa``.

@@ -11,6 +11,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import typer
 
 from pbd.cli import devices as _devices
+from pbd.cli import perceive as _perceive
 from pbd.cli import run as _run
 from pbd.cli import validate as _validate
 from pbd.cli import view as _view
@@ -26,6 +27,7 @@ app = typer.Typer(
 _validate.register(app)
 _run.register(app)
 _devices.register(app)
+_perceive.register(app)
 _view.register(app)
 
 

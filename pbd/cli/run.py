@@ -108,8 +108,8 @@ def run(
         raise typer.Exit(EXIT_INVALID) from None
     except (ValueError, OSError, CellError) as exc:
         fail_usage(f"cannot build the cell from {cell}: {exc}")
-    view = LiveView(len(engine.compiler.primitives), stdout_is_terminal())
-    engine.subscribe(view)
+    live = LiveView(len(engine.compiler.primitives), stdout_is_terminal())
+    engine.subscribe(live)
     engine.subscribe(
         lambda e: (
             e.kind == "operator"

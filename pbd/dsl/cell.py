@@ -88,11 +88,11 @@ class SimSpec(Strict):
 
     control_rate_hz: float = Field(500.0, gt=0, description="control steps per simulated second")
     tick_rate_hz: float = Field(50.0, gt=0, description="behaviour tree ticks per second")
-    perception_noise_m: float = Field(
-        0.0002, ge=0, description="std of position noise of simulated detections, m"
+    image_noise: float = Field(
+        2.0, ge=0, description="std of the simulated camera's pixel noise, grey levels"
     )
-    perception_noise_rad: float = Field(
-        0.002, ge=0, description="std of orientation noise of simulated detections, rad"
+    image_blur_px: float = Field(
+        0.0, ge=0, description="Gaussian blur of the simulated camera's images, pixels"
     )
     seed: int = Field(0, description="random seed of the simulation")
 

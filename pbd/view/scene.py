@@ -183,7 +183,7 @@ class CellScene:
         self._build_robot()
         self._tcp = scene.add_frame("/tcp", axes_length=0.08, axes_radius=0.004)
         self._camera = scene.add_frame("/camera", axes_length=0.05, axes_radius=0.003)
-        view = self.cell.observer.view
+        view = self.cell.camera.camera
         scene.add_camera_frustum(
             "/camera/frustum",
             fov=2.0 * math.atan(view.height / (2.0 * view.fy)),

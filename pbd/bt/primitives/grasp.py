@@ -1,8 +1,12 @@
-"""Grasp: pre-grasp at the perceived object, approach, close, verify, retreat.
+"""Grasp: pre-grasp at the perceived object, look, approach, close, verify, retreat.
 
 Targets come from the object's pose in the scene memory when the step
 starts, composed with the taught ``object_T_tcp`` frames: the taught grasp
-holds wherever the object is. Closure is verified on contact pressure: it
+holds wherever the object is. An object out of view is approached at its
+last known pose (object permanence); at the pre-grasp the camera looks
+again: a refreshed pose updates the targets (a large move sends the arm to
+the new pre-grasp first), and an object missing from where the memory puts
+it fails the step clearly. Closure is verified on contact pressure: it
 must stay within the taught range for the settle time; above the maximum the
 gripper opens at once (a fragile part is protected), below the minimum at
 full force the closure is unstable, and closing without contact is a miss.
@@ -10,6 +14,7 @@ full force the closure is unstable, and closing without contact is a miss.
 
 from __future__ import annotations
 
+import numpy as np
 from py_trees.common import Status
 
 from pbd import geometry
@@ -19,6 +24,10 @@ from pbd.dsl.steps import Grasp
 
 APPROACH_SPEED = 0.3
 """Fraction of the maximum TCP speed for the last centimetres to the object."""
+MAX_LOOKS = 5
+"""Frames the pre-grasp look takes at most to settle a disagreement with the memory."""
+REPLAN_DISTANCE = 0.01
+"""An object found this far (m) from where it was believed: go to its new pre-grasp first."""
 
 
 class GraspBehaviour(Primitive):
@@ -41,10 +50,11 @@ class GraspBehaviour(Primitive):
         instance = estimate.instance_id
         self.instance = instance
         gripper = ctx.cell.gripper
-        world_T_obj = estimate.pose
-        pre, at, post = (
-            world_T_obj @ p.matrix() for p in (params.pre_grasp, params.grasp, params.post_grasp)
-        )
+        taught = [p.matrix() for p in (params.pre_grasp, params.grasp, params.post_grasp)]
+        target = {"object": estimate.pose}
+
+        def tcp(index: int) -> np.ndarray:
+            return target["object"] @ taught[index]
         # the gripper clamps a command above its maximum: "full force" is what it can give
         force = min(self.step.force or params.gripper.force, gripper.max_force)
         pressure = params.pressure
@@ -52,7 +62,7 @@ class GraspBehaviour(Primitive):
 
         def open_and_go() -> None:
             gripper.move(params.gripper.opening_width)
-            ctx.cell.arm.set_goal(PoseGoal(pre))
+            ctx.cell.arm.set_goal(PoseGoal(tcp(0)))
 
         def opened_and_arrived() -> bool:
             return ctx.cell.arm.progress().arrived and not gripper.status().moving
@@ -96,8 +106,8 @@ class GraspBehaviour(Primitive):
                 state["stable_since"] = now
             if now - state["stable_since"] >= params.settle_time:
                 ctx.cell.limit_pressure(None)
-                tcp = ctx.cell.arm.tcp_pose()
-                ctx.memory.attach(instance, geometry.invert(tcp) @ world_T_obj)
+                tcp_now = ctx.cell.arm.tcp_pose()
+                ctx.memory.attach(instance, geometry.invert(tcp_now) @ target["object"])
                 return True
             return False
 
@@ -106,14 +116,49 @@ class GraspBehaviour(Primitive):
                 raise StepFailure(f"{instance} slipped out of the gripper while retreating")
             return ctx.cell.arm.progress().arrived
 
+        look = {"replanned": False, "tries": 0}
+
+        def refreshed() -> bool:
+            """Look from the pre-grasp: the object's pose is updated, or it is not there."""
+            if look["replanned"]:
+                return ctx.cell.arm.progress().arrived
+            last = ctx.memory.get(instance)
+            seen = {o.instance_id: o for o in ctx.look()}.get(instance)
+            now_est = ctx.memory.get(instance)
+            if seen is not None and now_est is not None:
+                if not np.allclose(seen.pose, now_est.pose, atol=1e-9):
+                    # The memory holds a jump back until it is confirmed: look again.
+                    look["tries"] += 1
+                    if look["tries"] < MAX_LOOKS:
+                        return False
+                    raise StepFailure(
+                        f"{instance}: {MAX_LOOKS} detections disagree with the scene memory"
+                    )
+                moved = float(np.linalg.norm(now_est.pose[:3, 3] - target["object"][:3, 3]))
+                target["object"] = now_est.pose
+                if moved > REPLAN_DISTANCE:
+                    look["replanned"] = True
+                    ctx.cell.arm.set_goal(PoseGoal(tcp(0)))
+                    return False
+                return True
+            if instance in ctx.cell.expected_in_view([last]):
+                p = last.pose[:3, 3]
+                raise StepFailure(
+                    f"{instance} is not where it was last seen: looked at its last known pose "
+                    f"({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}) m, seen {last.age(ctx.now()):.1f} s "
+                    "ago, and did not find it"
+                )
+            return True  # not in view from here: trust the last known pose (permanence)
+
         return [
             Phase("opening and moving to pre-grasp", open_and_go, opened_and_arrived),
-            self.motion("approaching", lambda: PoseGoal(at, speed=APPROACH_SPEED)),
+            Phase("looking from pre-grasp", lambda: None, refreshed),
+            self.motion("approaching", lambda: PoseGoal(tcp(1), speed=APPROACH_SPEED)),
             Phase("closing", close, closed),
             Phase("verifying closure", lambda: None, stable),
             Phase(
                 "retreating to post-grasp",
-                lambda: ctx.cell.arm.set_goal(PoseGoal(post)),
+                lambda: ctx.cell.arm.set_goal(PoseGoal(tcp(2))),
                 still_holding,
             ),
         ]

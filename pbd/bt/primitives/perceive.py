@@ -41,7 +41,7 @@ class PerceiveBehaviour(Primitive):
         seen_since = ctx.now()
 
         def look() -> bool:
-            ctx.memory.update(ctx.cell.observe(), ctx.now())
+            ctx.look()
             refs = self.refs()
             hits = [self.found(r, seen_since) for r in refs]
             done = {"all": all(hits), "any": any(hits), "none": False}[step.require]

@@ -137,9 +137,8 @@ class PlaceBehaviour(Primitive):
             raise StepFailure(
                 f"{instance} fell when released ({release.drop_m * 1000:.0f} mm drop)"
             )
-        ctx.memory.update(ctx.cell.observe(), ctx.now())
-        seen = ctx.memory.get(instance)
-        if seen is not None and not seen.held:
+        seen = {o.instance_id: o for o in ctx.look()}.get(instance)
+        if seen is not None:  # the detection itself, not the memory's (outlier-guarded) belief
             off = float(np.linalg.norm(seen.pose[:3, 3] - intended[:3, 3]))
             if off > tolerance + REST_CHECK_MARGIN:
                 raise StepFailure(
