@@ -20,7 +20,9 @@ def _objects(output: str) -> dict[str, dict]:
 
 def test_simulated_frame_and_the_same_frame_from_a_file_agree(tmp_path: Path) -> None:
     frame = tmp_path / "frame.png"
-    sim = runner.invoke(app, ["perceive", "--cell", str(CELL), "--json", "--save-image", str(frame)])
+    sim = runner.invoke(
+        app, ["perceive", "--cell", str(CELL), "--json", "--save-image", str(frame)]
+    )
     assert sim.exit_code == 0, sim.output
     found = _objects(sim.output)
     assert {"wafer_tray#1", "wafer_tray#2"} <= set(found)

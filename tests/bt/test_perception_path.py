@@ -19,7 +19,9 @@ from .helpers import PANDA_CELL, STACKING, TENDING
 def _run_until(engine: Engine, pointer: str, kind: str = "step_started") -> None:
     """Tick until the step at ``pointer`` emits ``kind``."""
     hit: list[bool] = []
-    engine.subscribe(lambda e: hit.append(True) if e.kind == kind and e.pointer == pointer else None)
+    engine.subscribe(
+        lambda e: hit.append(True) if e.kind == kind and e.pointer == pointer else None
+    )
     while not hit and not engine.finished:
         engine.tick()
     assert hit, f"{pointer} never emitted {kind}"
