@@ -1,0 +1,236 @@
+"""Task-space PID with two gain sets (the paper's Eq. 1), made safe to switch.
+
+Error ``e = [p_t - p, log(R_t R^T)]`` lives in the base frame (orientation on
+SO(3) through the log map, so it is exact for large rotations). The paper
+switches between a slow set (far targets: gentle approach) and a fast set
+(close targets: crisp settling) on a threshold of ``|e|``. Added here so the
+switch is usable on a robot:
+
+- hysteresis: slow -> fast below ``switch_threshold``, fast -> slow only above
+  ``switch_threshold + hysteresis`` (no chattering at the boundary);
+- gain blending over ``blend_time`` after a switch, and an integral stored as
+  the accumulated ``Ki e dt`` (so changing ``Ki`` never steps the output);
+- integral anti-windup: clamped to ``i_limit`` and frozen while saturated;
+- derivative on the measurement (the TCP's own velocity, low-pass filtered),
+  so a target jump gives no derivative kick;
+- twist saturation: linear and angular norms limited by one common factor,
+  so the 6-D direction (the screw the TCP follows) is kept.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from pbd.geometry import Matrix
+
+Vector = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class PIDGains:
+    """One gain set; linear gains act on metres, angular ones on radians.
+
+    ``i_limit`` bounds the integral's contribution (m/s for the linear part,
+    rad/s for the angular part).
+    """
+
+    kp_linear: float
+    kp_angular: float
+    ki_linear: float = 0.0
+    ki_angular: float = 0.0
+    kd_linear: float = 0.0
+    kd_angular: float = 0.0
+    i_limit_linear: float = 0.005
+    i_limit_angular: float = 0.02
+
+    def vectors(self) -> tuple[Vector, Vector, Vector, Vector]:
+        """(kp, ki, kd, i_limit) as 6-vectors ``[lin x3, ang x3]``."""
+
+        def six(lin: float, ang: float) -> Vector:
+            return np.array([lin, lin, lin, ang, ang, ang], dtype=float)
+
+        return (
+            six(self.kp_linear, self.kp_angular),
+            six(self.ki_linear, self.ki_angular),
+            six(self.kd_linear, self.kd_angular),
+            six(self.i_limit_linear, self.i_limit_angular),
+        )
+
+
+SLOW_GAINS = PIDGains(kp_linear=1.5, kp_angular=1.5)
+"""Far from the target: a gentle, predictable approach (time constant 0.67 s)."""
+FAST_GAINS = PIDGains(
+    kp_linear=8.0,
+    kp_angular=8.0,
+    ki_linear=16.0,
+    ki_angular=16.0,
+    i_limit_linear=0.005,
+    i_limit_angular=0.02,
+)
+"""Close to the target: crisp settling; PI critically damped (ki = kp^2 / 4)."""
+
+
+def pose_error(current: Matrix, target: Matrix) -> Vector:
+    """6-vector ``[p_t - p, log3(R_t R^T)]`` in the base frame."""
+    e = np.empty(6)
+    e[:3] = target[:3, 3] - current[:3, 3]
+    e[3:] = pin.log3(target[:3, :3] @ current[:3, :3].T)
+    return e
+
+
+class TaskSpacePID:
+    """Pose error -> TCP twist ``[vx, vy, vz, wx, wy, wz]`` (base frame).
+
+    ``switch_threshold`` and ``hysteresis`` are in metres of the combined
+    error ``sqrt(|e_p|^2 + (rotation_scale |e_r|)^2)``; ``rotation_scale``
+    (m/rad) says how many metres one radian of orientation error counts as.
+    ``derivative_filter`` is the time constant (s) of the measured-velocity
+    low-pass used by the D term; the integral only accumulates while the
+    combined error is below ``integral_zone`` (m) and the twist is not
+    saturated (anti-windup).
+    """
+
+    def __init__(
+        self,
+        slow: PIDGains = SLOW_GAINS,
+        fast: PIDGains = FAST_GAINS,
+        switch_threshold: float = 0.03,
+        hysteresis: float = 0.01,
+        max_linear_speed: float = 0.25,
+        max_angular_speed: float = 1.0,
+        *,
+        rotation_scale: float = 0.1,
+        blend_time: float = 0.1,
+        derivative_filter: float = 0.005,
+        integral_zone: float = 0.005,
+    ) -> None:
+        if switch_threshold <= 0 or hysteresis < 0:
+            raise ValueError("switch_threshold must be > 0 and hysteresis >= 0")
+        if max_linear_speed <= 0 or max_angular_speed <= 0:
+            raise ValueError("speed limits must be positive")
+        self.slow, self.fast = slow, fast
+        self.switch_threshold = float(switch_threshold)
+        self.hysteresis = float(hysteresis)
+        self.max_linear_speed = float(max_linear_speed)
+        self.max_angular_speed = float(max_angular_speed)
+        self.rotation_scale = float(rotation_scale)
+        self.blend_time = float(blend_time)
+        self.derivative_filter = float(derivative_filter)
+        self.integral_zone = float(integral_zone)
+        self._sets = {"slow": slow.vectors(), "fast": fast.vectors()}
+        self._use_derivative = bool(np.any(self._sets["slow"][2]) or np.any(self._sets["fast"][2]))
+        self.mode = "slow"
+        self.switches = 0
+        self._gains = [g.copy() for g in self._sets["slow"]]
+        self._blend_from = [g.copy() for g in self._gains]
+        self._blend_left = 0.0
+        self._integral = np.zeros(6)
+        self._integrating = False
+        self._rs2 = self.rotation_scale**2
+        self.error_norm = 0.0
+        """Combined error (m) of the last update: the quantity the switch looks at."""
+        self._velocity = np.zeros(6)
+        self._last: Matrix | None = None
+        self.error = np.zeros(6)
+        self.saturated = False
+
+    def reset(self, pose: Matrix | None = None) -> None:
+        """Forget integral, derivative history and mode; ``pose`` is the current TCP pose."""
+        self._integral[:] = 0.0
+        self._integrating = False
+        self._velocity[:] = 0.0
+        self._last = None if pose is None else np.array(pose, dtype=float)
+        self.mode = "slow"
+        for cur, goal in zip(self._gains, self._sets["slow"], strict=True):
+            cur[:] = goal
+        self._blend_left = 0.0
+        self.saturated = False
+
+    def _switch(self, mode: str) -> None:
+        """Change mode; the effective gains ramp from where they are now."""
+        self.mode = mode
+        self.switches += 1
+        if self.blend_time <= 0.0:
+            for cur, goal in zip(self._gains, self._sets[mode], strict=True):
+                cur[:] = goal
+            return
+        for start, cur in zip(self._blend_from, self._gains, strict=True):
+            start[:] = cur
+        self._blend_left = self.blend_time
+
+    def _update_gains(self, dt: float) -> list[Vector]:
+        """Effective (kp, ki, kd, i_limit), blended linearly after a switch."""
+        target = self._sets[self.mode]
+        self._blend_left = max(self._blend_left - dt, 0.0)
+        w = 1.0 - self._blend_left / self.blend_time
+        for cur, start, goal in zip(self._gains, self._blend_from, target, strict=True):
+            np.multiply(start, 1.0 - w, out=cur)
+            cur += w * goal
+        return self._gains
+
+    def update(self, current: Matrix, target: Matrix, dt: float) -> Vector:
+        """The twist to command now (saturated), from the current and target TCP poses."""
+        if dt <= 0:
+            raise ValueError("dt must be positive")
+        e = self.error
+        e[:3] = target[:3, 3] - current[:3, 3]
+        e[3:] = pin.log3(target[:3, :3] @ current[:3, :3].T)
+        ex, ey, ez, rx, ry, rz = e.tolist()
+        norm = math.sqrt(ex * ex + ey * ey + ez * ez + self._rs2 * (rx * rx + ry * ry + rz * rz))
+        self.error_norm = norm
+        if self.mode == "slow" and norm < self.switch_threshold:
+            self._switch("fast")
+        elif self.mode == "fast" and norm > self.switch_threshold + self.hysteresis:
+            self._switch("slow")
+        gains = self._update_gains(dt) if self._blend_left > 0.0 else self._gains
+        kp, ki, kd, i_limit = gains
+
+        twist = kp * e
+        if self._use_derivative:
+            # Derivative on the measurement: the TCP's own (filtered) velocity,
+            # so a jump of the target gives no derivative kick.
+            last = self._last
+            if last is not None:
+                meas = np.empty(6)
+                meas[:3] = current[:3, 3] - last[:3, 3]
+                meas[3:] = pin.log3(current[:3, :3] @ last[:3, :3].T)
+                meas /= dt
+                alpha = dt / (self.derivative_filter + dt)
+                self._velocity += alpha * (meas - self._velocity)
+                last[:] = current
+            else:
+                self._last = np.array(current, dtype=float)
+            twist -= kd * self._velocity
+        if self._integrating:
+            twist += self._integral
+        saturated = saturate_twist(twist, self.max_linear_speed, self.max_angular_speed)
+        # Anti-windup: integrate only near the target and while not saturated.
+        if not saturated and norm < self.integral_zone and (ki[0] or ki[3]):
+            integral = self._integral
+            integral += ki * e * dt
+            np.minimum(integral, i_limit, out=integral)
+            np.maximum(integral, -i_limit, out=integral)
+            self._integrating = True
+        self.saturated = saturated
+        return twist
+
+
+def saturate_twist(twist: Vector, max_linear: float, max_angular: float) -> bool:
+    """Scale ``twist`` in place so both speed limits hold; True if it had to."""
+    vx, vy, vz, wx, wy, wz = twist.tolist()
+    lin = math.sqrt(vx * vx + vy * vy + vz * vz)
+    ang = math.sqrt(wx * wx + wy * wy + wz * wz)
+    factor = 1.0
+    if lin > max_linear:
+        factor = max_linear / lin
+    if ang * factor > max_angular:
+        factor = max_angular / ang
+    if factor < 1.0:
+        twist *= factor
+        return True
+    return False
