@@ -1,7 +1,7 @@
 """The simulated parallel gripper: width, speed and force, contact with the world.
 
-It implements the same interface as the real gripper drivers
-(``move``, ``grasp``, ``status``, ``stop``). Fingers close until they reach
+It implements :class:`pbd.devices.gripper.Gripper`, the interface of the real
+gripper drivers (``move``, ``grasp``, ``status``, ``stop``). Fingers close until they reach
 the commanded width or meet an object between them; on contact the squeezing
 force ramps up to the commanded force at ``force_rate`` (a real gripper's
 force controller does not step), which is what lets a tactile check stop it
@@ -10,24 +10,12 @@ before a fragile part is over-squeezed.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from pbd import geometry
 from pbd.cell.world import Release, SimObject, SimWorld
+from pbd.devices.gripper import GripperStatus
 from pbd.geometry import Matrix
-
-
-@dataclass(frozen=True)
-class GripperStatus:
-    """What the gripper reports (same fields as the device drivers')."""
-
-    width_m: float
-    moving: bool
-    object_detected: bool
-    force_n: float
-    fault: str | None = None
 
 
 def width_across_fingers(obj: SimObject, world_T_tcp: Matrix) -> float:
