@@ -13,6 +13,7 @@ import typer
 from pbd.cli import devices as _devices
 from pbd.cli import perceive as _perceive
 from pbd.cli import run as _run
+from pbd.cli import teach as _teach
 from pbd.cli import validate as _validate
 from pbd.cli import view as _view
 
@@ -29,6 +30,7 @@ _run.register(app)
 _devices.register(app)
 _perceive.register(app)
 _view.register(app)
+_teach.register(app)
 
 
 def main() -> None:

@@ -12,7 +12,7 @@ from typing import Literal
 from pydantic import Field, model_validator
 
 from pbd.dsl.files import DocumentBase, ObjectEntry
-from pbd.dsl.geometry_types import IDENTITY, Pose, Strict
+from pbd.dsl.geometry_types import IDENTITY, Pose, Strict, Vector3
 from pbd.dsl.objects import NAME_PATTERN
 
 
@@ -104,6 +104,21 @@ class SceneSpec(Strict):
     instances: list[InstanceSpec] = Field(default_factory=list)
 
 
+class InputRegistration(Strict):
+    """A tracked input device (handheld controller, headset) registered to the world.
+
+    Taken by the 3-point annotation of ``pbd teach``: origin, a point on the x
+    axis, a point in the xy plane, touched on marks whose world positions are known.
+    """
+
+    world_T_input: Pose = Field(description="the device's tracking frame in the world")
+    residual_rms_m: float = Field(ge=0, description="RMS miss of the touched points, m")
+    residual_max_m: float = Field(ge=0, description="largest miss of a touched point, m")
+    measured: list[Vector3] = Field(min_length=3, max_length=3, description="touches, input frame")
+    marks: list[Vector3] = Field(min_length=3, max_length=3, description="marks, world frame")
+    taught_at: str | None = Field(None, description="ISO 8601 time of the registration")
+
+
 class CellFile(DocumentBase):
     """A work cell: robot, camera, gripper, devices, backend and (sim) scene."""
 
@@ -120,6 +135,9 @@ class CellFile(DocumentBase):
     )
     scene: SceneSpec = Field(default_factory=SceneSpec)
     sim: SimSpec = Field(default_factory=SimSpec)
+    registrations: dict[str, InputRegistration] = Field(
+        default_factory=dict, description="input devices registered to the world, by name"
+    )
 
     @model_validator(mode="after")
     def _distinct_instances(self) -> CellFile:

@@ -1,0 +1,372 @@
+"""``pbd teach``: teleoperate, capture keyframes, save primitives, record; ``pbd teach replay``.
+
+Exit codes: 0 the session ended (for a scripted input: with nothing refused);
+1 invalid cell / library / script files, or a scripted session in which an
+action was refused (e.g. a save the frame rules rejected); 2 usage or
+environment (missing file, no terminal for the keyboard, a device that
+cannot be opened, a cell whose devices fail).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from pbd.bt.cell_factory import build_sim_cell
+from pbd.bt.engine import load_cell
+from pbd.cell.errors import CellError
+from pbd.cli.common import EXIT_INVALID, EXIT_OK, EXIT_USAGE, fail_usage
+from pbd.control.loop import single_threaded_blas
+from pbd.devices.errors import DeviceError
+from pbd.dsl.validate import FileReport, InvalidFiles, validate_paths
+from pbd.dsl.workspace import Workspace
+from pbd.teach.keyboard import KeyboardSource
+from pbd.teach.recorder import Recorder, read_recording
+from pbd.teach.registration import load_registration, save_registration
+from pbd.teach.session import TeachOptions, TeachSession
+from pbd.teach.sources import InputError, ScriptSource, UdpPoseSource, WebSocketPoseSource
+from pbd.teach.task_builder import write_task
+from pbd.teach.tui import TerminalLoop
+
+teach_app = typer.Typer(
+    help="Teach by demonstration: teleoperate the cell, capture keyframes, save primitives.",
+    invoke_without_command=True,
+    no_args_is_help=False,
+)
+
+
+def _print_invalid(exc: InvalidFiles) -> None:
+    for report in exc.reports:
+        for d in report.diagnostics:
+            if d.severity == "error":
+                typer.echo(d.format_text(), err=True)
+
+
+def load_library(path: Path) -> dict:
+    """Object types of a library file (raises InvalidFiles)."""
+    ws = Workspace()
+    reports = validate_paths([path], workspace=ws)
+    if not all(r.valid for r in reports):
+        raise InvalidFiles(reports)
+    lf = ws.load(path)
+    if lf.kind != "objects":
+        diag = lf.diag("error", "kind", f"expected an object library, found a {lf.kind} file")
+        raise InvalidFiles([FileReport(lf.display, False, [diag])])
+    return {name: d.type for name, d in ws.objects_of(lf).items()}
+
+
+def _make_source(spec: str, cell, cell_path: Path, objects: dict):
+    """(source, closer, viewer-or-None) for ``--input``."""
+    if spec == "keyboard":
+        if not sys.stdin.isatty():
+            fail_usage("--input keyboard needs a terminal (stdin is not a TTY)")
+        return KeyboardSource(cell.now), None
+    if spec.startswith("script:"):
+        path = Path(spec[len("script:") :])
+        if not path.is_file():
+            fail_usage(f"{path}: no such script file")
+        try:
+            return ScriptSource.from_file(path, cell.now), None
+        except InputError as exc:
+            typer.echo(f"error: {exc}", err=True)
+            raise typer.Exit(EXIT_INVALID) from None
+    if spec.startswith("udp://"):
+        try:
+            src = UdpPoseSource.from_url(spec)
+        except InputError as exc:
+            fail_usage(str(exc))
+        except OSError as exc:
+            fail_usage(f"cannot listen on {spec}: {exc}")
+        return src, src.close
+    if spec.startswith("ws://"):
+        try:
+            ws = WebSocketPoseSource.from_url(spec)
+        except InputError as exc:
+            fail_usage(str(exc))
+        except OSError as exc:
+            fail_usage(f"cannot listen on {spec}: {exc}")
+        return ws, ws.close
+    if spec.startswith("spacemouse:"):
+        from pbd.teach.spacemouse import SpaceMouseSource
+
+        node = spec[len("spacemouse:") :]
+        try:
+            mouse = SpaceMouseSource(node, cell.now)
+        except OSError as exc:
+            fail_usage(f"cannot open the SpaceMouse at {node}: {exc.strerror or exc}")
+        return mouse, mouse.close
+    if spec == "viewer":
+        from pbd.cli.view import cell_urdf  # the viewer is optional at import time
+        from pbd.teach.viewer_input import ViewerInput
+        from pbd.view.frame_editor import object_defs
+        from pbd.view.server import ViewerServer
+
+        cell_file, _, _ = load_cell(cell_path)
+        viewer = ViewerServer(
+            cell, objects=object_defs(cell_path), urdf=cell_urdf(cell_file, cell_path.parent)
+        )
+        try:
+            viewer.start()
+        except OSError as exc:
+            fail_usage(f"cannot serve the viewer: {exc}")
+        typer.echo(f"viewer: {viewer.url}", err=True)
+        return ViewerInput(viewer.teleop), viewer
+    fail_usage(
+        f"--input {spec!r}: expected keyboard, viewer, udp://HOST:PORT, ws://HOST:PORT, "
+        "spacemouse:/dev/hidrawN or script:FILE"
+    )
+
+
+@teach_app.callback()
+def teach(
+    ctx: typer.Context,
+    cell: Annotated[Path | None, typer.Option("--cell", help="cell file")] = None,
+    objects: Annotated[
+        Path | None, typer.Option("--objects", help="object library to save into")
+    ] = None,
+    input_: Annotated[
+        str,
+        typer.Option(
+            "--input",
+            help="keyboard | viewer | udp://HOST:PORT | ws://HOST:PORT | "
+            "spacemouse:/dev/hidrawN | script:FILE",
+        ),
+    ] = "keyboard",
+    record: Annotated[Path | None, typer.Option("--record", help="MCAP file to record")] = None,
+    task_out: Annotated[
+        Path | None, typer.Option("--task-out", help="write the demonstrated task here")
+    ] = None,
+    registration: Annotated[
+        str | None,
+        typer.Option(
+            "--registration",
+            help="input registration of this cell to use (and to save a new one under)",
+        ),
+    ] = None,
+    haptic: Annotated[
+        str | None, typer.Option("--haptic", help="haptic controller URL (feedback)")
+    ] = None,
+    force: Annotated[float | None, typer.Option("--force", help="grasp force, N")] = None,
+    demonstration: Annotated[
+        str | None, typer.Option("--demonstration", help="id recorded in the provenance")
+    ] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="print a JSON report at the end")] = False,
+) -> None:
+    """Teleoperate CELL and teach the objects of LIB (keys: see docs/teach.md)."""
+    if ctx.invoked_subcommand is not None:
+        return
+    if cell is None or objects is None:
+        fail_usage("pbd teach needs --cell CELL and --objects LIB")
+    for path in (cell, objects):
+        if not path.is_file():
+            fail_usage(f"{path}: no such file")
+    if force is not None and force <= 0:
+        fail_usage("--force must be positive")
+    try:
+        cell_file, cell_objects, _ = load_cell(cell)
+        library = load_library(objects)
+    except InvalidFiles as exc:
+        _print_invalid(exc)
+        raise typer.Exit(EXIT_INVALID) from None
+    types = {**cell_objects, **library}
+    try:
+        sim = build_sim_cell(cell_file, types, cell.parent)
+    except (CellError, ValueError, OSError) as exc:
+        fail_usage(f"cannot build the cell from {cell}: {exc}")
+    closers = [sim.close]
+    try:
+        source, extra = _make_source(input_, sim, cell, types)
+        if extra is not None:
+            closers.insert(0, extra if callable(extra) else extra.stop)
+        world_T_input = None
+        if registration is not None:
+            world_T_input = load_registration(cell, registration)
+            if world_T_input is None:
+                typer.echo(
+                    f"note: {cell.name} has no registration {registration!r} yet: the input is "
+                    "unregistered until three points are taken (key g)",
+                    err=True,
+                )
+        demo_id = demonstration or "teach-" + datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
+        session = TeachSession(
+            sim,
+            types,
+            source,
+            library=objects,
+            world_T_input=world_T_input,
+            options=TeachOptions(force=force),
+            demonstration_id=demo_id,
+        )
+        reg_name = registration or "controller"
+        session.on_registered = lambda reg: save_registration(cell, reg_name, reg)
+        if extra is not None and hasattr(extra, "update"):
+            session.tick_listeners.append(lambda s: extra.update())
+        if record is not None:
+            recorder = Recorder(
+                record,
+                metadata={
+                    "cell": str(cell.resolve()),
+                    "objects": str(objects.resolve()),
+                    "input": input_,
+                    "demonstration": demo_id,
+                },
+            )
+            recorder.attach(session)
+            closers.insert(0, recorder.close)
+        if haptic is not None:
+            closers.insert(0, _attach_haptics(session, haptic))
+        finished = getattr(source, "finished", None)
+        done = (lambda: source.finished) if finished is not None else (lambda: False)
+        interactive = sys.stdin.isatty() and sys.stdout.isatty()
+        try:
+            with single_threaded_blas():
+                if interactive:
+                    TerminalLoop(session, input_, finished=done).run()
+                else:
+                    _run_headless(session, done)
+        except KeyboardInterrupt:
+            pass
+        except CellError as exc:
+            # the simulated devices could not keep up (e.g. a starved machine)
+            typer.echo(f"error: the cell failed: {exc}", err=True)
+            raise typer.Exit(EXIT_USAGE) from None
+        if task_out is not None and session.actions:
+            try:
+                write_task(task_out, task_out.stem, session.actions, objects)
+                typer.echo(f"task written: {task_out}")
+            except (ValueError, InvalidFiles) as exc:
+                typer.echo(f"error: demonstrated task not written: {exc}", err=True)
+                raise typer.Exit(EXIT_INVALID) from None
+        _summary(session, as_json)
+        refused = [e for e in session.events if e.kind == "refused"]
+        code = EXIT_INVALID if refused and finished is not None else EXIT_OK
+    finally:
+        for close in closers:
+            close()
+    raise typer.Exit(code)
+
+
+def _attach_haptics(session: TeachSession, url: str):
+    from pbd.devices.haptic import HapticController
+    from pbd.teach.haptics import HapticFeedback
+
+    try:
+        controller = HapticController.open(url)
+    except (DeviceError, OSError) as exc:
+        fail_usage(f"cannot open the haptic controller at {url}: {exc}")
+    HapticFeedback(controller).attach(session)
+    return controller.close
+
+
+def _run_headless(session: TeachSession, done) -> None:
+    """No terminal: run as fast as the cell computes for scripts, paced for live inputs."""
+    live = not isinstance(session.source, ScriptSource)
+    start, sim0 = time.monotonic(), session.cell.now()
+    while not done():
+        session.tick()
+        if live:
+            lag = (session.cell.now() - sim0) - (time.monotonic() - start)
+            if lag > 0:
+                time.sleep(lag)
+
+
+def _summary(session: TeachSession, as_json: bool) -> None:
+    if as_json:
+        report = {
+            "keyframes": sorted(session.keyframes),
+            "missing": session.missing(),
+            "actions": [
+                {"kind": a.kind, "object": a.instance_id, "target": a.target_id}
+                for a in session.actions
+            ],
+            "events": [
+                {"time": round(e.time, 3), "kind": e.kind, "message": e.message}
+                for e in session.events
+            ],
+        }
+        typer.echo(json.dumps(report, indent=2))
+        return
+    for e in session.events:
+        typer.echo(f"{e.time:8.2f} {e.kind:13s} {e.message}")
+    missing = session.missing()
+    typer.echo("missing keyframes: " + (", ".join(missing) if missing else "none"))
+
+
+@teach_app.command("replay")
+def replay(
+    file: Annotated[Path, typer.Argument(help="MCAP recording of pbd teach")],
+    cell: Annotated[
+        Path | None, typer.Option("--cell", help="cell file (default: the recorded one)")
+    ] = None,
+    summary: Annotated[
+        bool, typer.Option("--summary", help="print what the file holds; no viewer")
+    ] = False,
+    port: Annotated[int, typer.Option("--port", help="viewer port")] = 8080,
+    speed: Annotated[float, typer.Option("--speed", help="playback speed factor")] = 1.0,
+    once: Annotated[
+        bool, typer.Option("--once", help="stop serving when the playback ends")
+    ] = False,
+) -> None:
+    """Re-run a recorded demonstration in the viewer (or --summary it). Exit 1 unreadable."""
+    if not file.is_file():
+        fail_usage(f"{file}: no such file")
+    if speed <= 0:
+        fail_usage("--speed must be positive")
+    recording = read_recording(file)
+    if not recording.messages:
+        typer.echo(f"error: {file}: no messages ({recording.error or 'empty'})", err=True)
+        raise typer.Exit(EXIT_INVALID)
+    if summary:
+        info = {
+            "file": str(file),
+            "complete": recording.complete,
+            "duration_s": round(recording.duration(), 3),
+            "topics": recording.topics(),
+            "metadata": recording.metadata,
+        }
+        if recording.error:
+            info["truncated"] = recording.error
+        typer.echo(json.dumps(info, indent=2))
+        raise typer.Exit(EXIT_OK)
+    cell_path = cell or Path(recording.metadata.get("cell", ""))
+    if not cell_path.is_file():
+        fail_usage("no cell file: give --cell (the recorded one is not there)")
+    try:
+        cell_file, objects, _ = load_cell(cell_path)
+    except InvalidFiles as exc:
+        _print_invalid(exc)
+        raise typer.Exit(EXIT_INVALID) from None
+    from pbd.cli.view import cell_urdf
+    from pbd.teach.replay import replay_in_viewer
+    from pbd.view.frame_editor import object_defs
+    from pbd.view.server import ViewerServer
+
+    sim = build_sim_cell(cell_file, objects, cell_path.parent)
+    viewer = ViewerServer(
+        sim, port=port, objects=object_defs(cell_path), urdf=cell_urdf(cell_file, cell_path.parent)
+    )
+    try:
+        viewer.start()
+        typer.echo(f"viewer: {viewer.url} (Ctrl-C to stop)")
+        shown = replay_in_viewer(recording, sim, viewer.update, speed=speed)
+        typer.echo(f"replayed {shown} frames" + ("" if once else "; Ctrl-C to stop"))
+        while not once:
+            time.sleep(0.1)
+    except KeyboardInterrupt:
+        pass
+    except OSError as exc:
+        fail_usage(f"cannot serve the viewer: {exc}")
+    finally:
+        viewer.stop()
+        sim.close()
+    raise typer.Exit(EXIT_OK)
+
+
+def register(app: typer.Typer) -> None:
+    app.add_typer(teach_app, name="teach")

@@ -1,0 +1,29 @@
+"""The operator's button vocabulary, shared by every input source.
+
+A source reports button *names*; the teaching session gives them meaning.
+Keyframe buttons capture that keyframe; ``keyframe`` captures the next one
+still missing (one button is enough on a handheld controller).
+"""
+
+from __future__ import annotations
+
+GRASP_KEYFRAMES = ("pre_grasp", "grasp", "post_grasp")
+PLACE_KEYFRAMES = ("pre_place", "place", "post_place")
+KEYFRAMES = GRASP_KEYFRAMES + PLACE_KEYFRAMES
+
+NEXT_KEYFRAME = "keyframe"
+CLOSE = "close"
+"""Close the gripper on the object (the demonstration grasp)."""
+OPEN = "open"
+"""Open the gripper (release, or prepare the opening before a grasp)."""
+PERCEIVE = "perceive"
+SAVE = "save"
+"""Check and save what was taught into the object library."""
+REGISTER_POINT = "register_point"
+"""Take the controller's position as the next point of a 3-point registration."""
+
+ALL = frozenset({*KEYFRAMES, NEXT_KEYFRAME, CLOSE, OPEN, PERCEIVE, SAVE, REGISTER_POINT})
+
+VIEWER_BUTTONS = {"grasp": CLOSE, "release": OPEN, "waypoint": NEXT_KEYFRAME}
+"""The viewer gizmo's default buttons (grasp, release, waypoint) in this vocabulary
+(its "grasp" closes the gripper; it is not the grasp keyframe)."""

@@ -1,0 +1,25 @@
+"""The viewer's gizmo (``pbd.view``) as a teaching input: its buttons in this vocabulary.
+
+The gizmo is in the world frame and reports its latest state on every read
+(the browser is the device; a still gizmo is a still hand). Its "grasp",
+"release" and "waypoint" buttons close, open and capture the next keyframe.
+"""
+
+from __future__ import annotations
+
+from pbd.teach.buttons import VIEWER_BUTTONS
+from pbd.teach.sources import TeleopSample
+
+
+class ViewerInput:
+    """Wraps ``pbd.view.teleop.GizmoTeleopSource`` (anything with its ``read()``)."""
+
+    def __init__(self, gizmo) -> None:
+        self.gizmo = gizmo
+
+    def read(self) -> TeleopSample | None:
+        s = self.gizmo.read()
+        if s is None:
+            return None
+        pressed = frozenset(VIEWER_BUTTONS.get(b, b) for b in s.buttons)
+        return TeleopSample(s.pose, pressed, s.engaged, s.stamp)
