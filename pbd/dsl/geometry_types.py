@@ -50,7 +50,7 @@ class Quaternion(Strict):
 
     @model_validator(mode="after")
     def _unit(self) -> Quaternion:
-        norm = math.sqrt(self.x**2 + self.y**2 + self.z**2 + self.w**2)
+        norm = math.hypot(self.x, self.y, self.z, self.w)  # no overflow on huge inputs
         if abs(norm - 1.0) > QUATERNION_TOLERANCE:
             raise ValueError(
                 f"quaternion must be unit length within {QUATERNION_TOLERANCE}; "

@@ -39,6 +39,12 @@ def test_quaternion_beyond_tolerance_is_rejected(w):
         Quaternion(x=0.0, y=0.0, z=0.0, w=w)
 
 
+def test_quaternion_with_a_huge_component_is_rejected_not_overflowed():
+    # Found by the mutation test: squaring 1.3e154 overflowed instead of failing validation.
+    with pytest.raises(ValidationError, match="unit length"):
+        Quaternion(x=1.3407807929942597e154, y=0.0, z=0.0, w=0.0)
+
+
 def test_quaternion_tolerance_is_the_documented_one():
     assert QUATERNION_TOLERANCE == 1e-3
     Quaternion(x=0.0, y=0.0, z=0.0, w=1.0 + 0.9e-3)
