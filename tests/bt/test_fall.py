@@ -1,0 +1,21 @@
+"""A placement taught too high: the released tray falls, and the run says so."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .helpers import PANDA_CELL, STACKING, edit, object_type, run
+
+
+def test_a_tray_released_above_its_support_falls_and_place_fails(examples: Path) -> None:
+    def too_high(library: dict) -> None:
+        place = object_type(library, "wafer_tray")["place_on"]["stack_plate"]
+        place["place"]["position"]["z"] += 0.03  # still 50 mm below pre_place: frames valid
+
+    edit(examples / "objects" / "trays.json", too_high)
+    result = run(examples / STACKING, examples / PANDA_CELL)
+    assert not result.report.success
+    assert "fell when released (30 mm drop)" in result.report.failure
+    assert result.report.failure.startswith("step /steps/3/steps/0/steps/1")
+    assert result.report.placements and result.report.placements[0]["fell"]
+    assert result.kinds("step_retried"), "the Retry around Grasp+Place tried again"
