@@ -108,16 +108,22 @@ def _align_pre(pre: Matrix, at: Matrix, axis: np.ndarray, name: str, notes: list
     return out
 
 
+def _align_post(post: Matrix, at: Matrix, name: str, ref: str, notes: list[str]) -> Matrix:
+    """Give the post pose the attitude of ``at`` when it is off by a small angle."""
+    angle = geometry.rotation_angle(post[:3, :3], at[:3, :3])
+    if not 1e-6 < angle <= ALIGN_MAX_RAD:
+        return post
+    post = post.copy()
+    post[:3, :3] = at[:3, :3]
+    notes.append(f"{name} attitude aligned with the {ref}: {np.degrees(angle):.2f} deg")
+    return post
+
+
 def align_grasp(pre: Matrix, at: Matrix, post: Matrix, notes: list[str]) -> tuple[Matrix, ...]:
     """Snap pre-grasp onto the grasp's approach axis (TCP z) and post-grasp's attitude."""
     axis = at[:3, 2]
     pre = _align_pre(pre, at, -axis, "pre_grasp", notes)
-    angle = geometry.rotation_angle(post[:3, :3], at[:3, :3])
-    if 1e-6 < angle <= ALIGN_MAX_RAD:
-        post = post.copy()
-        post[:3, :3] = at[:3, :3]
-        notes.append(f"post_grasp attitude aligned with the grasp: {np.degrees(angle):.2f} deg")
-    return pre, at, post
+    return pre, at, _align_post(post, at, "post_grasp", "grasp", notes)
 
 
 def align_place(
@@ -136,12 +142,7 @@ def align_place(
         at[:3, :3] = geometry.axis_angle((0.0, 0.0, 1.0), yaw)
         notes.append(f"place levelled on {target.name}: {np.degrees(tilt):.2f} deg of tilt")
     pre = _align_pre(pre, at, np.array([0.0, 0.0, 1.0]), "pre_place", notes)
-    angle = geometry.rotation_angle(post[:3, :3], at[:3, :3])
-    if 1e-6 < angle <= ALIGN_MAX_RAD:
-        post = post.copy()
-        post[:3, :3] = at[:3, :3]
-        notes.append(f"post_place attitude aligned with the place: {np.degrees(angle):.2f} deg")
-    return pre, at, post
+    return pre, at, _align_post(post, at, "post_place", "place", notes)
 
 
 def grasp_params(
