@@ -57,7 +57,8 @@ def default_label(step) -> str:
 class Compiler:
     """Builds the behaviour tree of one resolved task for one run context."""
 
-    def __init__(self, ctx: RunContext) -> None:
+    def __init__(self, ctx: RunContext | None) -> None:
+        """``ctx`` None builds a tree for display only (``pbd compile``): it cannot run."""
         self.ctx = ctx
         self.primitives: list = []
 

@@ -36,14 +36,16 @@ def write_atomic(path: Path, text: str) -> None:
 class LiveView:
     """Progress in the terminal: one line per step event, redrawn in place on a tty."""
 
-    def __init__(self, total_steps: int, tty: bool) -> None:
+    def __init__(self, tty: bool) -> None:
         self.tty = tty
         self.done = 0
-        self.total = total_steps
 
     def __call__(self, event: Event) -> None:
         if event.kind == "step_started":
-            self._line(f"[{event.time:7.2f}s] {event.pointer}  {event.label} ...", final=False)
+            self._line(
+                f"[{event.time:7.2f}s] {event.pointer}  {event.label} ... ({self.done} done)",
+                final=False,
+            )
         elif event.kind == "step_succeeded":
             self.done += 1
             self._line(f"[{event.time:7.2f}s] ok   {event.pointer}  {event.label}")
@@ -108,7 +110,7 @@ def run(
         raise typer.Exit(EXIT_INVALID) from None
     except (ValueError, OSError, CellError) as exc:
         fail_usage(f"cannot build the cell from {cell}: {exc}")
-    live = LiveView(len(engine.compiler.primitives), stdout_is_terminal())
+    live = LiveView(stdout_is_terminal())
     engine.subscribe(live)
     engine.subscribe(
         lambda e: (

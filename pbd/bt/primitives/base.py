@@ -63,6 +63,7 @@ class Primitive(py_trees.behaviour.Behaviour):
         self.records: list[StepRecord] = []
         self._index = 0
         self._started_at = 0.0
+        self._fail_message = ""
 
     # -- what subclasses provide ------------------------------------------------
     def plan(self) -> list[Phase]:
