@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pbd.devices.driver import SessionDriver
 from pbd.devices.errors import DeviceError
 from pbd.devices.link import SerialLink, open_device
 from pbd.devices.protocol import (
@@ -267,7 +268,7 @@ class LatencyStats:
             return np.fromiter(self._values, dtype=np.float64)
 
 
-class HapticController:
+class HapticController(SessionDriver):
     """A haptic controller on a link opened by URL (context manager: start/close)."""
 
     def __init__(
@@ -297,18 +298,6 @@ class HapticController:
             name="haptic",
         )
 
-    @classmethod
-    def open(cls, url: str, **kwargs) -> HapticController:
-        """A started controller at ``url``."""
-        controller = cls(url, **kwargs)
-        controller.start()
-        return controller
-
-    def start(self) -> HapticController:
-        """Connect, identify and read the actuator layout."""
-        self._session.start()
-        return self
-
     def close(self) -> None:
         """Stop every actuator (best effort) and release the link."""
         if self._session.state == DeviceState.OK:
@@ -318,32 +307,12 @@ class HapticController:
                 log.debug("%s: no ACK to STOP while closing", self.url)
         self._session.close()
 
-    def __enter__(self) -> HapticController:
-        if self._info is None:
-            self.start()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    @property
-    def info(self) -> DeviceInfo:
-        """Identity reported by the device."""
-        if self._info is None:
-            raise DeviceError("controller not started")
-        return self._info
-
     @property
     def layout(self) -> HapticLayout:
         """The actuator array reported by the device."""
         if self._layout is None:
             raise DeviceError("controller not started")
         return self._layout
-
-    @property
-    def state(self) -> DeviceState:
-        """Connection state."""
-        return self._session.state
 
     def upload_pattern(self, pattern: Pattern) -> CommandAck:
         """Store ``pattern`` in device memory under its id (replacing one with that id).

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pbd.devices.calibration import TactileCalibration, TareStore
+from pbd.devices.driver import SessionDriver
 from pbd.devices.errors import DeviceError, DeviceTimeout
 from pbd.devices.link import SerialLink, open_device
 from pbd.devices.protocol import (
@@ -99,7 +100,7 @@ class TactileStats:
     reader_cpu_s: float
 
 
-class TactileSensor:
+class TactileSensor(SessionDriver):
     """A tactile sensor on a link opened by URL (context manager: start/close)."""
 
     def __init__(
@@ -152,18 +153,6 @@ class TactileSensor:
             name="tactile",
         )
 
-    @classmethod
-    def open(cls, url: str, **kwargs) -> TactileSensor:
-        """A started sensor at ``url`` (see the constructor for options)."""
-        sensor = cls(url, **kwargs)
-        sensor.start()
-        return sensor
-
-    def start(self) -> TactileSensor:
-        """Connect, identify, read the calibration and start streaming."""
-        self._session.start()
-        return self
-
     def close(self) -> None:
         """Stop streaming (best effort) and release the link."""
         if self._session.state not in (DeviceState.CLOSED, DeviceState.DISCONNECTED):
@@ -173,22 +162,7 @@ class TactileSensor:
                 log.debug("%s: no ACK to STOP_STREAM while closing", self.url)
         self._session.close()
 
-    def __enter__(self) -> TactileSensor:
-        if self._info is None:
-            self.start()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
     # --- public state ----------------------------------------------------------------------
-
-    @property
-    def info(self) -> DeviceInfo:
-        """Model, serial, firmware and transducer serial reported by the device."""
-        if self._info is None:
-            raise DeviceError("sensor not started")
-        return self._info
 
     @property
     def calibration(self) -> TactileCalibration:
@@ -196,16 +170,6 @@ class TactileSensor:
         if self._calibration is None:
             raise DeviceError("sensor not started")
         return self._calibration
-
-    @property
-    def state(self) -> DeviceState:
-        """ok / stalled / fault / disconnected / connecting / closed."""
-        return self._session.state
-
-    @property
-    def state_reason(self) -> str:
-        """Why the sensor is in its state (empty when ok)."""
-        return self._session.reason
 
     @property
     def is_tared(self) -> bool:
