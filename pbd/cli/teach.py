@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import sys
 import time
-from datetime import UTC, datetime
+from datetime import datetime, timezone
 from pathlib import Path
 from typing import Annotated
 
@@ -193,7 +193,7 @@ def teach(
                     "unregistered until three points are taken (key g)",
                     err=True,
                 )
-        demo_id = demonstration or "teach-" + datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
+        demo_id = demonstration or "teach-" + datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
         session = TeachSession(
             sim,
             types,

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
-from datetime import UTC, datetime
+from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
@@ -102,7 +102,7 @@ def save_registration(
     file before it replaces the original: a bad write never leaves a broken cell.
     """
     data = json.loads(cell_path.read_text(encoding="utf-8"))
-    stamp = (when or datetime.now(UTC)).replace(microsecond=0).isoformat()
+    stamp = (when or datetime.now(timezone.utc)).replace(microsecond=0).isoformat()
     entry = InputRegistration(
         world_T_input=Pose.from_matrix("world", reg.world_T_input),
         residual_rms_m=round(reg.residual_rms, 6),
