@@ -7,7 +7,8 @@ degrees between frames, so the pipeline can track (the scene memory's last pose 
 the prior for the two-solution ambiguity), as it does on the cell.
 
 Reported per method and image size: ``ms_per_frame`` (median, detection + pose of
-all tags of a frame); per condition and distance: translation error of the tag
+all tags of a frame; for ours also ``stage_ms_median``, the perceiver's own split into
+detection, edge refit and pose); per condition and distance: translation error of the tag
 centre (median, p95, mm), rotation error (median, deg), recall, the rate of
 flipped solutions (an estimate nearer the mirror IPPE solution of the true corners
 than the truth, where the two differ by more than 5°; overall and while tracking,
@@ -31,6 +32,7 @@ import time
 from pathlib import Path
 
 import cv2
+import numba
 import numpy as np
 import pupil_apriltags
 
@@ -81,6 +83,7 @@ class PbdMethod:
         table = TagTable([TagMount(i, TAG, f"box#{i}", "box", TOP) for i in IDS])
         self.perceiver = Perceiver(camera, table)
         self.memory = SceneMemory()
+        self.stage_ms: list[dict[str, float]] = []  # the perceiver's own timing per frame
 
     def reset(self) -> None:
         self.memory = SceneMemory()
@@ -89,6 +92,7 @@ class PbdMethod:
             ) -> dict[int, np.ndarray]:
         priors = {e.instance_id: e.pose for e in self.memory.instances()}
         result = self.perceiver.perceive(img, world_T_camera, stamp, priors)
+        self.stage_ms.append(result.timings_ms)
         self.memory.update(result.observations, stamp)
         cam_T_world = invert(world_T_camera)
         out = {int(o.instance_id.split("#")[1]): cam_T_world @ o.pose @ TOP
@@ -315,6 +319,10 @@ def run(frames_per_scene: int, scenes: int, seed: int) -> dict:
             entry = results["methods"][m.name][size_name]
             entry["ms_per_frame"] = round(float(np.median(ts)), 3)
             entry["ms_per_frame_p99"] = round(float(np.percentile(ts, 99)), 3)
+            if isinstance(m, PbdMethod):
+                entry["stage_ms_median"] = {
+                    stage: round(float(np.median([f[stage] for f in m.stage_ms])), 3)
+                    for stage in m.stage_ms[0]}
     cam = CameraModel.ideal(640, 480, np.radians(60.0))
     results["corner_offsets_640x480"] = corner_offsets(cam, rng, 40)
     results["sim_render_ms"] = render_times(rng)
@@ -377,6 +385,7 @@ def main() -> None:
         "python": platform.python_version(),
         "opencv": cv2.__version__,
         "pupil_apriltags": getattr(pupil_apriltags, "__version__", "unknown"),
+        "numba": numba.__version__,
         "config": {"scenes": args.scenes, "frames_per_scene": args.frames, "seed": args.seed,
                    "tag_size_m": TAG, "tags_per_frame": len(IDS),
                    "distances_m": list(DISTANCES), "conditions": CONDITIONS,

@@ -7,6 +7,8 @@ in the file order ``(x, y, z, w)``, the order the task language names.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -91,5 +93,5 @@ def axis_angle(axis, angle: float) -> Matrix:
 
 def rotation_angle(r_a: Matrix, r_b: Matrix) -> float:
     """Angle in radians of the rotation taking ``r_a`` to ``r_b``."""
-    c = (np.trace(np.asarray(r_a).T @ np.asarray(r_b)) - 1.0) / 2.0
-    return float(np.arccos(np.clip(c, -1.0, 1.0)))
+    c = (float(np.vdot(np.asarray(r_a, dtype=float), np.asarray(r_b, dtype=float))) - 1.0) / 2.0
+    return math.acos(min(max(c, -1.0), 1.0))  # trace(Aᵀ B) is the sum of A ∘ B

@@ -9,6 +9,7 @@ so it runs the same on the simulated and the real cell.
 from __future__ import annotations
 
 import logging
+import time
 from collections import Counter
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
@@ -22,7 +23,7 @@ from pbd.perception.detector import AprilTagDetector, TagDetection, TagDetector,
 from pbd.perception.pose import (
     PoseCandidate,
     choose_candidate,
-    refine_object_pose,
+    refine_object_poses,
     square_points,
     tag_candidates,
 )
@@ -103,6 +104,9 @@ class PerceptionResult:
     tags: list[TagPose]
     observations: list[ObjectObservation]
     unknown: list[TagDetection]  # decoded tags that are not in the tag table
+    #: Wall time per stage (ms): ``detect`` (incl. re-detection around priors), ``refine``
+    #: (edge refit) and ``pose`` (candidates, ambiguity and fusion).
+    timings_ms: dict[str, float] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form (poses as position + quaternion ``x, y, z, w``)."""
@@ -126,6 +130,7 @@ class PerceptionResult:
                 for o in self.observations
             ],
             "unknown_tags": [{"family": d.family, "tag_id": d.tag_id} for d in self.unknown],
+            "timings_ms": {k: round(v, 3) for k, v in self.timings_ms.items()},
         }
 
 
@@ -176,11 +181,14 @@ class Perceiver:
         world_T_camera = np.asarray(world_T_camera, dtype=float)
         cam_T_world = invert(world_T_camera)
         up_cam = cam_T_world[:3, :3] @ self.world_up
+        clock = [time.perf_counter()]
         detections = self.detector.detect(image)
         if self.redetect and priors:
             detections += self._redetect(image, cam_T_world, priors, detections)
+        clock.append(time.perf_counter())
         if self.refine and detections:
             detections = self._refine(image, detections)
+        clock.append(time.perf_counter())
         tags: list[TagPose] = []
         unknown: list[TagDetection] = []
         by_instance: dict[str, list[TagPose]] = {}
@@ -209,9 +217,11 @@ class Perceiver:
                          tuple(candidates), chosen, margin)
             tags.append(tp)
             by_instance.setdefault(mount.instance_id, []).append(tp)
-        observations = [self._fuse(tps, world_T_camera, up_cam, stamp)
-                        for tps in by_instance.values()]
-        return PerceptionResult(detections, tags, observations, unknown)
+        observations = self._fuse(list(by_instance.values()), world_T_camera, up_cam, stamp)
+        clock.append(time.perf_counter())
+        timings = {stage: (end - start) * 1e3 for stage, start, end
+                   in zip(("detect", "refine", "pose"), clock[:-1], clock[1:], strict=True)}
+        return PerceptionResult(detections, tags, observations, unknown, timings)
 
     def _refine(self, image: np.ndarray, detections: list[TagDetection]) -> list[TagDetection]:
         """Refit every tag's edges; a quad its own pixels refuse is detected again at full
@@ -268,27 +278,31 @@ class Perceiver:
                 have.add((mount.family, mount.tag_id))
         return out
 
-    def _fuse(self, tps: list[TagPose], world_T_camera: Matrix, up_cam: np.ndarray,
-              stamp: float) -> ObjectObservation:
-        seed = max(tps, key=lambda t: t.margin)
-        cam_T_object = seed.cam_T_tag @ invert(seed.mount.object_T_tag)
-        obj_pts, img_pts = [], []
-        for t in tps:
-            pts = square_points(t.mount.size_m)
-            obj_pts.append(pts @ t.mount.object_T_tag[:3, :3].T + t.mount.object_T_tag[:3, 3])
-            img_pts.append(t.detection.corners)
-        upright = all(t.mount.upright for t in tps)
-        cam_T_object, rms = refine_object_pose(cam_T_object, np.vstack(obj_pts),
-                                               np.vstack(img_pts), self.camera,
-                                               up_cam=up_cam if upright else None)
-        return ObjectObservation(
-            instance_id=seed.mount.instance_id,
-            object_type=seed.mount.object_type,
-            pose=world_T_camera @ cam_T_object,
-            stamp=stamp,
-            tag_ids=tuple(sorted(t.detection.tag_id for t in tps)),
-            reprojection_error_px=rms,
-        )
+    def _fuse(self, groups: list[list[TagPose]], world_T_camera: Matrix, up_cam: np.ndarray,
+              stamp: float) -> list[ObjectObservation]:
+        """One observation per instance: its least ambiguous tag seeds the object pose,
+        which is then refined over all its tags' corners (all instances in one solve)."""
+        seeds, obj_pts, img_pts = [], [], []
+        for tps in groups:
+            seed = max(tps, key=lambda t: t.margin)
+            seeds.append(seed.cam_T_tag @ invert(seed.mount.object_T_tag))
+            obj_pts.append(np.vstack([square_points(t.mount.size_m) @ t.mount.object_T_tag[:3, :3].T
+                                      + t.mount.object_T_tag[:3, 3] for t in tps]))
+            img_pts.append(np.vstack([t.detection.corners for t in tps]))
+        refined = refine_object_poses(seeds, obj_pts, img_pts, self.camera, up_cam=up_cam,
+                                      upright=[all(t.mount.upright for t in tps)
+                                               for tps in groups])
+        return [
+            ObjectObservation(
+                instance_id=tps[0].mount.instance_id,
+                object_type=tps[0].mount.object_type,
+                pose=world_T_camera @ cam_T_object,
+                stamp=stamp,
+                tag_ids=tuple(sorted(t.detection.tag_id for t in tps)),
+                reprojection_error_px=rms,
+            )
+            for tps, (cam_T_object, rms) in zip(groups, refined, strict=True)
+        ]
 
 
 def _refit(image: np.ndarray, detections: Sequence[TagDetection]

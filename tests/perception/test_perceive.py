@@ -90,6 +90,8 @@ def test_unknown_tags_are_reported_but_never_become_objects(camera, sim, table):
     q = doc["objects"][0]["world_T_object"]["orientation"]
     assert set(q) == {"x", "y", "z", "w"}
     assert doc["unknown_tags"] == [{"family": "tag36h11", "tag_id": 77}]
+    assert set(doc["timings_ms"]) == {"detect", "refine", "pose"}
+    assert all(ms > 0.0 for ms in doc["timings_ms"].values())
 
 
 def test_empty_table_and_duplicate_mounts():
