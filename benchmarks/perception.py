@@ -8,7 +8,8 @@ the prior for the two-solution ambiguity), as it does on the cell.
 
 Reported per method and image size: ``ms_per_frame`` (median, detection + pose of
 all tags of a frame; for ours also ``stage_ms_median``, the perceiver's own split into
-detection, edge refit and pose); per condition and distance: translation error of the tag
+detection, edge refit and pose, and ``first_frame_ms``, the untimed first frame of a
+process, which loads the compiled kernels); per condition and distance: translation error of the tag
 centre (median, p95, mm), rotation error (median, deg), recall, the rate of
 flipped solutions (an estimate nearer the mirror IPPE solution of the true corners
 than the truth, where the two differ by more than 5°; overall and while tracking,
@@ -84,6 +85,12 @@ class PbdMethod:
         self.perceiver = Perceiver(camera, table)
         self.memory = SceneMemory()
         self.stage_ms: list[dict[str, float]] = []  # the perceiver's own timing per frame
+        # Untimed first frame: a process loads the compiled kernels on first use.
+        facing = transform(axis_angle([1, 0, 0], np.pi), (0.0, 0.0, 0.4))
+        scene = SimScene(tags=[TagFace(0, TAG, facing)])
+        t0 = time.perf_counter()
+        self.perceiver.perceive(SimCamera(camera).render(scene, np.eye(4)), np.eye(4))
+        self.warmup_ms = (time.perf_counter() - t0) * 1e3
 
     def reset(self) -> None:
         self.memory = SceneMemory()
@@ -320,6 +327,7 @@ def run(frames_per_scene: int, scenes: int, seed: int) -> dict:
             entry["ms_per_frame"] = round(float(np.median(ts)), 3)
             entry["ms_per_frame_p99"] = round(float(np.percentile(ts, 99)), 3)
             if isinstance(m, PbdMethod):
+                entry["first_frame_ms"] = round(m.warmup_ms, 1)
                 entry["stage_ms_median"] = {
                     stage: round(float(np.median([f[stage] for f in m.stage_ms])), 3)
                     for stage in m.stage_ms[0]}
