@@ -60,6 +60,10 @@ def refine_corners(
     edges out of the image to fit: corners returned unchanged); ``"refused"`` (the
     pixels disagree with the quad by more than ``max_shift_px``: corners unchanged,
     and the quad is suspect)."""
+    img = np.ascontiguousarray(gray)
+    if img.ndim != 2 or img.dtype != np.uint8:
+        raise ValueError(f"refine_corners needs an 8-bit grey image, got {img.dtype} "
+                         f"of shape {img.shape}")
     out = [np.asarray(q, dtype=float).copy() for q in quads]
     if not out:
         return out, []
@@ -72,9 +76,8 @@ def refine_corners(
         probes = np.concatenate((_MIDS * (1.0 - 2.0 / n_cells), _MIDS * (1.0 + 2.0 / n_cells)))
         probed = cv2.perspectiveTransform(probes[None].astype(np.float32), hom)[0]
         inner[t], outer[t] = probed[:4], probed[4:]
-    corners, codes = _refine_quads(
-        np.ascontiguousarray(np.asarray(gray, dtype=np.uint8)), q, inner, outer,
-        max_band_px, max(max_pixels_per_edge // _ACROSS, 4), max_shift_px)
+    corners, codes = _refine_quads(img, q, inner, outer, max_band_px,
+                                   max(max_pixels_per_edge // _ACROSS, 4), max_shift_px)
     status = [_STATUS[c] for c in codes]
     for t, st in enumerate(status):
         if st == REFINED:

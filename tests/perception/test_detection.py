@@ -87,6 +87,8 @@ def test_refinement_keeps_corners_it_cannot_improve(camera):
     [corners], [status] = refine_corners(flat, [tiny], [8])
     assert corners == pytest.approx(tiny) and status == "too_small"
     assert refine_corners(flat, [], []) == ([], [])
+    with pytest.raises(ValueError, match="8-bit grey image"):
+        refine_corners(flat.astype(np.uint16), [quad], [8])
 
 
 def test_no_false_ids_on_clutter_and_noise(camera):
