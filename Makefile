@@ -12,6 +12,7 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[dev,bench]'
+	$(BIN)/python -m pbd.perception.warmup
 	touch $(STAMP)
 
 ## run: the main job on the embedded default

@@ -7,9 +7,12 @@ Exit codes (documented in the README): 0 ok, 1 invalid input or task failed,
 from __future__ import annotations
 
 import sys
+import threading
 from typing import NoReturn
 
 import typer
+
+from pbd.perception.warmup import warm_up
 
 EXIT_OK = 0
 EXIT_INVALID = 1
@@ -33,3 +36,15 @@ def print_invalid(exc) -> None:
 def stdout_is_terminal() -> bool:
     """Whether live progress can be drawn (not when piped or in CI)."""
     return sys.stdout.isatty()
+
+
+def warm_perception() -> None:
+    """Load the compiled perception kernels before a command starts its work, and say
+    so on stderr when that means compiling them (the first use after installing)."""
+    notice = threading.Timer(1.0, lambda: typer.echo(
+        "pbd: compiling the perception kernels (once after installing, 5-10 s)...", err=True))
+    notice.start()
+    try:
+        warm_up()
+    finally:
+        notice.cancel()

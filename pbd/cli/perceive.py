@@ -19,7 +19,7 @@ from pbd import geometry
 from pbd.bt.cell_factory import build_sim_cell
 from pbd.bt.engine import load_cell
 from pbd.cell.robots import load_robot
-from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage, print_invalid
+from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage, print_invalid, warm_perception
 from pbd.dsl.cell import CellFile
 from pbd.dsl.objects import ObjectType
 from pbd.dsl.validate import InvalidFiles
@@ -117,6 +117,7 @@ def perceive(
         )
     if save_image is not None:
         cv2.imwrite(str(save_image), frame)
+    warm_perception()
     result = Perceiver(model, tag_table_from_types(objects)).perceive(frame, world_T_camera)
     if as_json:
         typer.echo(json.dumps({"source": source, **result.to_dict()}, indent=2))

@@ -15,7 +15,14 @@ from pbd.bt.context import Event
 from pbd.bt.engine import Engine, RunReport
 from pbd.bt.render import render_tree
 from pbd.cell.errors import CellError
-from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage, print_invalid, stdout_is_terminal
+from pbd.cli.common import (
+    EXIT_INVALID,
+    EXIT_OK,
+    fail_usage,
+    print_invalid,
+    stdout_is_terminal,
+    warm_perception,
+)
 from pbd.dsl.validate import InvalidFiles, load_task
 
 
@@ -110,6 +117,7 @@ def run(
         raise typer.Exit(EXIT_INVALID) from None
     except (ValueError, OSError, CellError) as exc:
         fail_usage(f"cannot build the cell from {cell}: {exc}")
+    warm_perception()
     live = LiveView(stdout_is_terminal())
     engine.subscribe(live)
     engine.subscribe(

@@ -21,7 +21,7 @@ import typer
 from pbd.bt.cell_factory import build_sim_cell
 from pbd.bt.engine import load_cell
 from pbd.cell.errors import CellError
-from pbd.cli.common import EXIT_INVALID, EXIT_OK, EXIT_USAGE, fail_usage
+from pbd.cli.common import EXIT_INVALID, EXIT_OK, EXIT_USAGE, fail_usage, warm_perception
 from pbd.control.loop import single_threaded_blas
 from pbd.devices.errors import DeviceError
 from pbd.dsl.validate import FileReport, InvalidFiles, validate_paths
@@ -194,6 +194,7 @@ def teach(
                     err=True,
                 )
         demo_id = demonstration or "teach-" + datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+        warm_perception()
         session = TeachSession(
             sim,
             types,

@@ -132,7 +132,7 @@ def refine_object_poses(
                 camera.undistort_pixels(np.vstack([np.asarray(i, dtype=float).reshape(-1, 2)
                                                    for i in image_points])),
                 np.concatenate(([0], np.cumsum(counts))),
-                np.zeros(3) if up_cam is None else np.asarray(up_cam, dtype=float),
+                np.zeros(3) if up_cam is None else np.ascontiguousarray(up_cam, dtype=float),
                 weight / sigma_up_rad, np.array([camera.fx, camera.fy, camera.cx, camera.cy]),
                 sigma_px, rot, t, iterations)
     return [(transform(rot[k], t[k]), float(rms[k])) for k in range(len(seeds))]

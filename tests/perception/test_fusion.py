@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
 from pbd.geometry import axis_angle, rotation_angle, transform
-from pbd.perception import CameraModel
+from pbd.perception import CameraModel, Perceiver, TagMount, TagTable
+from pbd.perception import pose as pose_module
+from pbd.perception import refine as refine_module
 from pbd.perception.pose import (
     SIGMA_CORNER_PX,
     SIGMA_UPRIGHT_RAD,
@@ -14,6 +19,9 @@ from pbd.perception.pose import (
     square_points,
 )
 from pbd.perception.spd import solve_spd
+from pbd.perception.warmup import warm_up
+
+from .scenes import TOP, look_down
 
 TAG = 0.04
 
@@ -105,3 +113,28 @@ def test_spd_solve_matches_numpy_and_refuses_an_indefinite_matrix():
         b = rng.normal(size=n)
         np.testing.assert_allclose(solve_spd(a, b), np.linalg.solve(a, b), rtol=1e-10)
     assert np.isnan(solve_spd(np.diag([1.0, -1.0, 1.0]), np.ones(3))).all()
+
+
+
+def entry_kernels():
+    """The compiled entry points (the kernels they call are compiled into them)."""
+    return {"refit": refine_module._refine_quads, "fusion": pose_module._fuse}
+
+
+def test_warm_up_compiles_what_a_real_frame_needs(camera, sim, two_boxes):
+    """After warm_up, perceiving a rendered frame compiles nothing more (a kernel called
+    with another array layout or dtype than the warm-up's would compile again, mid-run)."""
+    warm_up()
+    compiled = {name: len(f.signatures) for name, f in entry_kernels().items()}
+    assert compiled == {"refit": 1, "fusion": 1}
+    table = TagTable([TagMount(i, TAG, f"tray#{i}", "tray", TOP) for i in (1, 2)])
+    cam_pose = look_down(0.01, 0.0, 0.5)
+    result = Perceiver(camera, table).perceive(sim.render(two_boxes, cam_pose), cam_pose)
+    assert len(result.observations) == 2
+    assert {name: len(f.signatures) for name, f in entry_kernels().items()} == compiled
+
+
+def test_warm_up_as_a_command_says_when_the_kernels_are_ready():
+    done = subprocess.run([sys.executable, "-m", "pbd.perception.warmup"], capture_output=True,
+                          text=True, timeout=120, check=True)
+    assert done.stdout.startswith("perception kernels ready (")
