@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
+import pytest
 from typer.testing import CliRunner
 
 from pbd.bt.compiler import Compiler
@@ -65,6 +67,25 @@ def test_dot_file_is_written(tmp_path: Path) -> None:
     for label in ("start at home", "survey the table", "Grasp $tray", "Move clear_above"):
         assert label in text
     assert text.count("->") == len(STACKING_TREE.splitlines()) - 1  # one edge per child
+
+
+@pytest.mark.skipif(shutil.which("dot") is None, reason="needs Graphviz (.ci/run installs it)")
+def test_svg_is_rendered_by_graphviz(tmp_path: Path) -> None:
+    svg = tmp_path / "stacking.svg"
+    result = _compile(str(EXAMPLES / STACKING), "--svg", str(svg))
+    assert result.exit_code == 0, result.output
+    text = svg.read_text()
+    assert "<svg" in text and "survey the table" in text and "Move clear_above" in text
+
+
+def test_svg_without_graphviz_is_a_usage_error_and_writes_nothing(tmp_path: Path,
+                                                                  monkeypatch) -> None:
+    monkeypatch.setenv("PATH", str(tmp_path))  # no dot here
+    svg = tmp_path / "stacking.svg"
+    result = _compile(str(EXAMPLES / STACKING), "--svg", str(svg))
+    assert result.exit_code == 2
+    assert "--svg needs Graphviz's 'dot' program" in result.output
+    assert not svg.exists()
 
 
 def test_compile_of_a_missing_file_is_a_usage_error(tmp_path: Path) -> None:
