@@ -112,7 +112,7 @@ def stacking_run() -> dict:
     if not report.success:
         return {"failure": report.failure}
     return {
-        "sim_s": engine.cell.now(),
+        "sim_s": engine.cell.clock.now(),
         "wall_s": wall,
         "tree_s": tree_s,
         "advance_s": advance_s,

@@ -35,8 +35,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from pbd import geometry  # noqa: E402
-from pbd.bt.cell_factory import build_sim_cell  # noqa: E402
 from pbd.bt.engine import load_cell  # noqa: E402
+from pbd.cell.registry import open_cell  # noqa: E402
 from pbd.control.loop import single_threaded_blas  # noqa: E402
 from pbd.teach.recorder import Recorder  # noqa: E402
 from pbd.teach.session import TeachSession  # noqa: E402
@@ -59,7 +59,7 @@ def _us(values_s) -> dict:
 
 def _cell():
     cell_file, objects, _ = load_cell(CELL)
-    return build_sim_cell(cell_file, objects, CELL.parent), objects
+    return open_cell(cell_file, objects, CELL.parent), objects
 
 
 def _circle(t: float) -> np.ndarray:
@@ -108,7 +108,7 @@ class _Circle:
 def bench_session(n: int) -> dict:
     cell, objects = _cell()
     try:
-        session = TeachSession(cell, objects, _Circle(cell.now))
+        session = TeachSession(cell, objects, _Circle(cell.clock.now))
         ticks, advances = [], []
         for _ in range(n):
             t0 = time.perf_counter()
@@ -117,7 +117,7 @@ def bench_session(n: int) -> dict:
             ticks.append(t1 - t0)
         for _ in range(n):
             t0 = time.perf_counter()
-            cell.advance(DT)
+            cell.clock.wait(DT)
             advances.append(time.perf_counter() - t0)
         return {
             "session_tick": _us(ticks),
@@ -164,10 +164,10 @@ def bench_relatch(cycles: int) -> dict:
 
         def run(seconds, engaged, dev):
             for _ in range(round(seconds / DT)):
-                now = cell.now()
+                now = cell.clock.now()
                 tel.feed(TeleopSample(dev, frozenset(), engaged, now), now)
                 tel.step(now, DT)
-                cell.advance(DT)
+                cell.clock.wait(DT)
 
         run(0.2, True, device)
         for _ in range(cycles):
@@ -178,10 +178,10 @@ def bench_relatch(cycles: int) -> dict:
             device[:3, 3] += direction / np.linalg.norm(direction) * rng.uniform(0.1, 0.3)
             device[:3, :3] = geometry.axis_angle(rng.normal(size=3), 0.5) @ device[:3, :3]
             for _ in range(50):
-                now = cell.now()
+                now = cell.clock.now()
                 tel.feed(TeleopSample(device, frozenset(), True, now), now)
                 tel.step(now, DT)
-                cell.advance(DT)
+                cell.clock.wait(DT)
                 pose = cell.arm.tcp_pose()
                 worst_m = max(worst_m, float(np.linalg.norm(pose[:3, 3] - rest[:3, 3])))
                 worst_rad = max(worst_rad, geometry.rotation_angle(pose[:3, :3], rest[:3, :3]))

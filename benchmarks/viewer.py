@@ -80,7 +80,7 @@ def run(ticks: int) -> dict:
         "benchmark": "viewer",
         "task": TASK.name,
         "cell": CELL.name,
-        "sim_time_s": round(engine.cell.now(), 3),
+        "sim_time_s": round(engine.cell.clock.now(), 3),
         "scene_nodes": nodes,
         "update_moving": moving,
         "update_static": static,

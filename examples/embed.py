@@ -59,8 +59,8 @@ def drive(engine: Engine) -> RunReport:
             engine.confirm()
         if bridge.grasp_started and paused_at is None:
             engine.pause()  # the arm decelerates and holds; the Grasp will resume in place
-            paused_at = engine.cell.now()
-        paused_for = engine.cell.now() - paused_at if paused_at is not None else 0.0
+            paused_at = engine.cell.clock.now()
+        paused_for = engine.cell.clock.now() - paused_at if paused_at is not None else 0.0
         if engine.status == "paused" and paused_for >= PAUSE_S:
             engine.resume()  # the same Grasp continues; finished steps are not redone
     return engine.report()

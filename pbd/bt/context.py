@@ -11,11 +11,11 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-import numpy as np
-
-from pbd.cell.sim import SimCell
+from pbd.cell.interfaces import Cell
+from pbd.cell.perception import CellPerception
 from pbd.dsl.objects import ObjectType
-from pbd.perception.scene_memory import ObjectEstimate, ObjectObservation, SceneMemory
+from pbd.geometry import Matrix
+from pbd.perception.scene_memory import ObjectEstimate, ObjectObservation, SceneMemory, nearest
 
 EventKind = Literal[
     "run_started", "step_started", "step_succeeded", "step_failed", "step_retried",
@@ -38,13 +38,36 @@ class Event:
 
 @dataclass
 class Placement:
-    """Where a placed object came to rest against where the task meant it to go."""
+    """Where a placed object came to rest against where the task meant it to go.
+
+    ``error_m`` is what the camera saw after the release (it decides the
+    step); ``true_error_m`` is the simulator's ground truth, filled in on a
+    sim cell only, for the report.
+    """
 
     object: str
     target: str
     error_m: float
     fell: bool
     pointer: str
+    error_source: str = "perceived"
+    true_error_m: float | None = None
+    intended: Matrix | None = field(default=None, repr=False)
+    """world_T_object the task meant, from the target's perceived pose."""
+    world_T_target: Matrix | None = field(default=None, repr=False)
+    target_instance: str | None = None
+
+    def report(self) -> dict[str, Any]:
+        """The placement as the run report gives it (JSON-ready)."""
+        return {
+            "object": self.object,
+            "target": self.target,
+            "pointer": self.pointer,
+            "error_m": self.error_m,
+            "error_source": self.error_source,
+            "true_error_m": self.true_error_m,
+            "fell": self.fell,
+        }
 
 
 class RunContext:
@@ -52,12 +75,14 @@ class RunContext:
 
     def __init__(
         self,
-        cell: SimCell,
+        cell: Cell,
+        eyes: CellPerception,
         objects: dict[str, ObjectType],
         memory: SceneMemory,
         emit: Callable[[Event], None],
     ) -> None:
         self.cell = cell
+        self.eyes = eyes
         self.objects = objects
         self.memory = memory
         self._emit = emit
@@ -71,32 +96,19 @@ class RunContext:
         """Seconds spent paused; step timeouts do not count them."""
 
     def now(self) -> float:
-        return self.cell.now()
+        return self.cell.clock.now()
 
     def active_time(self) -> float:
         """Time that counts towards step timeouts (paused time excluded)."""
-        return self.cell.now() - self.paused_total
+        return self.cell.clock.now() - self.paused_total
 
     def emit(self, kind: EventKind, pointer: str = "", label: str = "", message: str = "",
              **data: Any) -> None:  # fmt: skip
         self._emit(Event(kind, self.now(), pointer, label, message, data))
 
     def look(self) -> list[ObjectObservation]:
-        """One camera frame into the scene memory.
-
-        The memory's own estimates are the detector's priors (they resolve the
-        pose ambiguity and guide re-detection); instances it expected in view
-        but did not find lose confidence.
-        """
-        estimates = [e for e in self.memory.instances() if not e.held]
-        observations = self.cell.observe({e.instance_id: e.pose for e in estimates})
-        now = self.now()
-        self.memory.update(observations, now)
-        seen = {o.instance_id for o in observations}
-        missed = [i for i in self.cell.expected_in_view(estimates) if i not in seen]
-        if missed:
-            self.memory.mark_not_seen(missed, now)
-        return observations
+        """One camera frame into the scene memory (see :meth:`CellPerception.update`)."""
+        return self.eyes.update(self.memory, self.now())
 
     # -- references ---------------------------------------------------------------
     def resolve(self, ref: str) -> tuple[str, str | None]:
@@ -113,10 +125,7 @@ class RunContext:
         if instance is not None:
             return self.memory.get(instance)
         candidates = [e for e in self.memory.instances(type_name) if not (exclude_held and e.held)]
-        if not candidates:
-            return None
-        tcp = self.cell.arm.tcp_pose()[:3, 3]
-        return min(candidates, key=lambda e: float(np.linalg.norm(e.pose[:3, 3] - tcp)))
+        return nearest(candidates, self.cell.arm.tcp_pose()[:3, 3])
 
     def stack_top(self, instance_id: str) -> str:
         """The instance at the top of the stack standing on ``instance_id``."""

@@ -1,9 +1,11 @@
 """The engine: load and validate a task and a cell, then run, tick, pause,
 resume and stop it, with events for observers and a report at the end.
 
-One tick = one behaviour-tree tick, then the cell advances by the tick
-period (running its control steps). On simulated time a run goes as fast as
-the machine computes; ``realtime`` paces it to the wall clock.
+One tick = one behaviour-tree tick, then one tick period on the cell's clock
+(``cell.clock.wait``): the cell's own control loop runs meanwhile, on
+simulated time in ``sim`` (as fast as the machine computes; ``realtime``
+paces it to the wall clock), on the robot's clock on a real cell. The engine
+never steps the cell itself and knows it only through the cell interface.
 """
 
 from __future__ import annotations
@@ -13,16 +15,18 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-import numpy as np
 import py_trees
 from py_trees.common import Status
 
-from pbd.bt.cell_factory import build_sim_cell
 from pbd.bt.compiler import Compiler
 from pbd.bt.context import Event, RunContext
 from pbd.bt.primitives.base import StepRecord
+from pbd.bt.truth import TruthReport
 from pbd.cell.errors import CellError
-from pbd.cell.sim import SimCell
+from pbd.cell.interfaces import Cell
+from pbd.cell.perception import CellPerception
+from pbd.cell.registry import open_cell, tag_table
+from pbd.devices.errors import DeviceError
 from pbd.dsl.cell import CellFile
 from pbd.dsl.validate import FileReport, InvalidFiles, load_task, validate_paths
 from pbd.dsl.workspace import ResolvedTask, Workspace
@@ -49,6 +53,12 @@ class RunReport:
             {k: v for k, v in asdict(s).items() if k not in ("started",)} for s in self.steps
         ]
         return data
+
+    def worst_placement(self) -> tuple[float, float | None]:
+        """(worst perceived error, worst true error or None off the sim), m."""
+        perceived = max((p["error_m"] for p in self.placements), default=0.0)
+        truths = [p["true_error_m"] for p in self.placements if p["true_error_m"] is not None]
+        return perceived, (max(truths) if truths else None)
 
 
 def load_cell(path: Path) -> tuple[CellFile, dict, list[FileReport]]:
@@ -82,10 +92,13 @@ class Engine:
         self.task = task
         self.cell_file = cell_file
         objects = {**cell_objects, **{n: d.type for n, d in task.objects.items()}}
-        self.cell: SimCell = build_sim_cell(cell_file, objects, cell_dir)
+        self.cell: Cell = open_cell(cell_file, objects, cell_dir)
+        self.eyes = CellPerception(self.cell.camera, tag_table(objects))
         self._listeners: list[Callable[[Event], None]] = []
         self.memory = SceneMemory(on_event=self._scene_event)
-        self.ctx = RunContext(self.cell, objects, self.memory, self._emit)
+        self.ctx = RunContext(self.cell, self.eyes, objects, self.memory, self._emit)
+        if self.cell.truth is not None:
+            self.subscribe(TruthReport(self.cell.truth, self.ctx.placements))
         self.compiler = Compiler(self.ctx)
         self.root = self.compiler.compile(task)
         self.tree = py_trees.trees.BehaviourTree(self.root)
@@ -134,29 +147,30 @@ class Engine:
             self.status = "running"
             self._wall_start = time.perf_counter()
             self.ctx.emit("run_started", label=self.task.task.name)
+        clock = self.cell.clock
         if self.status == "paused":
-            self.cell.advance(self.tick_period)
+            clock.wait(self.tick_period)
             self.ctx.paused_total += self.tick_period
         else:
             try:
                 self.tree.tick()
-                self.cell.advance(self.tick_period)
-            except CellError as exc:
+                clock.wait(self.tick_period)
+            except (CellError, DeviceError) as exc:
                 # The cell cannot be trusted to advance: interrupt and hold, no settling.
                 self._cell_failure = str(exc)
                 self.root.stop(Status.INVALID)
                 self.cell.arm.hold()
                 self._finish("failure")
                 return self.status
-            self.memory.update_held(self.cell.arm.tcp_pose(), self.cell.now())
+            self.memory.update_held(self.cell.arm.tcp_pose(), clock.now())
             if self.root.status in (Status.SUCCESS, Status.FAILURE):
                 self._finish("success" if self.root.status is Status.SUCCESS else "failure")
-            elif self.cell.now() > self.max_sim_time:
+            elif clock.now() > self.max_sim_time:
                 self._halt()
                 self._over_time = True
                 self._finish("failure")
         if self.realtime and self._wall_start is not None:
-            lag = self.cell.now() - (time.perf_counter() - self._wall_start)
+            lag = clock.now() - (time.perf_counter() - self._wall_start)
             if lag > 0:
                 time.sleep(lag)
         return self.status
@@ -193,9 +207,10 @@ class Engine:
         """Interrupt the running step and let the arm come to rest."""
         self.root.stop(Status.INVALID)
         self.cell.arm.hold()
-        settle_until = self.cell.now() + 2.0
-        while np.any(self.cell.arm.qdot) and self.cell.now() < settle_until:
-            self.cell.advance(self.tick_period)
+        clock = self.cell.clock
+        settle_until = clock.now() + 2.0
+        while not self.cell.arm.at_rest() and clock.now() < settle_until:
+            clock.wait(self.tick_period)
 
     def close(self) -> None:
         """Release the cell's devices (simulator threads, ptys). Idempotent."""
@@ -245,11 +260,11 @@ class Engine:
             cell=self.cell_file.name,
             status=self.status,
             success=self.status == "success",
-            sim_time_s=round(self.cell.now(), 4),
+            sim_time_s=round(self.cell.clock.now(), 4),
             wall_time_s=round(wall, 4),
             failure=self.failure_message(),
             steps=self.records(),
-            placements=[asdict(p) for p in self.ctx.placements],
+            placements=[p.report() for p in self.ctx.placements],
         )
 
     def ascii_tree(self) -> str:

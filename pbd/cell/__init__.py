@@ -1,7 +1,10 @@
-"""Cells: robot + camera + gripper + devices behind one interface.
+"""Cells: robot, gripper, camera, tactile sensor and clock behind one interface.
 
-The ``sim`` backend (:class:`SimCell`) integrates the control layer's joint
-velocities on simulated time and runs the same scene-memory path as a real
-cell. ``pbd.cell`` imports control, perception and devices, never dsl or bt:
-the engine (``pbd.bt.cell_factory``) builds a cell from a cell file.
+:mod:`pbd.cell.interfaces` is the contract every backend implements;
+:mod:`pbd.cell.registry` builds the backend a cell file names (``sim`` now).
+The shared parts every backend uses live here too: the arm's control law
+(:mod:`pbd.cell.arm_control`) and the camera's perception
+(:mod:`pbd.cell.perception`). ``pbd.cell`` imports control, perception and
+devices, and of the language only the cell-file and object models (in the
+registry and the backends' builders).
 """

@@ -16,36 +16,15 @@ import numpy as np
 import typer
 
 from pbd import geometry
-from pbd.bt.cell_factory import build_sim_cell
 from pbd.bt.engine import load_cell
+from pbd.cell.registry import open_cell, tag_table
 from pbd.cell.robots import load_robot
 from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage, print_invalid, warm_perception
 from pbd.dsl.cell import CellFile
-from pbd.dsl.objects import ObjectType
 from pbd.dsl.validate import InvalidFiles
 from pbd.perception.camera import CalibrationError, CameraModel, load_camera
-from pbd.perception.perceive import Perceiver, PerceptionResult, TagMount, TagTable
+from pbd.perception.perceive import Perceiver, PerceptionResult
 from pbd.perception.sources import OpenCVCamera, SourceError
-
-
-def tag_table_from_types(objects: dict[str, ObjectType]) -> TagTable:
-    """Every tag id of every object type: instance k of a type carries the k-th ids."""
-    mounts = []
-    for otype in objects.values():
-        for k, instance_tag in enumerate(otype.instance_tag_ids):
-            for face in otype.tags:
-                if k < len(face.ids):
-                    mounts.append(
-                        TagMount(
-                            face.ids[k],
-                            face.size,
-                            f"{otype.name}#{instance_tag}",
-                            otype.name,
-                            face.pose.matrix(),
-                            face.family,
-                        )
-                    )
-    return TagTable(mounts)
 
 
 def home_camera_pose(cell: CellFile, cell_dir: Path) -> np.ndarray:
@@ -118,7 +97,7 @@ def perceive(
     if save_image is not None:
         cv2.imwrite(str(save_image), frame)
     warm_perception()
-    result = Perceiver(model, tag_table_from_types(objects)).perceive(frame, world_T_camera)
+    result = Perceiver(model, tag_table(objects)).perceive(frame, world_T_camera)
     if as_json:
         typer.echo(json.dumps({"source": source, **result.to_dict()}, indent=2))
     else:
@@ -142,9 +121,9 @@ def _frame(cell_file, cell: Path, objects, image, camera, world_T_camera):
         except SourceError as exc:
             fail_usage(str(exc))
         return frame, f"camera {camera}"
-    sim = build_sim_cell(cell_file, objects, cell.parent)
+    sim = open_cell(cell_file, objects, cell.parent)  # at home: the camera is where expected
     try:
-        return sim.camera.capture(world_T_camera), f"simulated camera of {cell_file.name}"
+        return sim.camera.capture().image, f"simulated camera of {cell_file.name}"
     finally:
         sim.close()
 

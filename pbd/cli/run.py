@@ -64,7 +64,7 @@ class LiveView:
             )
         elif event.kind == "placement":
             self._line(
-                f"[{event.time:7.2f}s]      placed {event.data['object']}: "
+                f"[{event.time:7.2f}s]      placed {event.data['object']}: seen "
                 f"{event.data['error_m'] * 1000:.2f} mm from target"
             )
 
@@ -84,8 +84,11 @@ def summary(report: RunReport) -> str:
         f"({report.sim_time_s / max(report.wall_time_s, 1e-9):.0f}x real time)",
     ]
     if report.placements:
-        worst = max(p["error_m"] for p in report.placements)
-        lines.append(f"  {len(report.placements)} placement(s), worst error {worst * 1000:.2f} mm")
+        seen, true = report.worst_placement()
+        line = f"  {len(report.placements)} placement(s), worst error {seen * 1000:.2f} mm (seen)"
+        if true is not None:
+            line += f", {true * 1000:.2f} mm (sim ground truth)"
+        lines.append(line)
     if report.failure:
         lines.append(f"  {report.failure}")
     return "\n".join(lines)

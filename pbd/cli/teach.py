@@ -18,9 +18,9 @@ from typing import Annotated
 
 import typer
 
-from pbd.bt.cell_factory import build_sim_cell
 from pbd.bt.engine import load_cell
 from pbd.cell.errors import CellError
+from pbd.cell.registry import open_cell
 from pbd.cli.common import EXIT_INVALID, EXIT_OK, EXIT_USAGE, fail_usage, warm_perception
 from pbd.control.loop import single_threaded_blas
 from pbd.devices.errors import DeviceError
@@ -66,13 +66,13 @@ def _make_source(spec: str, cell, cell_path: Path, objects: dict):
     if spec == "keyboard":
         if not sys.stdin.isatty():
             fail_usage("--input keyboard needs a terminal (stdin is not a TTY)")
-        return KeyboardSource(cell.now), None
+        return KeyboardSource(cell.clock.now), None
     if spec.startswith("script:"):
         path = Path(spec[len("script:") :])
         if not path.is_file():
             fail_usage(f"{path}: no such script file")
         try:
-            return ScriptSource.from_file(path, cell.now), None
+            return ScriptSource.from_file(path, cell.clock.now), None
         except InputError as exc:
             typer.echo(f"error: {exc}", err=True)
             raise typer.Exit(EXIT_INVALID) from None
@@ -97,7 +97,7 @@ def _make_source(spec: str, cell, cell_path: Path, objects: dict):
 
         node = spec[len("spacemouse:") :]
         try:
-            mouse = SpaceMouseSource(node, cell.now)
+            mouse = SpaceMouseSource(node, cell.clock.now)
         except OSError as exc:
             fail_usage(f"cannot open the SpaceMouse at {node}: {exc.strerror or exc}")
         return mouse, mouse.close
@@ -176,7 +176,7 @@ def teach(
         raise typer.Exit(EXIT_INVALID) from None
     types = {**cell_objects, **library}
     try:
-        sim = build_sim_cell(cell_file, types, cell.parent)
+        sim = open_cell(cell_file, types, cell.parent)
     except (CellError, ValueError, OSError) as exc:
         fail_usage(f"cannot build the cell from {cell}: {exc}")
     closers = [sim.close]
@@ -268,11 +268,11 @@ def _attach_haptics(session: TeachSession, url: str):
 def _run_headless(session: TeachSession, done) -> None:
     """No terminal: run as fast as the cell computes for scripts, paced for live inputs."""
     live = not isinstance(session.source, ScriptSource)
-    start, sim0 = time.monotonic(), session.cell.now()
+    start, sim0 = time.monotonic(), session.cell.clock.now()
     while not done():
         session.tick()
         if live:
-            lag = (session.cell.now() - sim0) - (time.monotonic() - start)
+            lag = (session.cell.clock.now() - sim0) - (time.monotonic() - start)
             if lag > 0:
                 time.sleep(lag)
 
@@ -348,7 +348,7 @@ def replay(
     from pbd.view.frame_editor import object_defs
     from pbd.view.server import ViewerServer
 
-    sim = build_sim_cell(cell_file, objects, cell_path.parent)
+    sim = open_cell(cell_file, objects, cell_path.parent)
     viewer = ViewerServer(
         sim, port=port, objects=object_defs(cell_path), urdf=cell_urdf(cell_file, cell_path.parent)
     )

@@ -8,8 +8,8 @@ from typing import Annotated
 
 import typer
 
-from pbd.bt.cell_factory import build_sim_cell
 from pbd.bt.engine import load_cell
+from pbd.cell.registry import open_cell
 from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage, print_invalid
 from pbd.control.robot import builtin_names, builtin_urdf_path
 from pbd.dsl.cell import CellFile
@@ -62,7 +62,7 @@ def view(
     if resolved is not None:
         objects.update({n: d.type for n, d in resolved.objects.items()})
     try:
-        sim = build_sim_cell(cell_file, objects, cell.parent)
+        sim = open_cell(cell_file, objects, cell.parent)
     except (ValueError, OSError) as exc:
         fail_usage(f"cannot build the cell from {cell}: {exc}")
     viewer = start_viewer(sim, cell, cell_file, host, port, task=resolved)

@@ -17,15 +17,11 @@ from pbd.control.loop import (
     WallClock,
     single_threaded_blas,
 )
-from pbd.control.multiplexer import (
-    ControlMultiplexer,
-    MuxEvent,
-    SafetyLimits,
-    SourceKind,
-)
+from pbd.control.multiplexer import ControlMultiplexer, MuxEvent, SourceKind
 from pbd.control.pid import FAST_GAINS, SLOW_GAINS, PIDGains, TaskSpacePID, pose_error
 from pbd.control.reach import IKResult, solve_ik
 from pbd.control.robot import RobotModel, builtin_names
+from pbd.control.safety import SafetyFilter, SafetyLimits
 
 __all__ = [
     "FAST_GAINS",
@@ -42,6 +38,7 @@ __all__ = [
     "PoseController",
     "PseudoinverseIK",
     "RobotModel",
+    "SafetyFilter",
     "SafetyLimits",
     "SimulatedClock",
     "SourceKind",

@@ -8,6 +8,8 @@ acceleration (e.g. to the ready pose) without task-space tracking.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -34,6 +36,8 @@ class PoseController:
         self.last: IKSolution | None = None
         """Diagnostics of the last step (scale, sigma_min, damping, status)."""
         self.last_twist = np.zeros(6)
+        self.twist_filter: Callable[[Vector, Matrix, float], Vector] | None = None
+        """Applied to the PID's twist before the IK (the cell's safety filter), if set."""
 
     def reset(self, q: Vector) -> None:
         """Start from configuration ``q`` (no derivative or integral carry-over)."""
@@ -45,6 +49,8 @@ class PoseController:
         """Joint velocities for this step (``q_posture`` defaults to the model's home)."""
         pose, jac = self.model.kinematics(q)
         twist = self.pid.update(pose, target_pose, dt)
+        if self.twist_filter is not None:
+            twist = self.twist_filter(twist, pose, dt)
         posture = self.model.home if q_posture is None else q_posture
         self.last = self.ik.solve(q, twist, posture, dt, jac)
         self.last_twist = twist

@@ -30,7 +30,8 @@ from enum import Enum
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from pbd.control.pid import TaskSpacePID, saturate_twist
+from pbd.control.pid import TaskSpacePID
+from pbd.control.safety import SafetyFilter, SafetyLimits
 from pbd.geometry import Matrix, invert
 
 Vector = NDArray[np.float64]
@@ -44,30 +45,6 @@ class SourceKind(str, Enum):
     TELEOPERATION = "teleoperation"
     AUTONOMOUS = "autonomous"
     HOLD = "hold"
-
-
-@dataclass(frozen=True)
-class SafetyLimits:
-    """TCP limits in the base frame (m, m/s, m/s², rad/s, rad/s²)."""
-
-    workspace_min: tuple[float, float, float] = (-0.9, -0.9, 0.0)
-    workspace_max: tuple[float, float, float] = (0.9, 0.9, 1.2)
-    max_linear_speed: float = 0.25
-    max_angular_speed: float = 1.0
-    max_linear_accel: float = 2.0
-    max_angular_accel: float = 8.0
-
-    def __post_init__(self) -> None:
-        if any(lo >= hi for lo, hi in zip(self.workspace_min, self.workspace_max, strict=True)):
-            raise ValueError("workspace_min must be below workspace_max on every axis")
-        values = (
-            self.max_linear_speed,
-            self.max_angular_speed,
-            self.max_linear_accel,
-            self.max_angular_accel,
-        )
-        if min(values) <= 0:
-            raise ValueError("speed and acceleration limits must be positive")
 
 
 @dataclass(frozen=True)
@@ -121,10 +98,8 @@ class ControlMultiplexer:
         self.on_event = on_event
         self._sources: dict[str, _Source] = {}
         self.active = HOLD
-        self._output = np.zeros(6)
+        self.filter = SafetyFilter(self.limits)
         self._stopped = False
-        self._lo = np.asarray(self.limits.workspace_min, dtype=float)
-        self._hi = np.asarray(self.limits.workspace_max, dtype=float)
 
     # ---------------------------------------------------------------- sources
     def add_source(
@@ -216,7 +191,7 @@ class ControlMultiplexer:
         else:
             target = src.offset @ src.pose if src.relative else src.pose
             desired = self.pid.update(current_pose, target, dt)
-        return self._filter(desired, current_pose[:3, 3], dt)
+        return self.filter(desired, current_pose[:3, 3], dt)
 
     def _activate(self, name: str, reason: str, t: float, pose: Matrix) -> None:
         previous, self.active = self.active, name
@@ -225,30 +200,6 @@ class ControlMultiplexer:
         if src is not None and src.relative and src.pose is not None:
             src.offset = pose @ invert(src.pose)
         self._emit(MuxEvent(t, "switch", previous, name, reason))
-
-    def _filter(self, desired: Vector, position: Vector, dt: float) -> Vector:
-        """Speed limit, workspace box, then the acceleration limit against the last output."""
-        lim = self.limits
-        saturate_twist(desired, lim.max_linear_speed, lim.max_angular_speed)
-        # Workspace: towards a wall at distance d, |v| <= sqrt(2 a d) and d / dt.
-        a = lim.max_linear_accel
-        d_hi = np.maximum(self._hi - position, 0.0)
-        d_lo = np.maximum(position - self._lo, 0.0)
-        v_hi = np.minimum(np.sqrt(2.0 * a * d_hi), d_hi / dt)
-        v_lo = np.minimum(np.sqrt(2.0 * a * d_lo), d_lo / dt)
-        np.clip(desired[:3], -v_lo, v_hi, out=desired[:3])
-        # Acceleration limit: move the output towards the desired twist.
-        out = self._output
-        for sl, acc in ((slice(0, 3), lim.max_linear_accel), (slice(3, 6), lim.max_angular_accel)):
-            delta = desired[sl] - out[sl]
-            norm = float(np.linalg.norm(delta))
-            step = acc * dt
-            if norm > step:
-                delta *= step / norm
-            out[sl] += delta
-        # The rate limit may lag a wall constraint; the box wins.
-        np.clip(out[:3], -v_lo, v_hi, out=out[:3])
-        return out.copy()
 
     def _emit(self, event: MuxEvent) -> None:
         if self.on_event is not None:

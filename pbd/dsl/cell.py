@@ -119,12 +119,51 @@ class InputRegistration(Strict):
     taught_at: str | None = Field(None, description="ISO 8601 time of the registration")
 
 
+class SafetySpec(Strict):
+    """Limits every TCP motion of a run passes (teleoperation and task goals alike).
+
+    The workspace box is in the world frame; by default it is the table's
+    rectangle from the table top (z = 0) up to ``max_height``, so no TCP target
+    lies below the table or beside it.
+    """
+
+    workspace_min: Vector3 | None = Field(
+        None, description="lower corner of the TCP workspace box, world, m (default: the table)"
+    )
+    workspace_max: Vector3 | None = Field(
+        None, description="upper corner of the TCP workspace box, world, m (default: the table)"
+    )
+    max_height: float = Field(
+        1.2, gt=0, le=3.0, description="top of the default workspace box above the table, m"
+    )
+    max_tcp_speed: float = Field(0.5, gt=0, le=2.0, description="TCP linear speed limit, m/s")
+    max_tcp_angular_speed: float = Field(
+        2.0, gt=0, le=10.0, description="TCP angular speed limit, rad/s"
+    )
+    max_tcp_accel: float = Field(2.0, gt=0, le=20.0, description="TCP linear acceleration, m/s²")
+    max_tcp_angular_accel: float = Field(
+        8.0, gt=0, le=80.0, description="TCP angular acceleration, rad/s²"
+    )
+
+    @model_validator(mode="after")
+    def _box_ordered(self) -> SafetySpec:
+        if (self.workspace_min is None) != (self.workspace_max is None):
+            raise ValueError("give both workspace_min and workspace_max, or neither")
+        if self.workspace_min is not None and self.workspace_max is not None:
+            lo, hi = self.workspace_min.array(), self.workspace_max.array()
+            if any(lo >= hi):
+                raise ValueError("workspace_min must be below workspace_max on every axis")
+        return self
+
+
 class CellFile(DocumentBase):
     """A work cell: robot, camera, gripper, devices, backend and (sim) scene."""
 
     kind: Literal["cell"] = "cell"
     name: str = Field(min_length=1)
-    backend: Literal["sim"] = Field("sim", description="sim is the only backend so far")
+    backend: Literal["sim"] = Field(
+        "sim", description="which backend runs the cell; its settings are the block of that name"
+    )
     robot: RobotSpec = Field(default_factory=RobotSpec)
     camera: CameraSpec
     gripper: GripperSpec = Field(default_factory=GripperSpec)
@@ -134,7 +173,8 @@ class CellFile(DocumentBase):
         default_factory=list, description="object types of the scene (inline or included)"
     )
     scene: SceneSpec = Field(default_factory=SceneSpec)
-    sim: SimSpec = Field(default_factory=SimSpec)
+    sim: SimSpec = Field(default_factory=SimSpec, description="settings of the sim backend")
+    safety: SafetySpec = Field(default_factory=SafetySpec)
     registrations: dict[str, InputRegistration] = Field(
         default_factory=dict, description="input devices registered to the world, by name"
     )

@@ -224,8 +224,12 @@ class SceneMemory:
                 track.pending.clear()
             track.pending.append(obs)
             if len(track.pending) < self.confirmations:
-                log.debug("%s: jump not believed yet (%d/%d)", obs.instance_id,
-                          len(track.pending), self.confirmations)
+                log.debug(
+                    "%s: jump not believed yet (%d/%d)",
+                    obs.instance_id,
+                    len(track.pending),
+                    self.confirmations,
+                )
                 return
         track.pending.clear()
         was_lost = est.lost
@@ -273,3 +277,15 @@ class SceneMemory:
         log.info("%s %s at t=%.3f", est.instance_id, kind, now)
         if self._on_event is not None:
             self._on_event(SceneEvent(kind, est.instance_id, est.object_type, est.pose, now))
+
+
+def nearest(
+    estimates: Iterable[ObjectEstimate], point: np.ndarray, *, planar: bool = False
+) -> ObjectEstimate | None:
+    """The estimate closest to a world point (in x/y only when ``planar``), or None."""
+    n = 2 if planar else 3
+    return min(
+        estimates,
+        key=lambda e: float(np.linalg.norm(e.pose[:n, 3] - np.asarray(point)[:n])),
+        default=None,
+    )

@@ -70,7 +70,7 @@ class HapticFeedback:
         return direction, float(force)
 
     def on_tick(self, session) -> None:
-        now = session.cell.now()
+        now = session.cell.clock.now()
         if now < self._next:
             return
         self._next = now + self.period

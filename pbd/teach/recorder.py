@@ -265,8 +265,9 @@ class Recorder:
 
         def on_tick(s) -> None:
             cell = s.cell
-            t = cell.now()
-            self.write_joints(t, names, cell.arm.q, cell.arm.qdot)
+            t = cell.clock.now()
+            state = cell.arm.state()
+            self.write_joints(t, names, state.q, state.dq)
             self.write_tcp(t, cell.arm.tcp_pose())
             if t >= self._next_gripper:
                 self._next_gripper = t + self.gripper_period

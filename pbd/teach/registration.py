@@ -27,7 +27,8 @@ from pathlib import Path
 import numpy as np
 
 from pbd import geometry
-from pbd.dsl.cell import InputRegistration, TableSpec
+from pbd.cell.interfaces import Table
+from pbd.dsl.cell import InputRegistration
 from pbd.dsl.geometry_types import Pose, Vector3
 from pbd.dsl.validate import validate_paths
 from pbd.geometry import Matrix
@@ -55,7 +56,7 @@ def frame_from_points(origin, on_x, in_xy) -> Matrix:
     return geometry.transform(np.column_stack((x, y, z)), p0)
 
 
-def table_marks(table: TableSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def table_marks(table: Table) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """World positions of the default marks: the table's front-left, front-right, back-left."""
     x0, x1 = table.center_x - table.size_x / 2, table.center_x + table.size_x / 2
     y0, y1 = table.center_y - table.size_y / 2, table.center_y + table.size_y / 2

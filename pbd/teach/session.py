@@ -27,10 +27,12 @@ from pathlib import Path
 import numpy as np
 
 from pbd import geometry
-from pbd.dsl.cell import TableSpec
+from pbd.cell.interfaces import Cell
+from pbd.cell.perception import CellPerception
+from pbd.cell.registry import tag_table
 from pbd.dsl.objects import GraspParams, ObjectType, PlaceParams, Provenance
 from pbd.geometry import Matrix
-from pbd.perception.scene_memory import ObjectEstimate, SceneMemory
+from pbd.perception.scene_memory import ObjectEstimate, SceneMemory, nearest
 from pbd.teach import buttons as B
 from pbd.teach.keyframes import Keyframe, PressureStats, grasp_params, place_params
 from pbd.teach.library import Finding, TeachRejected, save_taught
@@ -114,6 +116,7 @@ class _Grip:
     tcp_T_object: Matrix
     force: float
     settled_at: float | None = None
+    last_force: float = -1.0
     pressures: list[float] = field(default_factory=list)
 
 
@@ -122,7 +125,7 @@ class TeachSession:
 
     def __init__(
         self,
-        cell,
+        cell: Cell,
         objects: dict[str, ObjectType],
         source: TeleopSource,
         *,
@@ -141,6 +144,7 @@ class TeachSession:
         self.demonstration_id = demonstration_id
         self._wall_clock = wall_clock
         self.memory = SceneMemory()
+        self.eyes = CellPerception(cell.camera, tag_table(objects))
         self.teleop = Teleoperator(
             cell.arm, teleop, world_T_input=world_T_input, on_event=self._teleop_event
         )
@@ -167,13 +171,13 @@ class TeachSession:
         self.pressure: PressureStats | None = None
         self.release_width: float | None = None
         self.last_perceived: list = []
-        self._next_perceive = cell.now()
+        self._next_perceive = cell.clock.now()
 
     # ------------------------------------------------------------------ loop
     def tick(self) -> None:
         """One period: input, buttons, teleoperation, cell, perception, tactile, listeners."""
         cell, dt = self.cell, self.options.tick_s
-        now = cell.now()
+        now = cell.clock.now()
         sample = self.source.read()
         if sample is not None:
             self.last_sample = sample
@@ -181,23 +185,24 @@ class TeachSession:
             for button in sorted(sample.buttons):
                 self.press(button)
         self.teleop.step(now, dt)
-        cell.advance(dt)
-        now = cell.now()
+        cell.clock.wait(dt)
+        now = cell.clock.now()
         self.memory.update_held(cell.arm.tcp_pose(), now)
         if now >= self._next_perceive:
             self._next_perceive = now + 1.0 / self.options.perceive_hz
             self._look(now)
-        if (self._closing or self.grip) and cell.pressure_limit is not None:
+        tactile = cell.tactile
+        if (self._closing or self.grip) and tactile is not None and tactile.limit is not None:
             # the tactile sensor streams while the squeeze is watched
-            self.last_pressure = (now, cell.contact_pressure())
+            self.last_pressure = (now, tactile.pressure())
         self._watch_grip(now)
         for listener in self.tick_listeners:
             listener(self)
 
     def run_until(self, done: Callable[[], bool], max_time: float) -> None:
         """Tick until ``done()`` or ``max_time`` seconds of cell time have passed."""
-        end = self.cell.now() + max_time
-        while not done() and self.cell.now() < end:
+        end = self.cell.clock.now() + max_time
+        while not done() and self.cell.clock.now() < end:
             self.tick()
 
     # ------------------------------------------------------------------ buttons
@@ -229,9 +234,7 @@ class TeachSession:
     # ------------------------------------------------------------------ registration
     def registration_marks(self) -> tuple[np.ndarray, ...]:
         """World positions of the marks to touch: the table's front-left, front-right, back-left."""
-        t = self.cell.world.table
-        return table_marks(TableSpec(size_x=t.size_x, size_y=t.size_y, center_x=t.center_x,
-                                     center_y=t.center_y))  # fmt: skip
+        return table_marks(self.cell.table)
 
     def register_point(self) -> Registration | None:
         """Take the controller's position (its own frame) as the next mark; register at three."""
@@ -261,8 +264,7 @@ class TeachSession:
 
     # ------------------------------------------------------------------ perception
     def _look(self, now: float) -> None:
-        self.last_perceived = self.cell.observe()
-        self.memory.update(self.last_perceived, now)
+        self.last_perceived = self.eyes.update(self.memory, now)
         for obs in self.last_perceived:
             recent = self._recent.setdefault(obs.instance_id, deque(maxlen=AVERAGE_OVER))
             if recent and np.linalg.norm(recent[-1][:3, 3] - obs.pose[:3, 3]) > 0.003:
@@ -282,7 +284,7 @@ class TeachSession:
 
     def perceive(self) -> list[str]:
         """Look now and record a Perceive step of the task; returns the types known."""
-        now = self.cell.now()
+        now = self.cell.clock.now()
         self._look(now)
         types = tuple(sorted({e.object_type for e in self.memory.instances() if not e.held}))
         if not types:
@@ -295,7 +297,6 @@ class TeachSession:
 
     def object_in_view(self, *, exclude: str | None = None) -> ObjectEstimate | None:
         """The known object nearest the TCP (not held, not ``exclude``)."""
-        tcp = self.cell.arm.tcp_pose()[:3, 3]
         known = [
             e
             for e in self.memory.instances()
@@ -304,24 +305,19 @@ class TeachSession:
             and e.instance_id != exclude
             and e.object_type in self.objects
         ]
-        if not known:
-            return None
-        return min(known, key=lambda e: float(np.linalg.norm(e.pose[:3, 3] - tcp)))
+        return nearest(known, self.cell.arm.tcp_pose()[:3, 3])
 
     def _target_under(self, held: str) -> ObjectEstimate | None:
         """The known object nearest below the held one, in the horizontal plane."""
         obj = self.memory.get(held)
         if obj is None:
             return None
-        here = obj.pose[:2, 3]
         known = [
             e
             for e in self.memory.instances()
             if not e.held and e.instance_id != held and e.object_type in self.objects
         ]
-        if not known:
-            return None
-        return min(known, key=lambda e: float(np.linalg.norm(e.pose[:2, 3] - here)))
+        return nearest(known, obj.pose[:3, 3], planar=True)
 
     # ------------------------------------------------------------------ keyframes
     def missing(self) -> list[str]:
@@ -334,7 +330,7 @@ class TeachSession:
 
     def capture(self, name: str) -> Keyframe:
         """Capture keyframe ``name`` at the measured TCP pose."""
-        now, tcp = self.cell.now(), self.cell.arm.tcp_pose()
+        now, tcp = self.cell.clock.now(), self.cell.arm.tcp_pose()
         width = float(self.cell.gripper.status().width_m)
         if name in B.GRASP_KEYFRAMES:
             if self.grasp_object is None or (self.grip is None and name == "pre_grasp"):
@@ -395,7 +391,7 @@ class TeachSession:
         otype = self.objects[est.object_type]
         force = self._force_for(est.object_type)
         if otype.fragility is not None:
-            self.cell.limit_pressure(otype.fragility.max_contact_pressure)
+            self._watch_pressure(otype.fragility.max_contact_pressure)
         self.cell.gripper.grasp(0.0, self.options.closing_speed, force)
         pose = self.grasp_object_pose if est.instance_id == self.grasp_object else None
         self._closing = (est.instance_id, self.latched_pose(est) if pose is None else pose, force)
@@ -405,13 +401,14 @@ class TeachSession:
         """Open (to the grasp keyframe's opening by default): releases what is held."""
         grasp_kf = self.keyframes.get("grasp")
         if width is None:
-            width = grasp_kf.gripper_width if grasp_kf is not None else self.cell.gripper.max_width
-        self.cell.gripper.move(width)
+            limits = self.cell.gripper.limits
+            width = grasp_kf.gripper_width if grasp_kf is not None else limits.max_width
+        self.cell.gripper.move(width, self.cell.gripper.limits.max_speed)
         self._closing = None
         if self.grip is not None:
             grip = self.grip
             world_T_obj = self.cell.arm.tcp_pose() @ grip.tcp_T_object
-            self.memory.detach(grip.instance_id, world_T_obj, self.cell.now())
+            self.memory.detach(grip.instance_id, world_T_obj, self.cell.clock.now())
             self._last_grip = (grip.instance_id, grip.tcp_T_object)
             target = self._target_under(grip.instance_id)
             on = target.instance_id if target is not None else ""
@@ -420,7 +417,7 @@ class TeachSession:
                 None if grasp_kf is None or width == grasp_kf.gripper_width else width
             )
             self.grip = None
-            self.cell.limit_pressure(None)
+            self._watch_pressure(None)
             self._event("open", f"released {grip.instance_id}" + (f" on {on}" if on else ""))
         else:
             self._event("open", f"gripper opening to {width * 1000:.0f} mm")
@@ -440,15 +437,17 @@ class TeachSession:
                 self._event("contact", f"fingers closed on {instance}")
             elif not status.moving:
                 self._closing = None
-                self.cell.limit_pressure(None)
+                self._watch_pressure(None)
                 self._event("refused", f"close: the fingers missed {instance}")
             return
         grip = self.grip
         if grip is None or (self.pressure is not None and grip.settled_at is not None):
             return
         if grip.settled_at is None:
-            if not gripper.squeezing():
+            force = gripper.status().force_n
+            if force == grip.last_force:  # the squeeze stopped rising
                 grip.settled_at = now
+            grip.last_force = force
             return
         if self.last_pressure is None or self.last_pressure[0] != now:
             return
@@ -458,13 +457,17 @@ class TeachSession:
             self.pressure = PressureStats(len(p), float(p.min()), float(p.max()), float(p.mean()))
             # The squeeze is settled: stop watching at the sensor's rate (the
             # force no longer rises; re-armed by the next close).
-            self.cell.limit_pressure(None)
+            self._watch_pressure(None)
             self._event(
                 "pressure",
                 f"holding at {self.pressure.mean / 1000:.1f} kPa "
                 f"({self.pressure.min / 1000:.1f}-{self.pressure.max / 1000:.1f} kPa, "
                 f"{len(p)} readings)",
             )
+
+    def _watch_pressure(self, max_pa: float | None) -> None:
+        if self.cell.tactile is not None:
+            self.cell.tactile.watch(max_pa)
 
     # ------------------------------------------------------------------ results
     def taught(self, notes: list[str]) -> tuple[ObjectType, GraspParams | None, tuple | None]:
@@ -539,7 +542,7 @@ class TeachSession:
         self._event(event.kind, event.message)
 
     def _event(self, kind: str, message: str) -> None:
-        ev = OperatorEvent(self.cell.now(), kind, message)
+        ev = OperatorEvent(self.cell.clock.now(), kind, message)
         self.events.append(ev)
         log.info("teach %s: %s", kind, message)
         for listener in self.listeners:

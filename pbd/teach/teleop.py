@@ -38,7 +38,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from pbd import geometry
-from pbd.control.multiplexer import HOLD, ControlMultiplexer, MuxEvent, SafetyLimits, SourceKind
+from pbd.control.multiplexer import HOLD, ControlMultiplexer, MuxEvent, SourceKind
+from pbd.control.safety import SafetyLimits
 from pbd.geometry import Matrix
 from pbd.teach.sources import TeleopSample
 

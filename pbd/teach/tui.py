@@ -48,7 +48,7 @@ def render(session: TeachSession, input_name: str, width: int = 100) -> list[str
         lin, ang = session.source.step
         speed = f"  step {lin * 1000:.0f} mm / {np.degrees(ang):.1f} deg"
     lines = [
-        f"pbd teach  input {input_name}  t={session.cell.now():7.2f} s",
+        f"pbd teach  input {input_name}  t={session.cell.clock.now():7.2f} s",
         f"mode {tel.mode.upper():7s} clutch {clutch:8s} gains {tel.gain_set}{speed}",
         f"TCP  x {p[0]:7.1f}  y {p[1]:7.1f}  z {p[2]:7.1f} mm   "
         f"r {roll:6.1f}  p {pitch:6.1f}  y {yaw:6.1f} deg",
@@ -138,7 +138,7 @@ class TerminalLoop:
         tty.setcbreak(fd)
         try:
             start = self.wall()
-            sim0 = self.session.cell.now()
+            sim0 = self.session.cell.clock.now()
             next_draw = start
             while not self.quit and not self.finished():
                 self._read_keys()
@@ -147,7 +147,7 @@ class TerminalLoop:
                 if now >= next_draw:
                     self.draw()
                     next_draw = now + self.redraw_period
-                lag = (self.session.cell.now() - sim0) - (self.wall() - start)
+                lag = (self.session.cell.clock.now() - sim0) - (self.wall() - start)
                 if lag > 0:
                     time.sleep(lag)
             self.draw()

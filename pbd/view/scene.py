@@ -31,7 +31,7 @@ import numpy as np
 import viser
 
 from pbd import geometry
-from pbd.cell.sim import SimCell
+from pbd.cell.interfaces import Cell, TrueObject
 from pbd.dsl.objects import ObjectType
 from pbd.geometry import Matrix
 from pbd.view.poses import to_viser
@@ -139,7 +139,7 @@ class CellScene:
     def __init__(
         self,
         server: viser.ViserServer,
-        cell: SimCell,
+        cell: Cell,
         *,
         objects: Mapping[str, ObjectType],
         urdf: Path | None = None,
@@ -173,7 +173,7 @@ class CellScene:
     # -- building -----------------------------------------------------------------
     def _build(self) -> None:
         scene = self.server.scene
-        table = self.cell.world.table
+        table = self.cell.table
         scene.add_box(
             "/table",
             color=(205, 190, 165),
@@ -183,7 +183,7 @@ class CellScene:
         self._build_robot()
         self._tcp = scene.add_frame("/tcp", axes_length=0.08, axes_radius=0.004)
         self._camera = scene.add_frame("/camera", axes_length=0.05, axes_radius=0.003)
-        view = self.cell.camera.camera
+        view = self.cell.camera.model
         scene.add_camera_frustum(
             "/camera/frustum",
             fov=2.0 * math.atan(view.height / (2.0 * view.fy)),
@@ -192,12 +192,12 @@ class CellScene:
             thickness=0.002,
             color=(40, 40, 160),
         )
-        for obj in self.cell.world.objects.values():
+        for obj in self._true_objects():
             self._build_object(obj.instance_id, obj.object_type, obj.size, obj.tags)
 
     def _build_robot(self) -> None:
         scene = self.server.scene
-        links = self.cell.arm.model.link_poses(self.cell.arm.q)
+        links = self.cell.arm.model.link_poses(self.cell.arm.state().q)
         for link in links:
             self._links[link] = scene.add_frame(f"/robot/{link}", show_axes=False)
         for i, shape in enumerate(self._shapes):
@@ -239,8 +239,8 @@ class CellScene:
     def update(self, memory: Memory | None = None) -> None:
         """Move every node to the cell's current state (and the memory's belief)."""
         arm = self.cell.arm
-        half_opening = self.cell.gripper.width / 2.0
-        for link, pose in arm.model.link_poses(arm.q).items():
+        half_opening = self.cell.gripper.status().width_m / 2.0
+        for link, pose in arm.model.link_poses(arm.state().q).items():
             handle = self._links.get(link)
             if handle is None:
                 continue
@@ -250,12 +250,13 @@ class CellScene:
                 world = world @ geometry.transform(translation=axis * half_opening)
             self._poser.set(f"/robot/{link}", handle, world)
         self._poser.set("/tcp", self._tcp, arm.tcp_pose())
-        self._poser.set("/camera", self._camera, self.cell.camera_pose())
-        for instance_id, obj in self.cell.world.objects.items():
-            self._poser.set(f"/objects/{instance_id}", self._object_nodes[instance_id], obj.pose)
+        self._poser.set("/camera", self._camera, self.cell.camera.pose())
+        truth = self._true_objects()
+        for obj in truth:
+            self._poser.set(f"/objects/{obj.instance_id}", self._object_nodes[obj.instance_id],
+                            obj.pose)  # fmt: skip
         if memory is None:
-            believed = [Instance(o.instance_id, o.object_type, o.pose)
-                        for o in self.cell.world.objects.values()]  # fmt: skip
+            believed = [Instance(o.instance_id, o.object_type, o.pose) for o in truth]
         else:
             estimates = memory.instances()
             believed = [Instance(e.instance_id, e.object_type, e.pose) for e in estimates]
@@ -277,13 +278,12 @@ class CellScene:
 
     def _update_ghosts(self, estimates) -> None:
         scene = self.server.scene
-        now = self.cell.now()
+        now = self.cell.clock.now()
         for est in estimates:
             name = f"/memory/{est.instance_id}"
             handle = self._ghosts.get(est.instance_id)
             if handle is None:
-                obj = self.cell.world.objects.get(est.instance_id)
-                size = obj.size if obj is not None else (0.05, 0.05, 0.05)
+                size = self._size_of(est.object_type)
                 handle = scene.add_box(name, color=(255, 190, 40), dimensions=tuple(size),
                                        opacity=0.5, visible=False)  # fmt: skip
                 self._ghosts[est.instance_id] = handle
@@ -293,6 +293,18 @@ class CellScene:
             if self._ghost_style.get(est.instance_id) != style:
                 self._ghost_style[est.instance_id] = style
                 handle.visible, handle.opacity, handle.color = style
+
+    def _true_objects(self) -> list[TrueObject]:
+        """What the simulator says is there (nothing on a real cell: the memory shows it)."""
+        truth = self.cell.truth
+        return truth.objects() if truth is not None else []
+
+    def _size_of(self, object_type: str) -> tuple[float, float, float]:
+        otype = self._objects_types.get(object_type)
+        if otype is None:
+            return (0.05, 0.05, 0.05)
+        d = otype.dimensions
+        return (d.x, d.y, d.z)
 
     # -- queries ------------------------------------------------------------------
     def node_names(self) -> list[str]:

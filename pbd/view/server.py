@@ -26,7 +26,7 @@ from typing import Any
 
 import viser
 
-from pbd.cell.sim import SimCell
+from pbd.cell.interfaces import Cell
 from pbd.dsl.objects import ObjectType
 from pbd.dsl.workspace import ObjectDef, ResolvedTask
 from pbd.geometry import Matrix
@@ -62,7 +62,7 @@ class ViewerServer:
 
     def __init__(
         self,
-        cell: SimCell,
+        cell: Cell,
         *,
         host: str = "127.0.0.1",
         port: int = 8080,
@@ -108,7 +108,7 @@ class ViewerServer:
                                        label="pbd")  # fmt: skip
         self.server = server
         self.port = server.get_port()
-        table = self.cell.world.table
+        table = self.cell.table
         server.initial_camera.position = (table.center_x + 0.95, table.center_y - 0.85, 0.75)
         server.initial_camera.look_at = (table.center_x - 0.15, table.center_y, 0.15)
         self.scene = CellScene(server, self.cell, objects=self._frame_types(), urdf=self.urdf)
@@ -193,7 +193,8 @@ class ViewerServer:
                 if est.object_type == object_type:
                     return est.pose
             return None
-        for obj in sorted(self.cell.world.objects.values(), key=lambda o: o.instance_id):
+        truth = self.cell.truth
+        for obj in sorted(truth.objects() if truth else [], key=lambda o: o.instance_id):
             if obj.object_type == object_type:
                 return obj.pose
         return None

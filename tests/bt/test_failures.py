@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from pbd.cell.sim import SimCell
+from pbd.cell.sim.cell import SimCell
 from pbd.cli import app
 
 from .helpers import (
@@ -213,7 +213,7 @@ def test_fragile_part_is_protected(examples: Path) -> None:
 
     def record(c: SimCell) -> None:
         if c.gripper.contact is not None:
-            samples.append((c.gripper.force, c.contact_pressure()))
+            samples.append((c.gripper.force, c.tactile.pressure()))
 
     sim.on_step = record
     try:
@@ -233,7 +233,7 @@ def test_fragile_part_is_protected(examples: Path) -> None:
     # one control step of the force ramp, in pressure: the sensor's Pa per N (from this run)
     loaded = forces > 1.0
     pa_per_n = float(np.median(pressures[loaded] / forces[loaded]))
-    one_step_ramp = pa_per_n * sim.gripper.force_rate * sim.control_dt
+    one_step_ramp = pa_per_n * sim.gripper.force_rate * sim.clock.period
     assert pressures.max() <= FRAGILE_MAX_PA + one_step_ramp + NOISE_ALLOWANCE_PA
     # the taught force alone would have gone far past the maximum
     assert pa_per_n * taught_force["force"] > FRAGILE_MAX_PA + 5 * one_step_ramp

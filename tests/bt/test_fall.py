@@ -15,7 +15,7 @@ def test_a_tray_released_above_its_support_falls_and_place_fails(examples: Path)
     edit(examples / "objects" / "trays.json", too_high)
     result = run(examples / STACKING, examples / PANDA_CELL)
     assert not result.report.success
-    assert "fell when released (30 mm drop)" in result.report.failure
+    assert "fell when released: seen 30 mm below" in result.report.failure
     assert result.report.failure.startswith("step /steps/3/steps/0/steps/1")
     assert result.report.placements and result.report.placements[0]["fell"]
     assert result.kinds("step_retried"), "the Retry around Grasp+Place tried again"

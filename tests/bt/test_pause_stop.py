@@ -83,7 +83,7 @@ def test_pause_decelerates_within_limits_and_holds(paused_run: dict) -> None:
     engine: Engine = paused_run["engine"]
     model = engine.cell.arm.model
     qdots = paused_run["qdots"]
-    dt = engine.cell.control_dt
+    dt = engine.cell.clock.period
     assert paused_run["speed_at_pause"] > 0.3  # it really was moving
     # no jerk: every control step changes each joint speed by at most a_max * dt
     steps = np.abs(np.diff(qdots, axis=0))
@@ -165,11 +165,11 @@ def test_stop_leaves_the_arm_at_rest(stopped: tuple[Engine, list]) -> None:
     arm = engine.cell.arm
     assert arm.goal is None  # holding, no motion goal
     assert np.all(arm.qdot == 0.0)
-    q, t = arm.q.copy(), engine.cell.now()
+    q, t = arm.q.copy(), engine.cell.clock.now()
     for _ in range(10):
         assert engine.tick() == "stopped"  # a stopped run stays stopped
     assert np.all(arm.q == q)
-    assert engine.cell.now() == t
+    assert engine.cell.clock.now() == t
     engine.resume()  # resume does not restart a stopped run
     assert engine.status == "stopped"
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from pbd import geometry
-from pbd.cell.world import FALL_HEIGHT, FLOOR_Z, SimObject, SimWorld, Table
+from pbd.cell.interfaces import Table
+from pbd.cell.sim.world import FALL_HEIGHT, FLOOR_Z, SimObject, SimWorld
 
 TABLE = Table(1.0, 1.0, 0.5, 0.0)
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pbd.control.multiplexer import ControlMultiplexer, MuxEvent, SafetyLimits, SourceKind
+from pbd.control.multiplexer import ControlMultiplexer, MuxEvent, SourceKind
+from pbd.control.safety import SafetyLimits
 from pbd.geometry import transform
 
 DT = 1e-3

@@ -17,7 +17,8 @@ MODELS: dict[str, type[BaseModel]] = {
     m.__name__: m
     for m in (
         cell.CellFile, cell.RobotSpec, cell.CameraSpec, cell.GripperSpec, cell.DeviceSpec,
-        cell.SceneSpec, cell.TableSpec, cell.InstanceSpec, cell.SimSpec, cell.InputRegistration,
+        cell.SceneSpec, cell.TableSpec, cell.InstanceSpec, cell.SimSpec, cell.SafetySpec,
+        cell.InputRegistration,
     )
 }  # fmt: skip
 

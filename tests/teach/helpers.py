@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from pbd import geometry
-from pbd.bt.cell_factory import build_sim_cell
 from pbd.bt.engine import load_cell
+from pbd.cell.registry import open_cell
 from pbd.teach.sources import ScriptLine
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -27,7 +27,7 @@ def copy_examples(tmp: Path) -> Path:
 def sim_cell(examples: Path):
     cell_path = examples / "cells" / "sim_panda.json"
     cell_file, objects, _ = load_cell(cell_path)
-    return build_sim_cell(cell_file, objects, cell_path.parent), objects
+    return open_cell(cell_file, objects, cell_path.parent), objects
 
 
 class DemoScript:
@@ -137,7 +137,7 @@ def tray_demo(
     script.clutch(True)
     script.move_tcp(SURVEY, speed=0.12, settle=0.4)
     script.press("perceive")
-    obj = cell.true_pose(tray)
+    obj = cell.truth.pose(tray)
     for name in ("pre_grasp", "grasp"):
         script.move_tcp(obj @ TAUGHT_GRASP[name], speed=0.1 if name == "pre_grasp" else 0.04)
         script.press(name)
@@ -150,7 +150,7 @@ def tray_demo(
         script.wait(0.1)
         return script
     tcp_T_obj = geometry.invert(TAUGHT_GRASP["grasp"])
-    target = cell.true_pose(plate)
+    target = cell.truth.pose(plate)
     for name in ("pre_place", "place"):
         speed = 0.1 if name == "pre_place" else 0.04
         script.move_tcp(target @ TAUGHT_PLACE[name] @ tcp_T_obj, speed=speed)

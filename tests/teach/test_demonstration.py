@@ -26,7 +26,7 @@ def taught(tmp_path_factory):
     cell, objects = sim_cell(examples)
     try:
         script = tray_demo(cell)
-        source = ScriptSource(script.lines, cell.now)
+        source = ScriptSource(script.lines, cell.clock.now)
         session = TeachSession(cell, objects, source, library=library, demonstration_id="demo-7")
         session.run_until(lambda: source.finished, script.t + 1.0)
     finally:

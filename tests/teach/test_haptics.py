@@ -22,7 +22,7 @@ def test_contact_is_felt_while_the_grasp_holds_and_stops_after():
     try:
         with HapticController(url) as controller:
             script = tray_demo(cell)
-            source = ScriptSource(script.lines, cell.now)
+            source = ScriptSource(script.lines, cell.clock.now)
             session = TeachSession(cell, objects, source)  # no library: nothing saved
             feedback = HapticFeedback(controller)
             feedback.attach(session)

@@ -24,7 +24,7 @@ def test_a_recorded_demonstration_reads_back(tmp_path):
     path = tmp_path / "demo.mcap"
     try:
         script = tray_demo(cell)
-        source = ScriptSource(script.lines[:900], cell.now)  # through the grasp and the lift
+        source = ScriptSource(script.lines[:900], cell.clock.now)  # through the grasp and the lift
         session = TeachSession(cell, objects, source)
         rec = Recorder(path, metadata={"cell": "sim_panda.json"})
         rec.attach(session)

@@ -102,7 +102,7 @@ def test_three_touches_with_the_controller_register_it_in_a_session(tmp_path):
         for k, mark in enumerate(marks):
             device = geometry.transform(None, _apply(geometry.invert(truth), mark))
             lines.append(ScriptLine(0.5 * k, device, None, False, frozenset({"register_point"})))
-        source = ScriptSource(lines, cell.now)
+        source = ScriptSource(lines, cell.clock.now)
         session = TeachSession(cell, objects, source)
         saved = []
         session.on_registered = saved.append

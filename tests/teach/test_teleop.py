@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pbd import geometry
-from pbd.control.multiplexer import SafetyLimits
+from pbd.control.safety import SafetyLimits
 from pbd.teach.sources import TeleopSample
 from pbd.teach.teleop import Clutch, TeleopConfig, Teleoperator
 
@@ -26,11 +26,11 @@ def drive(cell, tel, device_at, seconds, engaged=True, send=True):
     """Tick for ``seconds``; ``device_at(t)`` gives the controller pose; returns TCP poses."""
     poses = []
     for _ in range(round(seconds / DT)):
-        now = cell.now()
+        now = cell.clock.now()
         if send:
             tel.feed(TeleopSample(device_at(now), frozenset(), engaged, now), now)
         tel.step(now, DT)
-        cell.advance(DT)
+        cell.clock.wait(DT)
         poses.append(cell.arm.tcp_pose())
     return poses
 
@@ -80,7 +80,7 @@ def test_pause_and_resume_relatch_without_a_jump(cell):
 def test_input_timeout_holds_the_robot(cell):
     events = []
     tel = Teleoperator(cell.arm, TeleopConfig(timeout=0.1), on_event=events.append)
-    t0 = cell.now()
+    t0 = cell.clock.now()
     # moving at speed, then the stream stops
     drive(cell, tel, lambda t: moved(np.eye(4), dx=(t - t0) * 0.1), 0.6)
     assert tel.mode == "teleop"
@@ -114,7 +114,7 @@ def test_workspace_box_clamps_the_target(cell):
         workspace_min=(-0.9, -0.9, base_z - 0.05), workspace_max=(0.9, 0.9, base_z + 0.02)
     )
     tel = Teleoperator(cell.arm, TeleopConfig(limits=limits))
-    t0 = cell.now()
+    t0 = cell.clock.now()
     drive(cell, tel, lambda t: moved(np.eye(4), dz=min(t - t0, 1.0) * 0.2), 3.0)
     assert tel.target is not None and tel.target[2, 3] == pytest.approx(base_z + 0.02)
     assert cell.arm.tcp_pose()[2, 3] <= base_z + 0.02 + 5e-4
@@ -123,13 +123,16 @@ def test_workspace_box_clamps_the_target(cell):
 def test_gains_switch_slow_far_fast_near(cell):
     tel = Teleoperator(cell.arm)
     drive(cell, tel, lambda t: np.eye(4), 0.1)
-    tel.feed(TeleopSample(moved(np.eye(4), dx=0.045), frozenset(), True, cell.now()), cell.now())
+    tel.feed(
+        TeleopSample(moved(np.eye(4), dx=0.045), frozenset(), True, cell.clock.now()),
+        cell.clock.now(),
+    )
     seen = set()
     for _ in range(300):
-        now = cell.now()
+        now = cell.clock.now()
         tel.feed(TeleopSample(moved(np.eye(4), dx=0.045), frozenset(), True, now), now)
         tel.step(now, DT)
-        cell.advance(DT)
+        cell.clock.wait(DT)
         seen.add(tel.gain_set)
     assert seen == {"slow", "fast"} and tel.gain_set == "fast"
 

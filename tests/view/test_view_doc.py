@@ -27,7 +27,7 @@ def test_documented_nodes_exist(examples: Path) -> None:
     viewer = make_viewer(examples, engine)
     try:
         viewer.attach_engine(engine)
-        while len(engine.memory.instances()) < 5 and engine.cell.now() < 30.0:
+        while len(engine.memory.instances()) < 5 and engine.cell.clock.now() < 30.0:
             engine.tick()
         viewer.update()
         viewer.editor.select("wafer_tray · grasp · pre_grasp")  # brings up /editor

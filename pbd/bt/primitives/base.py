@@ -16,11 +16,15 @@ import py_trees
 from py_trees.common import Status
 
 from pbd.bt.context import RunContext
-from pbd.cell.arm import JointGoal, PoseGoal
+from pbd.cell.interfaces import GoalRejected, JointGoal, PoseGoal
 
 
 class StepFailure(Exception):
     """A primitive cannot complete; the message says why."""
+
+
+FAILURES = (StepFailure, GoalRejected)
+"""What ends a step as a failure with its message (a refused goal included)."""
 
 
 @dataclass
@@ -104,7 +108,7 @@ class Primitive(py_trees.behaviour.Behaviour):
             self.phases = self.plan()
             if self.phases:
                 self.phases[0].start()
-        except StepFailure as failure:
+        except FAILURES as failure:
             self.phases = []
             self._fail_message = str(failure)
         else:
@@ -124,7 +128,7 @@ class Primitive(py_trees.behaviour.Behaviour):
                     self.phases[self._index].start()
             else:
                 return self._finish(Status.SUCCESS, "")
-        except StepFailure as failure:
+        except FAILURES as failure:
             return self._finish(Status.FAILURE, str(failure))
         elapsed = self.ctx.active_time() - self._started_at
         if self.timeout is not None and elapsed > self.timeout:

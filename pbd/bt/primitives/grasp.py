@@ -6,7 +6,9 @@ holds wherever the object is. An object out of view is approached at its
 last known pose (object permanence); at the pre-grasp the camera looks
 again: a refreshed pose updates the targets (a large move sends the arm to
 the new pre-grasp first), and an object missing from where the memory puts
-it fails the step clearly. Closure is verified on contact pressure: it
+it fails the step clearly. Closure is verified by the gripper (contact at
+the object's width across the fingers, not something else) and the tactile
+sensor's contact pressure (without one: contact at full force): it
 must stay within the taught range for the settle time; above the maximum the
 gripper opens at once (a fragile part is protected), below the minimum at
 full force the closure is unstable, and closing without contact is a miss.
@@ -19,7 +21,8 @@ from py_trees.common import Status
 
 from pbd import geometry
 from pbd.bt.primitives.base import Phase, Primitive, StepFailure
-from pbd.cell.arm import PoseGoal
+from pbd.cell.interfaces import PoseGoal
+from pbd.dsl.objects import ObjectType
 from pbd.dsl.steps import Grasp
 
 APPROACH_SPEED = 0.3
@@ -28,6 +31,15 @@ MAX_LOOKS = 5
 """Frames the pre-grasp look takes at most to settle a disagreement with the memory."""
 REPLAN_DISTANCE = 0.01
 """An object found this far (m) from where it was believed: go to its new pre-grasp first."""
+WIDTH_TOLERANCE = 0.005
+"""Fingers stopped this far (m) from the object's width across them: not that object."""
+
+
+def width_across_fingers(otype: ObjectType, object_T_tcp: np.ndarray) -> float:
+    """Extent of the object's box along the TCP's y axis (the fingers' closing axis), m."""
+    d = otype.dimensions
+    half = np.array([d.x, d.y, d.z]) / 2.0
+    return float(2.0 * np.abs(object_T_tcp[:3, 1]) @ half)
 
 
 class GraspBehaviour(Primitive):
@@ -35,7 +47,8 @@ class GraspBehaviour(Primitive):
     step: Grasp
 
     def terminate(self, new_status: Status) -> None:
-        self.ctx.cell.limit_pressure(None)
+        if self.ctx.cell.tactile is not None:
+            self.ctx.cell.tactile.watch(None)
         super().terminate(new_status)
 
     def plan(self) -> list[Phase]:
@@ -49,31 +62,45 @@ class GraspBehaviour(Primitive):
             raise StepFailure(f"{estimate.instance_id} is already held")
         instance = estimate.instance_id
         self.instance = instance
-        gripper = ctx.cell.gripper
+        gripper, tactile = ctx.cell.gripper, ctx.cell.tactile
+        opening = params.gripper.opening_width
+        expected_width = width_across_fingers(ctx.objects[type_name], params.grasp.matrix())
         taught = [p.matrix() for p in (params.pre_grasp, params.grasp, params.post_grasp)]
         target = {"object": estimate.pose}
 
         def tcp(index: int) -> np.ndarray:
             return target["object"] @ taught[index]
+
         # the gripper clamps a command above its maximum: "full force" is what it can give
-        force = min(self.step.force or params.gripper.force, gripper.max_force)
+        force = min(self.step.force or params.gripper.force, gripper.limits.max_force)
         pressure = params.pressure
         state = {"stable_since": None}
 
+        def open_fingers() -> None:
+            gripper.move(opening, gripper.limits.max_speed)
+
         def open_and_go() -> None:
-            gripper.move(params.gripper.opening_width)
+            open_fingers()
             ctx.cell.arm.set_goal(PoseGoal(tcp(0)))
 
         def opened_and_arrived() -> bool:
             return ctx.cell.arm.progress().arrived and not gripper.status().moving
 
         def close() -> None:
-            ctx.cell.limit_pressure(pressure.max)
+            if tactile is not None:
+                tactile.watch(pressure.max)
             gripper.grasp(0.0, params.gripper.closing_speed, force)
 
         def closed() -> bool:
             status = gripper.status()
             if status.object_detected:
+                if abs(status.width_m - expected_width) > WIDTH_TOLERANCE:
+                    open_fingers()
+                    raise StepFailure(
+                        f"closed on something {status.width_m * 1000:.1f} mm wide where "
+                        f"{instance} is {expected_width * 1000:.1f} mm across the fingers; "
+                        "gripper opened"
+                    )
                 return True
             if not status.moving:
                 raise StepFailure(
@@ -83,9 +110,12 @@ class GraspBehaviour(Primitive):
             return False
 
         def stable() -> bool:
-            p = ctx.cell.contact_pressure()
+            if tactile is None:  # no pad sensor: contact and force alone
+                p = pressure.min if gripper.status().force_n >= force - 1e-6 else 0.0
+            else:
+                p = tactile.pressure()
             if p > pressure.max:
-                gripper.move(params.gripper.opening_width)
+                open_fingers()
                 raise StepFailure(
                     f"fragile part protected: contact pressure {p / 1000:.1f} kPa exceeds the "
                     f"taught maximum {pressure.max / 1000:.1f} kPa; gripper opened"
@@ -95,8 +125,8 @@ class GraspBehaviour(Primitive):
             now = ctx.active_time()
             if p < pressure.min:
                 state["stable_since"] = None
-                if gripper.status().force_n >= force - 1e-6:
-                    gripper.move(params.gripper.opening_width)
+                if tactile is not None and gripper.status().force_n >= force - 1e-6:
+                    open_fingers()
                     raise StepFailure(
                         f"unstable closure: contact pressure {p / 1000:.1f} kPa at full force "
                         f"stays below the taught minimum {pressure.min / 1000:.1f} kPa"
@@ -105,7 +135,8 @@ class GraspBehaviour(Primitive):
             if state["stable_since"] is None:
                 state["stable_since"] = now
             if now - state["stable_since"] >= params.settle_time:
-                ctx.cell.limit_pressure(None)
+                if tactile is not None:
+                    tactile.watch(None)
                 tcp_now = ctx.cell.arm.tcp_pose()
                 ctx.memory.attach(instance, geometry.invert(tcp_now) @ target["object"])
                 return True
@@ -141,7 +172,7 @@ class GraspBehaviour(Primitive):
                     ctx.cell.arm.set_goal(PoseGoal(tcp(0)))
                     return False
                 return True
-            if instance in ctx.cell.expected_in_view([last]):
+            if instance in ctx.eyes.expected_in_view([last]):
                 p = last.pose[:3, 3]
                 raise StepFailure(
                     f"{instance} is not where it was last seen: looked at its last known pose "

@@ -11,7 +11,7 @@ import numpy as np
 from pbd import geometry
 from pbd.bt.primitives.base import Phase, Primitive, StepFailure
 from pbd.bt.primitives.frames import point_to_world
-from pbd.cell.arm import PoseGoal
+from pbd.cell.interfaces import PoseGoal
 from pbd.dsl.steps import LookAt
 
 
@@ -42,7 +42,7 @@ class LookAtBehaviour(Primitive):
     def plan(self) -> list[Phase]:
         cell = self.ctx.cell
         point = self.target_point()
-        camera = cell.camera_pose()
+        camera = cell.camera.pose()
         tcp_T_camera = geometry.invert(cell.arm.tcp_pose()) @ camera
         wanted = camera_pose_looking_at(point, self.step.distance, camera[:3, 0])
         target = wanted @ geometry.invert(tcp_T_camera)

@@ -6,7 +6,7 @@ import numpy as np
 
 from pbd.bt.primitives.base import Phase, Primitive, StepFailure
 from pbd.bt.primitives.frames import pose_to_world
-from pbd.cell.arm import JointGoal, PoseGoal
+from pbd.cell.interfaces import JointGoal, PoseGoal
 from pbd.dsl.files import TaskFile
 from pbd.dsl.steps import Move
 

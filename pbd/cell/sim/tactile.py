@@ -37,7 +37,11 @@ class TactileUnavailable(CellError):
 
 
 class SimTactile:
-    """Tactile simulator on a pty + the real driver on its URL."""
+    """Tactile simulator on a pty + the real driver on its URL (the cell's Tactile).
+
+    The pressure watch itself runs in the sim cell's control step, which reads
+    the sample of every step while a watch is set (:meth:`pressure_at`).
+    """
 
     def __init__(
         self,
@@ -47,6 +51,9 @@ class SimTactile:
         seed: int = 0,
         rate_hz: int = 1000,
     ) -> None:
+        self._clock = clock
+        self.limit: float | None = None
+        """The pressure (Pa) above which the cell stops the gripper, or None."""
         self.simulator = TactileSimulator(force_fn, clock=clock, seed=seed)
         self.url = self.simulator.serve("pty", tx_capacity=1 << 20)
         self.sensor = TactileSensor(
@@ -85,7 +92,15 @@ class SimTactile:
             self.simulator.skip_until(now)
         self.active = active
 
-    def pressure(self, now: float) -> float:
+    def watch(self, max_pa: float | None) -> None:
+        """Stop squeezing in the control step the pressure exceeds ``max_pa``."""
+        self.limit = max_pa
+
+    def pressure(self) -> float:
+        """Peak taxel pressure (Pa) of the sample at the cell's time now."""
+        return self.pressure_at(self._clock())
+
+    def pressure_at(self, now: float) -> float:
         """Peak taxel pressure (Pa) of the sample at simulated time ``now``."""
         need_us = int((now - 1.5 * self.period) * 1e6)
         self.simulator.server.wake()

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pbd import geometry
+from pbd.cell.interfaces import Release, Table, TagFaceSpec, TrueObject
 from pbd.geometry import Matrix
 
 FALL_HEIGHT = 0.01
@@ -23,16 +24,6 @@ TILT_LIMIT = np.radians(5.0)
 """A release tilted more than this from upright topples, rad."""
 FLOOR_Z = -0.75
 """Where objects that leave the table end up (world z, m)."""
-
-
-@dataclass(frozen=True)
-class TagFaceSpec:
-    """A tag printed on an object: id, family, size and ``object_T_tag``."""
-
-    tag_id: int
-    family: str
-    size: float
-    object_T_tag: Matrix
 
 
 @dataclass
@@ -71,33 +62,6 @@ class SimObject:
             and abs(local[1]) <= self.size[1] / 2 + margin
             and -margin <= local[2] <= self.size[2] + margin
         )
-
-
-@dataclass(frozen=True)
-class Table:
-    """The table top: world z = 0, an axis-aligned rectangle."""
-
-    size_x: float
-    size_y: float
-    center_x: float
-    center_y: float
-
-    def contains_xy(self, point: np.ndarray) -> bool:
-        return (
-            abs(point[0] - self.center_x) <= self.size_x / 2
-            and abs(point[1] - self.center_y) <= self.size_y / 2
-        )
-
-
-@dataclass(frozen=True)
-class Release:
-    """What happened when an object was let go."""
-
-    instance_id: str
-    rest_pose: Matrix
-    resting_on: str | None
-    drop_m: float
-    fell: bool
 
 
 class SimWorld:
@@ -149,6 +113,12 @@ class SimWorld:
         fell = support is None or drop > FALL_HEIGHT or tilt > TILT_LIMIT
         obj.pose, obj.resting_on, obj.fell = rest, support, fell
         return Release(instance_id, rest.copy(), support, drop, fell)
+
+    def truth(self, obj: SimObject) -> TrueObject:
+        """What the simulator knows of one object (a copy: callers cannot move it)."""
+        return TrueObject(
+            obj.instance_id, obj.object_type, obj.size, obj.pose.copy(), obj.held, tuple(obj.tags)
+        )
 
     def covered(self, obj: SimObject) -> bool:
         """Whether something rests on ``obj`` (its top tags are hidden)."""

@@ -1,11 +1,12 @@
 """The simulated parallel gripper: width, speed and force, contact with the world.
 
-It implements :class:`pbd.devices.gripper.Gripper`, the interface of the real
-gripper drivers (``move``, ``grasp``, ``status``, ``stop``). Fingers close until they reach
-the commanded width or meet an object between them; on contact the squeezing
-force ramps up to the commanded force at ``force_rate`` (a real gripper's
-force controller does not step), which is what lets a tactile check stop it
-before a fragile part is over-squeezed.
+It implements the cell's :class:`~pbd.cell.interfaces.Gripper`: the real
+gripper drivers' interface (``move``, ``grasp``, ``status``, ``stop``) with its
+declared limits. Fingers close until they reach the commanded width or meet
+an object between them; on contact the squeezing force ramps up to the
+commanded force at ``force_rate`` (a real gripper's force controller does not
+step), which is what lets a tactile check stop it before a fragile part is
+over-squeezed.
 """
 
 from __future__ import annotations
@@ -13,8 +14,8 @@ from __future__ import annotations
 import numpy as np
 
 from pbd import geometry
-from pbd.cell.world import Release, SimObject, SimWorld
-from pbd.devices.gripper import GripperStatus
+from pbd.cell.interfaces import GripperLimits, GripperStatus, Release
+from pbd.cell.sim.world import SimObject, SimWorld
 from pbd.geometry import Matrix
 
 
@@ -38,6 +39,7 @@ class SimGripper:
         force_rate: float = 100.0,
     ) -> None:
         self.world = world
+        self.limits = GripperLimits(max_width, max_speed, max_force)
         self.max_width = max_width
         self.max_speed = max_speed
         self.max_force = max_force

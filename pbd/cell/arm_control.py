@@ -1,0 +1,154 @@
+"""The control law of every velocity-driven arm: goals in, safe joint velocities out.
+
+A backend measures the joints, calls :meth:`ArmController.step` once per
+control period and sends the joint velocities it returns (the sim integrates
+them; a real arm's velocity interface executes them). One implementation
+serves every backend, so the paper's task-space PID, the QP IK with its
+nullspace posture and the safety filter are the same on the simulated and
+on the real arm:
+
+- pose goals: task-space PID -> safety filter (TCP speed, workspace box,
+  acceleration; world frame) -> QP differential IK;
+- joint goals: the joint-space mover, scaled as a whole so the TCP keeps within
+  the same speed and box limits;
+- hold: decelerate within the joint acceleration limits (a stop never jerks).
+
+A pose goal whose target lies outside the workspace box is refused before the
+arm moves (:class:`GoalRejected`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from pbd import geometry
+from pbd.cell.interfaces import Goal, GoalRejected, JointGoal, PoseGoal, Progress
+from pbd.control.controller import JointController, PoseController
+from pbd.control.robot import RobotModel
+from pbd.control.safety import SafetyFilter, SafetyLimits
+from pbd.geometry import Matrix, rotation_angle
+
+SETTLED_SPEED = 0.02
+"""Largest joint speed (rad/s) at which the arm counts as arrived."""
+
+StateFn = Callable[[], tuple[np.ndarray, np.ndarray]]
+"""Returns the measured (q, dq) now."""
+
+
+class ArmController:
+    """Follows one goal at a time from the measured joint state, within the safety limits."""
+
+    def __init__(
+        self, model: RobotModel, world_T_base: Matrix, safety: SafetyLimits, state: StateFn
+    ) -> None:
+        self.model = model
+        self.world_T_base = world_T_base
+        self.base_T_world = geometry.invert(world_T_base)
+        self._world_R_base = world_T_base[:3, :3].copy()
+        self._base_is_world_aligned = bool(np.allclose(self._world_R_base, np.eye(3)))
+        self.safety = safety
+        self.filter = SafetyFilter(safety)
+        self._state = state
+        self.pose_controller = PoseController(model)
+        self.pose_controller.twist_filter = self._safe_twist
+        self.joint_controller = JointController(model)
+        self._max_linear = self.pose_controller.pid.max_linear_speed
+        self._max_angular = self.pose_controller.pid.max_angular_speed
+        self.goal: Goal | None = None
+        self._tracking = False
+
+    # -- goals ----------------------------------------------------------------
+    def set_goal(self, goal: Goal | None) -> None:
+        """Start a new goal from the current state (no jump); None holds."""
+        self._tracking = False
+        if goal is self.goal:
+            return
+        if isinstance(goal, PoseGoal) and not self.safety.contains(goal.target[:3, 3]):
+            p = goal.target[:3, 3]
+            raise GoalRejected(
+                f"TCP target ({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}) m is outside the cell's "
+                f"workspace box {self.safety.workspace_min}..{self.safety.workspace_max}"
+            )
+        q, dq = self._state()
+        self.goal = goal
+        if isinstance(goal, PoseGoal):
+            self.pose_controller.reset(q)
+            self.filter.reset(self._tcp_twist(q, dq))
+            pid = self.pose_controller.pid
+            pid.max_linear_speed = self._max_linear * goal.speed
+            pid.max_angular_speed = self._max_angular * goal.speed
+        elif isinstance(goal, JointGoal):
+            self.joint_controller.reset(dq)
+
+    def track(self, target: Matrix, speed: float = 1.0) -> None:
+        """Follow a streamed TCP target: the PID keeps its state between updates."""
+        if isinstance(self.goal, PoseGoal) and self._tracking:
+            if not self.safety.contains(target[:3, 3]):
+                return  # the last in-box target stays the goal; the filter holds the wall
+            g = self.goal
+            self.goal = PoseGoal(target, g.position_tolerance, g.orientation_tolerance, speed)
+            return
+        self.set_goal(PoseGoal(target, speed=speed))
+        self._tracking = True
+
+    def hold(self) -> None:
+        self.set_goal(None)
+
+    # -- state ----------------------------------------------------------------
+    def tcp_pose(self, q: np.ndarray) -> Matrix:
+        return self.world_T_base @ self.model.fk(q)
+
+    def progress(self) -> Progress:
+        q, dq = self._state()
+        goal = self.goal
+        settled = float(np.max(np.abs(dq))) <= SETTLED_SPEED
+        if isinstance(goal, PoseGoal):
+            pose = self.tcp_pose(q)
+            pos = float(np.linalg.norm(goal.target[:3, 3] - pose[:3, 3]))
+            rot = rotation_angle(pose[:3, :3], goal.target[:3, :3])
+            ok = pos <= goal.position_tolerance and rot <= goal.orientation_tolerance
+            return Progress(ok and settled, pos, rot)
+        if isinstance(goal, JointGoal):
+            err = float(np.max(np.abs(goal.q - q)))
+            return Progress(err <= goal.tolerance and settled, 0.0, 0.0, err)
+        return Progress(settled, 0.0, 0.0)
+
+    # -- one control period -----------------------------------------------------
+    def step(self, q: np.ndarray, dq: np.ndarray, dt: float) -> np.ndarray:
+        """The joint velocities to command for the next ``dt`` seconds."""
+        goal = self.goal
+        if isinstance(goal, PoseGoal):
+            return self.pose_controller.step(q, self.base_T_world @ goal.target, dt)
+        if isinstance(goal, JointGoal):
+            qdot = self.joint_controller.step(q, goal.q, dt)
+            pose, jac = self.model.kinematics(q)
+            twist = self._to_world(jac @ qdot)
+            scale = self.filter.scale(twist, (self.world_T_base @ pose)[:3, 3], dt)
+            if scale < 1.0:
+                qdot = qdot * scale
+                self.joint_controller.reset(qdot)
+            return qdot
+        dv = self.model.a_max * dt
+        return dq - np.clip(dq, -dv, dv)
+
+    # -- frames -------------------------------------------------------------------
+    def _to_world(self, twist: np.ndarray) -> np.ndarray:
+        if self._base_is_world_aligned:
+            return twist
+        r = self._world_R_base
+        return np.concatenate([r @ twist[:3], r @ twist[3:]])
+
+    def _tcp_twist(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        _, jac = self.model.kinematics(q)
+        return self._to_world(jac @ dq)
+
+    def _safe_twist(self, twist: np.ndarray, base_T_tcp: Matrix, dt: float) -> np.ndarray:
+        """The PID's twist (base frame) through the safety filter (world frame)."""
+        position = self.world_T_base[:3, :3] @ base_T_tcp[:3, 3] + self.world_T_base[:3, 3]
+        safe = self.filter(self._to_world(twist), position, dt)
+        if self._base_is_world_aligned:
+            return safe
+        r = self._world_R_base.T
+        return np.concatenate([r @ safe[:3], r @ safe[3:]])

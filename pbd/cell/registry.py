@@ -1,0 +1,64 @@
+"""Backends by name: the cell file's ``backend`` picks the builder of its cell.
+
+This module and each backend's ``build`` module are the only places that
+know both the cell-file model (``pbd.dsl.cell``) and a backend's classes;
+everything else opens a cell here and sees only :class:`~pbd.cell.interfaces.Cell`.
+A backend's own settings are the cell file's block of the backend's name.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import get_args
+
+from pbd.cell.interfaces import Cell
+from pbd.dsl.cell import CellFile
+from pbd.dsl.objects import ObjectType
+from pbd.perception.perceive import TagMount, TagTable
+
+Builder = Callable[[CellFile, dict[str, ObjectType], Path], Cell]
+
+
+def _sim(cell: CellFile, objects: dict[str, ObjectType], base_dir: Path) -> Cell:
+    from pbd.cell.sim.build import build_sim_cell
+
+    return build_sim_cell(cell, objects, base_dir)
+
+
+BACKENDS: dict[str, Builder] = {"sim": _sim}
+"""Backend name -> builder (imported on use: a backend's drivers load only when chosen)."""
+
+assert set(BACKENDS) == set(get_args(CellFile.model_fields["backend"].annotation)), (
+    "the cell file's backend names and the registry must agree"
+)
+
+
+def open_cell(cell: CellFile, objects: dict[str, ObjectType], base_dir: Path) -> Cell:
+    """The cell a cell file describes, built by its backend."""
+    try:
+        builder = BACKENDS[cell.backend]
+    except KeyError:
+        known = ", ".join(sorted(BACKENDS))
+        raise ValueError(f"unknown backend {cell.backend!r}; known: {known}") from None
+    return builder(cell, objects, base_dir)
+
+
+def tag_table(objects: Mapping[str, ObjectType]) -> TagTable:
+    """Which tag names which instance of which type, and where it sits on it.
+
+    Instance k of a type carries the k-th id of each tag face; the table is
+    built from the types alone, so it serves any cell, real or simulated.
+    """
+    mounts = []
+    for otype in objects.values():
+        for k, instance_tag in enumerate(otype.instance_tag_ids):
+            instance_id = f"{otype.name}#{instance_tag}"
+            mounts += [
+                TagMount(
+                    face.ids[k], face.size, instance_id, otype.name, face.pose.matrix(), face.family
+                )
+                for face in otype.tags
+                if k < len(face.ids)  # a face with fewer ids is not printed on every instance
+            ]
+    return TagTable(mounts)

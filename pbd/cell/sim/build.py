@@ -1,0 +1,81 @@
+"""The ``sim`` backend built from a cell file: the scene block says what is on the table."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pbd.cell.interfaces import CameraMount, GripperLimits, Table, TagFaceSpec
+from pbd.cell.robots import load_robot
+from pbd.cell.sim.cell import SimCell
+from pbd.cell.sim.world import SimObject, SimWorld
+from pbd.control.safety import SafetyLimits
+from pbd.dsl.cell import CellFile
+from pbd.dsl.objects import ObjectType
+from pbd.perception.camera import CameraModel
+
+
+def sim_object(instance_id: str, otype: ObjectType, tag_id: int, pose) -> SimObject:
+    """A world object of a type; instance k of a type carries the k-th id of each tag face."""
+    k = otype.instance_tag_ids.index(tag_id)
+    faces = [
+        TagFaceSpec(face.ids[k], face.family, face.size, face.pose.matrix())
+        for face in otype.tags
+        if k < len(face.ids)
+    ]
+    d = otype.dimensions
+    return SimObject(instance_id, otype.name, (d.x, d.y, d.z), pose, faces)
+
+
+def table_of(cell: CellFile) -> Table:
+    t = cell.scene.table
+    return Table(t.size_x, t.size_y, t.center_x, t.center_y)
+
+
+def safety_limits(cell: CellFile) -> SafetyLimits:
+    """The cell file's safety block; the default box is the table up to ``max_height``."""
+    s, t = cell.safety, table_of(cell)
+    if s.workspace_min is not None and s.workspace_max is not None:
+        lo, hi = tuple(s.workspace_min.array()), tuple(s.workspace_max.array())
+    else:
+        lo = (t.center_x - t.size_x / 2, t.center_y - t.size_y / 2, 0.0)
+        hi = (t.center_x + t.size_x / 2, t.center_y + t.size_y / 2, s.max_height)
+    return SafetyLimits(
+        workspace_min=lo,
+        workspace_max=hi,
+        max_linear_speed=s.max_tcp_speed,
+        max_angular_speed=s.max_tcp_angular_speed,
+        max_linear_accel=s.max_tcp_accel,
+        max_angular_accel=s.max_tcp_angular_accel,
+    )
+
+
+def build_sim_cell(cell: CellFile, objects: dict[str, ObjectType], base_dir: Path) -> SimCell:
+    """The simulated cell a cell file describes, at its home configuration."""
+    spec = cell.robot
+    robot = load_robot(
+        spec.model, base_dir, tcp_frame=spec.tcp_frame, joints=spec.joints, home=spec.home
+    )
+    home = robot.home if spec.home is None else spec.home
+    world = SimWorld(
+        table_of(cell),
+        [
+            sim_object(f"{i.type}#{i.tag_id}", objects[i.type], i.tag_id, i.pose.matrix())
+            for i in cell.scene.instances
+        ],
+    )
+    g, c = cell.gripper, cell.camera
+    return SimCell(
+        cell.name,
+        robot,
+        spec.base.matrix(),
+        home,
+        world,
+        gripper=GripperLimits(g.max_width, g.max_speed, g.max_force),
+        camera=CameraModel(c.width, c.height, c.fx, c.fy, c.cx, c.cy, tuple(c.distortion)),
+        camera_mount=CameraMount(robot.flange_frame, c.mount.matrix()),
+        safety=safety_limits(cell),
+        image_noise=cell.sim.image_noise,
+        image_blur_px=cell.sim.image_blur_px,
+        control_rate_hz=cell.sim.control_rate_hz,
+        seed=cell.sim.seed,
+    )

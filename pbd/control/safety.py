@@ -1,0 +1,128 @@
+"""The safety filter every TCP motion passes: speed, workspace box, acceleration.
+
+One filter serves teleoperation (after the multiplexer picks a source) and
+autonomous goals (after the task-space PID, inside the arm's control step),
+so no motion of a run bypasses it. Positions and twists are in the frame the
+box is given in (the multiplexer's base frame, the cell's world frame).
+
+- speed: one common scale factor on the linear and on the angular part
+  (the direction is kept);
+- workspace box: towards a wall at distance ``d`` the speed is at most
+  ``sqrt(2 a d)`` and ``d / dt``, so the TCP brakes at the wall and never crosses it;
+- acceleration: the output moves towards the desired twist by at most
+  ``a dt`` per step, so a new goal or a stop changes velocity smoothly.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from pbd.control.pid import saturate_twist
+
+Vector = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class SafetyLimits:
+    """TCP limits (m, m/s, m/s², rad/s, rad/s²); the box is in the filter's frame."""
+
+    workspace_min: tuple[float, float, float] = (-0.9, -0.9, 0.0)
+    workspace_max: tuple[float, float, float] = (0.9, 0.9, 1.2)
+    max_linear_speed: float = 0.25
+    max_angular_speed: float = 1.0
+    max_linear_accel: float = 2.0
+    max_angular_accel: float = 8.0
+
+    def __post_init__(self) -> None:
+        if any(lo >= hi for lo, hi in zip(self.workspace_min, self.workspace_max, strict=True)):
+            raise ValueError("workspace_min must be below workspace_max on every axis")
+        values = (
+            self.max_linear_speed,
+            self.max_angular_speed,
+            self.max_linear_accel,
+            self.max_angular_accel,
+        )
+        if min(values) <= 0:
+            raise ValueError("speed and acceleration limits must be positive")
+
+    def contains(self, position: Vector, margin: float = 0.0) -> bool:
+        """Whether a point lies inside the box (shrunk by ``margin``)."""
+        p = np.asarray(position, dtype=float)
+        lo = np.asarray(self.workspace_min) + margin
+        hi = np.asarray(self.workspace_max) - margin
+        return bool(np.all(p >= lo) and np.all(p <= hi))
+
+
+class SafetyFilter:
+    """Turns a desired TCP twist into one within the limits, step by step.
+
+    Written on Python floats: on 6-vectors, numpy's per-call overhead (and a
+    threaded BLAS) would cost more than the arithmetic, at 1 kHz.
+    """
+
+    def __init__(self, limits: SafetyLimits) -> None:
+        self.limits = limits
+        self._lo = tuple(float(v) for v in limits.workspace_min)
+        self._hi = tuple(float(v) for v in limits.workspace_max)
+        self._output = [0.0] * 6
+
+    def reset(self, twist: Vector | None = None) -> None:
+        """The twist the next output starts from (default: at rest)."""
+        self._output = [0.0] * 6 if twist is None else [float(v) for v in twist]
+
+    def wall_bounds(self, position: Vector, dt: float) -> tuple[list[float], list[float]]:
+        """Largest linear speed (m/s) allowed towards the low and the high wall of each axis."""
+        a2 = 2.0 * self.limits.max_linear_accel
+        lows, highs = [], []
+        for p, lo, hi in zip(position.tolist(), self._lo, self._hi, strict=True):
+            d_lo, d_hi = max(p - lo, 0.0), max(hi - p, 0.0)
+            lows.append(min(math.sqrt(a2 * d_lo), d_lo / dt))
+            highs.append(min(math.sqrt(a2 * d_hi), d_hi / dt))
+        return lows, highs
+
+    def __call__(self, desired: Vector, position: Vector, dt: float) -> Vector:
+        """The twist to command: speed limit, box, then the acceleration limit."""
+        lim = self.limits
+        want = np.array(desired, dtype=float)
+        saturate_twist(want, lim.max_linear_speed, lim.max_angular_speed)
+        w = want.tolist()
+        v_lo, v_hi = self.wall_bounds(position, dt)
+        for i in range(3):
+            w[i] = min(max(w[i], -v_lo[i]), v_hi[i])
+        out = self._output
+        for start, acc in ((0, lim.max_linear_accel), (3, lim.max_angular_accel)):
+            d = [w[start + i] - out[start + i] for i in range(3)]
+            norm = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+            step = acc * dt
+            k = step / norm if norm > step else 1.0
+            for i in range(3):
+                out[start + i] += d[i] * k
+        for i in range(3):  # the rate limit may lag a wall constraint; the box wins
+            out[i] = min(max(out[i], -v_lo[i]), v_hi[i])
+        return np.array(out)
+
+    def scale(self, twist: Vector, position: Vector, dt: float) -> float:
+        """Factor in [0, 1] that brings a twist within the speed and box limits.
+
+        For motions computed in joint space (a joint move): scaling every joint
+        velocity by it keeps the path and respects the TCP limits.
+        """
+        lim = self.limits
+        vx, vy, vz, wx, wy, wz = (float(v) for v in twist)
+        lin = math.sqrt(vx * vx + vy * vy + vz * vz)
+        ang = math.sqrt(wx * wx + wy * wy + wz * wz)
+        s = 1.0
+        if lin > lim.max_linear_speed:
+            s = lim.max_linear_speed / lin
+        if ang > lim.max_angular_speed:
+            s = min(s, lim.max_angular_speed / ang)
+        v_lo, v_hi = self.wall_bounds(position, dt)
+        for v, lo, hi in zip((vx, vy, vz), v_lo, v_hi, strict=True):
+            bound = hi if v > 0 else lo
+            if abs(v * s) > bound:
+                s = bound / abs(v)
+        return max(0.0, min(1.0, s))
