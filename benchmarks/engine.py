@@ -85,9 +85,9 @@ def stacking_run() -> dict:
         tactile_s: list[float] = []
         path_nodes: list[int] = []
         engine.tree.tick = _timed(engine.tree.tick, tree_s)  # type: ignore[method-assign]
-        advance = engine.cell.advance
+        advance = engine.cell.clock.wait
         tactile = engine.cell.tactile
-        pressure = tactile.pressure
+        pressure = tactile.pressure_at
 
         def timed_advance(dt: float) -> None:
             t0 = time.perf_counter()
@@ -100,8 +100,8 @@ def stacking_run() -> dict:
             tactile_s.append(time.perf_counter() - t0)
             return out
 
-        engine.cell.advance = timed_advance  # type: ignore[method-assign]
-        tactile.pressure = timed_pressure  # type: ignore[method-assign]
+        engine.cell.clock.wait = timed_advance  # type: ignore[method-assign]
+        tactile.pressure_at = timed_pressure  # type: ignore[method-assign]
         wall = 0.0
         while not engine.finished:
             t0 = time.perf_counter()
@@ -119,6 +119,7 @@ def stacking_run() -> dict:
         "tactile_s": tactile_s,
         "path_nodes": path_nodes,
         "worst_placement_mm": max(p["error_m"] for p in report.placements) * 1e3,
+        "worst_true_placement_mm": max(p["true_error_m"] for p in report.placements) * 1e3,
         "node_count": sum(1 for _ in engine.root.iterate()),
     }
 

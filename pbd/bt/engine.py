@@ -88,11 +88,14 @@ class Engine:
         realtime: bool = False,
         auto_confirm: bool = False,
         max_sim_time: float = 3600.0,
+        cell: Cell | None = None,
     ) -> None:
+        """``cell``: drive this cell instead of the one the cell file's backend builds
+        (an integrator's own backend, a test's); the engine closes it."""
         self.task = task
         self.cell_file = cell_file
         objects = {**cell_objects, **{n: d.type for n, d in task.objects.items()}}
-        self.cell: Cell = open_cell(cell_file, objects, cell_dir)
+        self.cell: Cell = cell if cell is not None else open_cell(cell_file, objects, cell_dir)
         self.eyes = CellPerception(self.cell.camera, tag_table(objects))
         self._listeners: list[Callable[[Event], None]] = []
         self.memory = SceneMemory(on_event=self._scene_event)

@@ -37,6 +37,10 @@ StateFn = Callable[[], tuple[np.ndarray, np.ndarray]]
 """Returns the measured (q, dq) now."""
 
 
+def _xyz(p) -> str:
+    return "(" + ", ".join(f"{float(v):.3f}" for v in p) + ")"
+
+
 class ArmController:
     """Follows one goal at a time from the measured joint state, within the safety limits."""
 
@@ -66,10 +70,9 @@ class ArmController:
         if goal is self.goal:
             return
         if isinstance(goal, PoseGoal) and not self.safety.contains(goal.target[:3, 3]):
-            p = goal.target[:3, 3]
             raise GoalRejected(
-                f"TCP target ({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}) m is outside the cell's "
-                f"workspace box {self.safety.workspace_min}..{self.safety.workspace_max}"
+                f"TCP target {_xyz(goal.target[:3, 3])} m is outside the cell's workspace box "
+                f"{_xyz(self.safety.workspace_min)}..{_xyz(self.safety.workspace_max)} m"
             )
         q, dq = self._state()
         self.goal = goal

@@ -66,6 +66,8 @@ def test_every_placement_within_a_millimetre(done: tuple[str, Run]) -> None:
     for placement in placements:
         assert not placement["fell"], placement
         assert 0.0 <= placement["error_m"] <= PLACEMENT_BAR_M, placement
+        assert placement["error_source"] == "perceived"
+        assert 0.0 <= placement["true_error_m"] <= PLACEMENT_BAR_M, placement  # sim truth
     # every instance placed is a different one, except the tray tending moves twice
     objects = [p["object"] for p in placements]
     assert len(set(objects)) == (1 if name == TENDING else len(objects))

@@ -43,6 +43,7 @@ def test_moved_and_rotated_layout_still_succeeds(moved: Run) -> None:
     assert len(moved.report.placements) == 3
     for placement in moved.report.placements:
         assert placement["error_m"] <= PLACEMENT_BAR_M, placement
+        assert placement["true_error_m"] <= PLACEMENT_BAR_M, placement
 
 
 def test_the_stack_follows_the_plate(moved: Run) -> None:

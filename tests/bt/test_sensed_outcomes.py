@@ -1,0 +1,105 @@
+"""Outcomes decided by what the cell senses, and the safety limits on every run goal.
+
+A placed object that vanishes (the camera cannot find it), one that lands where
+it was not meant to go, and a Move below the table top: each fails its step with
+a message that says what the cell saw, and the arm never crosses the table plane.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from pbd.cell.sim.world import FLOOR_Z
+
+from .helpers import PANDA_CELL, STACKING, edit, start
+
+
+def _variant(examples: Path, name: str, change) -> Path:
+    """A copy of the stacking task beside it (its includes resolve), edited."""
+    path = examples / f"{name}.json"
+    path.write_text((examples / STACKING).read_text())
+    return edit(path, change)
+
+
+def _one_tray(task: dict) -> None:
+    """Keep the stacking task to its first tray: survey, grasp, place."""
+    for_each = task["steps"][3]
+    for_each["steps"][0]["count"] = 1  # no retry: the first failure is the run's
+    task["steps"] = task["steps"][:4]
+
+
+def test_a_placed_object_that_vanishes_is_missing(examples: Path) -> None:
+    task = _variant(examples, "vanish", _one_tray)
+    engine, events = start(task, examples / PANDA_CELL)
+    truth = engine.cell.truth
+
+    def vanish(release) -> None:  # the simulator drops it off the table: nothing to see
+        obj = engine.cell.world.objects[release.instance_id]
+        obj.pose = obj.pose.copy()
+        obj.pose[2, 3] = FLOOR_Z
+
+    truth.on_release = vanish
+    try:
+        report = engine.run()
+    finally:
+        engine.close()
+    assert not report.success
+    assert "is missing after the release: not seen where it was placed" in report.failure
+    assert report.placements[0]["fell"]
+
+
+def test_a_placement_seen_off_target_fails_with_the_seen_error(examples: Path) -> None:
+    task = _variant(examples, "nudge", _one_tray)
+    engine, _ = start(task, examples / PANDA_CELL)
+
+    def nudge(release) -> None:  # it slid 4 mm after the release
+        obj = engine.cell.world.objects[release.instance_id]
+        obj.pose = obj.pose.copy()
+        obj.pose[0, 3] += 0.004
+
+    engine.cell.truth.on_release = nudge
+    try:
+        report = engine.run()
+    finally:
+        engine.close()
+    assert not report.success
+    assert "came to rest" in report.failure and "from where it was meant to go" in report.failure
+    seen, true = report.placements[0]["error_m"], report.placements[0]["true_error_m"]
+    assert 0.003 < seen < 0.005 and abs(seen - true) < 0.0005  # the camera saw the slide
+
+
+def test_a_move_below_the_table_is_refused_before_the_arm_moves(examples: Path) -> None:
+    def below_table(task: dict) -> None:
+        task["poses"]["survey"]["position"]["z"] = -0.05
+        task["steps"] = task["steps"][:2]
+
+    task = _variant(examples, "below", below_table)
+    engine, _ = start(task, examples / PANDA_CELL)
+    lowest: list[float] = []
+    engine.cell.on_step = lambda c: lowest.append(c.arm.tcp_pose()[2, 3])
+    try:
+        report = engine.run()
+    finally:
+        engine.close()
+    assert not report.success
+    assert report.failure.startswith("step /steps/1 (rise to the survey pose)")
+    assert "outside the cell's workspace box" in report.failure
+    assert min(lowest) > 0.0
+
+
+def test_run_goals_keep_the_tcp_speed_limit(examples: Path) -> None:
+    task = _variant(examples, "rise", lambda t: t.update(steps=t["steps"][:2]))
+    engine, _ = start(task, examples / PANDA_CELL)
+    cell = engine.cell
+    positions: list[np.ndarray] = []
+    cell.on_step = lambda c: positions.append(c.arm.tcp_pose()[:3, 3].copy())
+    try:
+        report = engine.run()
+    finally:
+        engine.close()
+    assert report.success
+    speeds = np.linalg.norm(np.diff(positions, axis=0), axis=1) / cell.clock.period
+    assert speeds.max() > 0.1  # it did move fast somewhere (the test is not vacuous)
+    assert speeds.max() <= cell.safety.max_linear_speed * 1.01
