@@ -32,7 +32,7 @@ def _one_tray(task: dict) -> None:
 
 def test_a_placed_object_that_vanishes_is_missing(examples: Path) -> None:
     task = _variant(examples, "vanish", _one_tray)
-    engine, events = start(task, examples / PANDA_CELL)
+    engine, _ = start(task, examples / PANDA_CELL)
     truth = engine.cell.truth
 
     def vanish(release) -> None:  # the simulator drops it off the table: nothing to see
