@@ -22,7 +22,7 @@ controller each time teleoperation is activated". Here:
   (slow far, fast near, with hysteresis) on the error between target and
   reference, e(t) = x_c(t) - x(t).
 - the multiplexer's twist is integrated into a TCP *reference* that the arm
-  tracks (``SimArm.track``): the reference is the rate- and box-limited
+  tracks (``Arm.track`` of the cell interface): the reference is the rate- and box-limited
   setpoint a Cartesian robot interface would receive.
 
 Poses are world-frame 4x4 at the interface; the multiplexer works in the

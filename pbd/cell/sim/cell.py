@@ -109,10 +109,7 @@ class SimCell:
         self.arm = SimArm(model, world_T_base, q0, safety, self.clock.now)
         self.world = world
         self.table: Table = world.table
-        self.gripper = SimGripper(
-            world, max_width=gripper.max_width, max_speed=gripper.max_speed,
-            max_force=gripper.max_force,
-        )  # fmt: skip
+        self.gripper = SimGripper(world, gripper)
         self.camera = RenderedCamera(
             world, camera, camera_mount, self.camera_pose, self.clock.now,
             noise_sigma=image_noise, blur_sigma_px=image_blur_px, seed=seed,

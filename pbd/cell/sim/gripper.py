@@ -30,23 +30,14 @@ class SimGripper:
     """A parallel gripper whose fingers meet the objects of a :class:`SimWorld`."""
 
     def __init__(
-        self,
-        world: SimWorld,
-        *,
-        max_width: float = 0.08,
-        max_speed: float = 0.1,
-        max_force: float = 70.0,
-        force_rate: float = 100.0,
+        self, world: SimWorld, limits: GripperLimits, *, force_rate: float = 100.0
     ) -> None:
         self.world = world
-        self.limits = GripperLimits(max_width, max_speed, max_force)
-        self.max_width = max_width
-        self.max_speed = max_speed
-        self.max_force = max_force
+        self.limits = limits
         self.force_rate = force_rate
-        self.width = max_width
-        self._target = max_width
-        self._speed = max_speed
+        self.width = limits.max_width
+        self._target = limits.max_width
+        self._speed = limits.max_speed
         self._force_goal = 0.0
         self.force = 0.0
         self.contact: str | None = None
@@ -54,14 +45,15 @@ class SimGripper:
     # -- the driver interface -----------------------------------------------------
     def move(self, width_m: float, speed_mps: float | None = None) -> None:
         """Open or close to a width without squeezing (releases what it holds)."""
-        self._target = float(np.clip(width_m, 0.0, self.max_width))
-        self._speed = min(speed_mps or self.max_speed, self.max_speed)
+        lim = self.limits
+        self._target = float(np.clip(width_m, 0.0, lim.max_width))
+        self._speed = min(speed_mps or lim.max_speed, lim.max_speed)
         self._force_goal = 0.0
 
     def grasp(self, width_m: float, speed_mps: float, force_n: float) -> None:
         """Close towards ``width_m``; squeeze with ``force_n`` on contact."""
         self.move(width_m, speed_mps)
-        self._force_goal = min(force_n, self.max_force)
+        self._force_goal = min(force_n, self.limits.max_force)
 
     def stop(self) -> None:
         self._target = self.width
