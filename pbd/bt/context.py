@@ -69,6 +69,8 @@ class RunContext:
         """Operator confirmations received and not yet consumed."""
         self.paused_total = 0.0
         """Seconds spent paused; step timeouts do not count them."""
+        self.configurations: dict[str, np.ndarray] = {}
+        """The cell's named joint configurations (Move looks in its task's own first)."""
 
     def now(self) -> float:
         return self.cell.now()

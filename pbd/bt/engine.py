@@ -17,9 +17,10 @@ import numpy as np
 import py_trees
 from py_trees.common import Status
 
-from pbd.bt.cell_factory import build_sim_cell
+from pbd.bt.cell_factory import build_sim_cell, cell_configurations
 from pbd.bt.compiler import Compiler
 from pbd.bt.context import Event, RunContext
+from pbd.bt.joint_checks import require_fitting_joints
 from pbd.bt.primitives.base import StepRecord
 from pbd.cell.errors import CellError
 from pbd.cell.sim import SimCell
@@ -86,6 +87,7 @@ class Engine:
         self._listeners: list[Callable[[Event], None]] = []
         self.memory = SceneMemory(on_event=self._scene_event)
         self.ctx = RunContext(self.cell, objects, self.memory, self._emit)
+        self.ctx.configurations = cell_configurations(cell_file, self.cell.arm.model)
         self.compiler = Compiler(self.ctx)
         self.root = self.compiler.compile(task)
         self.tree = py_trees.trees.BehaviourTree(self.root)
@@ -105,6 +107,7 @@ class Engine:
         """Validate both files (raising :class:`InvalidFiles`) and build the engine."""
         task, _ = load_task(task_path)
         cell_file, cell_objects, _ = load_cell(cell_path)
+        require_fitting_joints(task_path, cell_path)
         return cls(task, cell_file, cell_objects, cell_dir=cell_path.parent, **kwargs)
 
     # -- observing ----------------------------------------------------------------

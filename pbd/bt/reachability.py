@@ -12,7 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pbd.cell.robots import load_robot, reach
+from pbd.bt.cell_factory import cell_robot
+from pbd.cell.robots import reach
 from pbd.dsl import steps as s
 from pbd.dsl.cell import CellFile
 from pbd.dsl.diagnostics import pointer_join
@@ -23,15 +24,8 @@ from pbd.dsl.workspace import ResolvedTask, Workspace
 class _Reach:
     def __init__(self, ws: Workspace, cell_lf: LoadedFile) -> None:
         cell: CellFile = cell_lf.model  # type: ignore[assignment]
-        spec = cell.robot
-        self.robot = load_robot(
-            spec.model,
-            cell_lf.path.parent,
-            tcp_frame=spec.tcp_frame,
-            joints=spec.joints,
-            home=spec.home,
-        )
-        self.world_T_base = spec.base.matrix()
+        self.robot = cell_robot(cell, cell_lf.path.parent)
+        self.world_T_base = cell.robot.base.matrix()
         self.instances: dict[str, list[tuple[str, np.ndarray]]] = {}
         for inst in cell.scene.instances:
             self.instances.setdefault(inst.type, []).append(

@@ -10,6 +10,8 @@ from pbd import geometry
 from pbd.control.reach import IKResult, solve_ik
 from pbd.control.robot import RobotModel, builtin_names
 
+__all__ = ["RobotModel", "load_robot", "reach"]
+
 
 def load_robot(
     model: str,
@@ -18,10 +20,14 @@ def load_robot(
     tcp_frame: str | None = None,
     joints: list[str] | None = None,
     home: list[float] | None = None,
+    tool_T_tcp: np.ndarray | None = None,
 ) -> RobotModel:
-    """A built-in robot by name, or a URDF by path (relative to ``base_dir``)."""
+    """A built-in robot by name, or a URDF by path (relative to ``base_dir``).
+
+    A built-in's TCP is ``tool_T_tcp`` in its tool frame; a URDF's is ``tcp_frame``.
+    """
     if model in builtin_names():
-        return RobotModel.builtin(model)
+        return RobotModel.builtin(model, tool_T_tcp=tool_T_tcp, home=home)
     if not tcp_frame:
         raise ValueError(f"robot {model!r}: a URDF needs 'tcp_frame'")
     return RobotModel.from_urdf((base_dir / model).resolve(), tcp_frame, joints=joints, home=home)

@@ -16,9 +16,8 @@ import numpy as np
 import typer
 
 from pbd import geometry
-from pbd.bt.cell_factory import build_sim_cell
+from pbd.bt.cell_factory import build_sim_cell, cell_robot
 from pbd.bt.engine import load_cell
-from pbd.cell.robots import load_robot
 from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage, print_invalid, warm_perception
 from pbd.dsl.cell import CellFile
 from pbd.dsl.objects import ObjectType
@@ -50,13 +49,9 @@ def tag_table_from_types(objects: dict[str, ObjectType]) -> TagTable:
 
 def home_camera_pose(cell: CellFile, cell_dir: Path) -> np.ndarray:
     """world_T_camera with the robot at its home configuration."""
-    spec = cell.robot
-    robot = load_robot(
-        spec.model, cell_dir, tcp_frame=spec.tcp_frame, joints=spec.joints, home=spec.home
-    )
-    q = robot.home if spec.home is None else np.asarray(spec.home)
-    flange = spec.base.matrix() @ robot.frame_pose(q, robot.flange_frame)
-    return flange @ cell.camera.mount.matrix()
+    robot = cell_robot(cell, cell_dir)
+    tool = cell.robot.base.matrix() @ robot.frame_pose(robot.home, robot.flange_frame)
+    return tool @ cell.camera.mount.matrix()
 
 
 def _text(result: PerceptionResult, camera_T_world: np.ndarray) -> str:

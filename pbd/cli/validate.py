@@ -9,6 +9,7 @@ from typing import Annotated
 
 import typer
 
+from pbd.bt.joint_checks import configuration_check
 from pbd.bt.reachability import reachability_check
 from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage
 from pbd.dsl.schema import write_schemas
@@ -33,13 +34,15 @@ def validate(
     """Check files against the language and its semantic rules.
 
     With --cell, every grasp and place frame of the tasks must also be reachable
-    at the cell's object poses. Exit 0 when every file is valid, 1 when one is
+    at the cell's object poses, and every joint vector and named configuration
+    must fit the cell's robot. Exit 0 when every file is valid, 1 when one is
     not, 2 on usage errors.
     """
     for path in [*files, *([cell] if cell else [])]:
         if not path.is_file():
             fail_usage(f"{path}: no such file")
     checks = [reachability_check(path, cell) for path in files] if cell else []
+    checks += [configuration_check(files, cell)] if cell else []
     reports = validate_paths(
         [*files, *([cell] if cell else [])], strict=strict, extra_checks=checks
     )

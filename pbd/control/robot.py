@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
@@ -29,19 +30,50 @@ Vector = NDArray[np.float64]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
-# Shipped descriptions: file, TCP frame, flange frame, arm joints, ready pose.
-_BUILTIN: dict[str, tuple[str, str, str, list[str], list[float]]] = {
-    "panda": (
+TOOL_FRAME = "tool"
+"""The robot-independent tool frame every built-in robot has (ROS-Industrial ``tool0``).
+
+Origin on the flange face, on its axis; z out of the flange (away from the arm);
+x the vendor's flange x axis (the Panda's ``panda_link8`` x, the UR's ``tool0`` x).
+The camera mount and the TCP of a cell are given in this frame, so one cell file
+fits every built-in arm.
+"""
+
+TCP_FRAME = "tcp"
+"""The frame added to a built-in model at ``tool_T_tcp`` (the cell's gripper TCP)."""
+
+FRANKA_HAND_TCP: Matrix = np.array(
+    [
+        [math.cos(-math.pi / 4), -math.sin(-math.pi / 4), 0.0, 0.0],
+        [math.sin(-math.pi / 4), math.cos(-math.pi / 4), 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.1034],
+        [0.0, 0.0, 0.0, 1.0],
+    ]
+)
+"""tool_T_tcp of the Franka Hand: 0.1034 m out of the flange, -45 deg about z."""
+
+
+@dataclass(frozen=True)
+class _Builtin:
+    """A shipped description: where its tool frame is, its arm joints, its ready pose."""
+
+    urdf: str
+    tool_parent: str
+    """The URDF frame the tool frame coincides with (checked in tests/control)."""
+    joints: list[str]
+    home: list[float]
+
+
+_BUILTIN: dict[str, _Builtin] = {
+    "panda": _Builtin(
         "panda.urdf",
-        "panda_tcp",
         "panda_link8",
         [f"panda_joint{i}" for i in range(1, 8)],
         [0.0, -math.pi / 4, 0.0, -3 * math.pi / 4, 0.0, math.pi / 2, math.pi / 4],
     ),
-    "ur5e": (
+    "ur5e": _Builtin(
         "ur5e.urdf",
         "tool0",
-        "flange",
         [
             "shoulder_pan_joint",
             "shoulder_lift_joint",
@@ -64,7 +96,7 @@ def builtin_urdf_path(name: str) -> Path:
     """Path of a shipped URDF (package data under ``pbd/robots/``)."""
     if name not in _BUILTIN:
         raise ValueError(f"unknown robot {name!r}; shipped robots: {', '.join(builtin_names())}")
-    return Path(str(resources.files("pbd") / "robots" / _BUILTIN[name][0]))
+    return Path(str(resources.files("pbd") / "robots" / _BUILTIN[name].urdf))
 
 
 def _urdf_accelerations(path: Path) -> dict[str, float]:
@@ -96,6 +128,18 @@ def _override(
     if arr.size != base.size:
         raise ValueError(f"{what} override has {arr.size} values, the arm has {base.size} joints")
     return arr.copy()
+
+
+def _add_frame(model: pin.Model, name: str, parent: str, parent_T_frame: Matrix) -> None:
+    """Attach an operational frame rigidly to an existing frame of the model."""
+    if model.existFrame(name):
+        raise ValueError(f"frame {name!r} already exists in the model")
+    if not model.existFrame(parent):
+        raise ValueError(f"frame {parent!r} not in the model (needed for {name!r})")
+    pid = model.getFrameId(parent)
+    ref = model.frames[pid]
+    placement = ref.placement * pin.SE3(np.asarray(parent_T_frame, dtype=float))
+    model.addFrame(pin.Frame(name, ref.parentJoint, pid, placement, pin.FrameType.OP_FRAME))
 
 
 class RobotModel:
@@ -145,11 +189,31 @@ class RobotModel:
 
     # ------------------------------------------------------------------ loading
     @classmethod
-    def builtin(cls, name: str = "panda") -> RobotModel:
-        """A shipped robot: ``"panda"`` (7-DoF Franka Panda-class) or ``"ur5e"`` (6-DoF)."""
+    def builtin(
+        cls,
+        name: str = "panda",
+        *,
+        tool_T_tcp: Matrix | None = None,
+        home: Sequence[float] | None = None,
+    ) -> RobotModel:
+        """A shipped robot: ``"panda"`` (7-DoF Franka Panda-class) or ``"ur5e"`` (6-DoF).
+
+        Its flange frame is :data:`TOOL_FRAME`; its TCP is the frame :data:`TCP_FRAME`
+        at ``tool_T_tcp`` (default :data:`FRANKA_HAND_TCP`), so the same gripper
+        sits at the same place on every built-in arm.
+        """
         path = builtin_urdf_path(name)
-        _, tcp, flange, joints, home = _BUILTIN[name]
-        return cls.from_urdf(path, tcp, joints=joints, flange_frame=flange, home=home, name=name)
+        spec = _BUILTIN[name]
+        tcp = FRANKA_HAND_TCP if tool_T_tcp is None else np.asarray(tool_T_tcp, dtype=float)
+        return cls.from_urdf(
+            path,
+            TCP_FRAME,
+            joints=spec.joints,
+            flange_frame=TOOL_FRAME,
+            home=spec.home if home is None else home,
+            name=name,
+            extra_frames=[(TOOL_FRAME, spec.tool_parent, np.eye(4)), (TCP_FRAME, TOOL_FRAME, tcp)],
+        )
 
     @classmethod
     def from_urdf(
@@ -167,13 +231,15 @@ class RobotModel:
         default_acceleration: float = 10.0,
         home: Sequence[float] | None = None,
         name: str | None = None,
+        extra_frames: Sequence[tuple[str, str, Matrix]] = (),
     ) -> RobotModel:
         """Load any URDF; ``joints`` (default: every movable joint) are the arm.
 
         Joints not listed are locked at ``locked[name]`` (default: 0 clipped into
         their limits). ``a_max`` falls back to the URDF ``acceleration``
         attribute, then to ``default_acceleration`` (rad/s² or m/s²).
-        ``home`` defaults to the middle of the position range.
+        ``home`` defaults to the middle of the position range. ``extra_frames``
+        are ``(name, parent frame, parent_T_frame)`` added in order (a tool, a TCP).
         """
         path = Path(path)
         if not path.is_file():
@@ -218,6 +284,8 @@ class RobotModel:
         model.lowerPositionLimit[:] = lo
         model.upperPositionLimit[:] = hi
         model.velocityLimit[:] = vel
+        for frame_name, parent, parent_T_frame in extra_frames:
+            _add_frame(model, frame_name, parent, parent_T_frame)
         start = np.asarray(home, dtype=float) if home is not None else 0.5 * (lo + hi)
         if start.shape != (len(arm),):
             raise ValueError(f"home needs {len(arm)} values")

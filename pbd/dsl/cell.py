@@ -11,7 +11,7 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
-from pbd.dsl.files import DocumentBase, ObjectEntry
+from pbd.dsl.files import DocumentBase, JointConfiguration, ObjectEntry
 from pbd.dsl.geometry_types import IDENTITY, Pose, Strict, Vector3
 from pbd.dsl.objects import NAME_PATTERN
 
@@ -22,14 +22,36 @@ def _identity_in(frame: str) -> Pose:
     )
 
 
+class ToolPose(Pose):
+    """A pose in the robot's tool frame (``docs/cells.md``, "The tool frame").
+
+    The tool frame is the ROS-Industrial ``tool0``: origin on the flange face, z out
+    of the flange; the same on every built-in robot, so a mount written in it fits
+    any of them.
+    """
+
+    frame: Literal["tool"] = Field(description="always tool: the flange face, z out of the flange")
+
+
+FRANKA_HAND_TCP = {
+    "frame": "tool",
+    "position": {"x": 0.0, "y": 0.0, "z": 0.1034},
+    "orientation": {"x": 0.0, "y": 0.0, "z": -0.3826834323650898, "w": 0.9238795325112867},
+}
+"""The Franka Hand's TCP: 0.1034 m out of the flange, turned -45 deg about z."""
+
+
 class RobotSpec(Strict):
-    """The arm: a built-in model or a URDF, where it stands, where it rests."""
+    """The arm: a built-in model or a URDF, where it stands, where its TCP is."""
 
     model: str = Field("panda", description="built-in name (panda, ur5e) or a URDF path")
     tcp_frame: str | None = Field(None, description="TCP frame of a URDF (built-ins know theirs)")
     joints: list[str] | None = Field(None, description="arm joints of a URDF (default: all)")
     base: Pose = Field(default_factory=lambda: _identity_in("world"), description="world_T_base")
-    home: list[float] | None = Field(None, description="home configuration, rad (default: model's)")
+    tcp: ToolPose = Field(
+        default_factory=lambda: ToolPose.model_validate(FRANKA_HAND_TCP),
+        description="tool_T_tcp of a built-in robot (default Franka Hand); a URDF uses tcp_frame",
+    )
 
 
 class CameraSpec(Strict):
@@ -42,7 +64,7 @@ class CameraSpec(Strict):
     cx: float = Field(319.5, description="principal point x, pixels (pixel centres at integers)")
     cy: float = Field(239.5, description="principal point y, pixels")
     distortion: list[float] = Field(default_factory=list, description="OpenCV k1 k2 p1 p2 [k3]")
-    mount: Pose = Field(description="flange_T_camera (optical frame: z forward, x right, y down)")
+    mount: ToolPose = Field(description="tool_T_camera (optical frame: z forward, x right, y down)")
     device: str | None = Field(None, description="real backend: OpenCV device index or path")
 
 
@@ -137,6 +159,10 @@ class CellFile(DocumentBase):
     sim: SimSpec = Field(default_factory=SimSpec)
     registrations: dict[str, InputRegistration] = Field(
         default_factory=dict, description="input devices registered to the world, by name"
+    )
+    configurations: dict[str, JointConfiguration] = Field(
+        default_factory=dict,
+        description="named joint configurations of this cell's robot; home defaults to the model's",
     )
 
     @model_validator(mode="after")

@@ -350,10 +350,7 @@ class _StepChecker:
         p = lambda *parts: pointer_join(pointer, *parts)  # noqa: E731
         task = self.rt.task
         if isinstance(step, Move):
-            if step.configuration is not None:
-                self.named(
-                    task.configurations, step.configuration, "configuration", p("configuration")
-                )
+            # A configuration the task does not define is the cell's: checked with --cell.
             if step.to is not None:
                 self.named(task.poses, step.to, "named pose", p("to"))
             if step.pose is not None:

@@ -93,7 +93,7 @@ def test_ur5e_fk_matches_universal_robots_dh(ur5e: RobotModel) -> None:
         tool = base.copy()
         for (a, alpha, d), th in zip(UR5E_DH, q, strict=True):
             tool = tool @ _sdh(a, alpha, d, th)
-        assert np.allclose(ur5e.fk(q), tool, atol=1e-12)
+        assert np.allclose(ur5e.frame_pose(q, "tool"), tool, atol=1e-12)
     assert ur5e.nq == 6 and ur5e.within_limits(ur5e.home)
 
 

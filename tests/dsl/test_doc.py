@@ -55,12 +55,17 @@ DERIVED_CODES = {
 } | {
     ("error", "post-grasp-retreat"),
     ("error", "post-place-retreat"),
-    ("error", "unknown-configuration"),
+    ("error", "joint-count"),  # pbd/bt/joint_checks.py: joint_problem returns the code
+    ("error", "joint-limits"),
     ("error", "unknown-named-pose"),
     ("error", "unknown-object-type"),
     ("error", "quaternion"),
 }
-CODE_SOURCES = [*sorted((REPO / "pbd" / "dsl").glob("*.py")), REPO / "pbd/bt/reachability.py"]
+CODE_SOURCES = [
+    *sorted((REPO / "pbd" / "dsl").glob("*.py")),
+    REPO / "pbd/bt/reachability.py",
+    REPO / "pbd/bt/joint_checks.py",
+]
 
 
 def _text() -> str:

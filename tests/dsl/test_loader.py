@@ -80,12 +80,12 @@ def test_wrong_type(examples):
 
 def test_wrong_type_inside_a_list(examples):
     def change(d):
-        d["configurations"]["home"]["joints"][2] = "x"
+        d["configurations"] = {"home": {"joints": [0.0, -0.785, "ninety"]}}
 
     loaded, text = _load(edit(examples / "wafer_tray_stacking.json", change))
     d = _only(loaded, "type")
     assert d.pointer == "/configurations/home/joints/2"
-    assert (d.line, d.column) == position_of(text, '"x"')
+    assert (d.line, d.column) == position_of(text, '"ninety"')
 
 
 def test_unknown_field_with_a_hint(examples):

@@ -163,13 +163,9 @@ def test_variable_frame_inside_a_foreach_passes(examples):
     assert _codes_of(_with_steps(examples, each)) == set()
 
 
-def test_unknown_configuration(examples):
-    i = _appended(examples)
-    d, _ = _one(
-        _with_steps(examples, {"type": "Move", "configuration": "nope"}), "unknown-configuration"
-    )
-    assert d.pointer == f"/steps/{i}/configuration"
-    assert "(known: home)" in d.message
+def test_a_configuration_the_task_does_not_define_is_the_cells(examples):
+    """Without a cell nothing can say it is missing (tests/bt/test_any_arm.py checks with one)."""
+    assert _codes_of(_with_steps(examples, {"type": "Move", "configuration": "park"})) == set()
 
 
 def test_known_configuration_passes(examples):
@@ -429,12 +425,12 @@ def test_include_kind_for_a_step_and_for_objects(examples):
 
 
 def test_errors_of_an_included_file_land_in_that_file(examples):
-    edit(examples / "tasks/go_home.json", lambda d: d["steps"][1].update(configuration="nope"))
+    edit(examples / "tasks/go_home.json", lambda d: d["steps"].append({"type": "Move", "to": "x"}))
     reports = check(examples / STACKING)
     assert report_of(reports, examples / STACKING).valid
     bad = report_of(reports, examples / "tasks/go_home.json")
     assert not bad.valid
-    assert [d.code for d in bad.diagnostics] == ["unknown-configuration"]
+    assert [d.code for d in bad.diagnostics] == ["unknown-named-pose"]
 
 
 def test_an_invalid_included_file_is_reported_once(examples):

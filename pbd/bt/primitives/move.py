@@ -22,12 +22,7 @@ class MoveBehaviour(Primitive):
     def plan(self) -> list[Phase]:
         step, arm = self.step, self.ctx.cell.arm
         if step.configuration is not None or step.joints is not None:
-            joints = (
-                self.task.configurations[step.configuration].joints
-                if step.configuration is not None
-                else step.joints
-            )
-            q = np.asarray(joints, dtype=float)
+            q = np.asarray(self._joints(), dtype=float)
             if q.shape != (arm.model.nq,):
                 raise StepFailure(
                     f"expected {arm.model.nq} joint positions for {arm.model.name}, found {q.size}"
@@ -45,3 +40,14 @@ class MoveBehaviour(Primitive):
                 lambda: PoseGoal(target, tol.position, tol.orientation, step.speed),
             )
         ]
+
+    def _joints(self):
+        """The step's joints, or its configuration: the task's own, else the cell's."""
+        name = self.step.configuration
+        if name is None:
+            return self.step.joints
+        if name in self.task.configurations:
+            return self.task.configurations[name].joints
+        if name in self.ctx.configurations:
+            return self.ctx.configurations[name]
+        raise StepFailure(f"configuration {name!r} is defined neither by the task nor by the cell")
