@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 from .helpers import PANDA_CELL, STACKING, edit, object_type, run
@@ -15,7 +16,8 @@ def test_a_tray_released_above_its_support_falls_and_place_fails(examples: Path)
     edit(examples / "objects" / "trays.json", too_high)
     result = run(examples / STACKING, examples / PANDA_CELL)
     assert not result.report.success
-    assert "fell when released (30 mm drop)" in result.report.failure
+    # 30 mm too high, give or take what perceiving the plate and the tray leaves (< 1 mm)
+    assert re.search(r"fell when released \((29|30|31) mm drop\)", result.report.failure)
     assert result.report.failure.startswith("step /steps/3/steps/0/steps/1")
     assert result.report.placements and result.report.placements[0]["fell"]
     assert result.kinds("step_retried"), "the Retry around Grasp+Place tried again"
