@@ -42,7 +42,12 @@ def validate(
         if not path.is_file():
             fail_usage(f"{path}: no such file")
     checks = [reachability_check(path, cell) for path in files] if cell else []
-    checks += [configuration_check(files, cell)] if cell else []
+    # a cell's own configurations are checked against its robot with or without a task
+    checks += (
+        [configuration_check(files, cell)]
+        if cell
+        else [configuration_check([], path) for path in files]
+    )
     reports = validate_paths(
         [*files, *([cell] if cell else [])], strict=strict, extra_checks=checks
     )

@@ -58,6 +58,7 @@ class TaskFile(DocumentBase):
     objects: list[ObjectEntry] = Field(default_factory=list)
     poses: dict[str, Pose] = Field(default_factory=dict, description="named poses")
     configurations: dict[str, JointConfiguration] = Field(
-        default_factory=dict, description="named joint configurations"
+        default_factory=dict,
+        description="task-specific named joint configurations (they override the cell's)",
     )
     steps: list[Step] = Field(min_length=1)

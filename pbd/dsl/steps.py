@@ -38,7 +38,9 @@ class Move(StepBase):
     """Move the TCP or the joints: exactly one of configuration, joints, pose, to."""
 
     type: Literal["Move"]
-    configuration: str | None = Field(None, description="named joint configuration")
+    configuration: str | None = Field(
+        None, description="named joint configuration: the task's own, else the cell's"
+    )
     joints: list[float] | None = Field(None, min_length=1, description="joint positions, rad")
     pose: Pose | None = Field(None, description="TCP pose in any frame, objects' included")
     to: str | None = Field(None, description="named pose of the task")

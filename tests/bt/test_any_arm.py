@@ -22,7 +22,7 @@ from pbd.bt.cell_factory import build_sim_cell, cell_configurations
 from pbd.bt.engine import load_cell
 from pbd.cell.robots import reach
 from pbd.cli import app
-from pbd.control.robot import TOOL_FRAME, RobotModel
+from pbd.control.robot import TOOL_FRAME, RobotModel, builtin_urdf_path
 
 from .helpers import PANDA_CELL, PLACEMENT_BAR_M, STACKING, edit, run
 
@@ -183,6 +183,8 @@ def test_a_cell_configuration_is_checked_in_the_cell_file(examples: Path) -> Non
     assert [(Path(e[0]).name, e[3]) for e in errors] == [(cell.name, "joint-count")]
     assert "(at /configurations/home/joints)" in errors[0][4]
     assert errors[0][1] == _line_of(cell, '"joints"', after='"configurations"')
+    # the cell alone says the same
+    assert [e[3] for e in _validate(cell)[1]] == ["joint-count"]
 
 
 def test_a_missing_cell_configuration_is_a_located_error(examples: Path) -> None:
@@ -227,3 +229,23 @@ def test_task_configurations_override_the_cells(examples: Path) -> None:
     visited = cell_configurations(cell_file, result.engine.cell.arm.model)
     assert set(visited) == {"home", "park"}
     assert not np.allclose(visited["home"], own_home)
+
+
+def test_a_urdf_robot_keeps_its_tcp_frame(examples: Path) -> None:
+    """A URDF path is not a built-in: its TCP is ``tcp_frame``, its mount frame the same."""
+    cell = examples / "cells/urdf_arm.json"
+    cell.write_text((examples / UR5E_CELL).read_text(encoding="utf-8"), encoding="utf-8")
+    (examples / "cells/arm.urdf").write_text(
+        builtin_urdf_path("ur5e").read_text(encoding="utf-8"), encoding="utf-8"
+    )
+    edit(cell, lambda d: d["robot"].update(model="arm.urdf", tcp_frame="tool0"))
+    cell_file, objects, _ = load_cell(cell)
+    sim = build_sim_cell(cell_file, objects, cell.parent)
+    try:
+        arm = sim.arm
+        assert arm.model.nq == 6 and arm.model.tcp_frame == "tool0"
+        assert np.allclose(arm.tcp_pose(), arm.frame_pose("tool0"))
+        mount = cell_file.camera.mount.matrix()
+        assert np.allclose(sim.camera_pose(), arm.frame_pose("tool0") @ mount)
+    finally:
+        sim.close()
