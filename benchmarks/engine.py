@@ -221,7 +221,6 @@ def generated_task(n_primitives: int) -> dict:
         "kind": "task",
         "name": f"generated_{n_primitives}",
         "objects": [{"include": "objects/trays.json"}],
-        "configurations": stacking["configurations"],
         "poses": stacking["poses"],
         "steps": cycle * (n_primitives // per_cycle),
     }
