@@ -24,7 +24,8 @@ from pbd.cell.robots import reach
 from pbd.cli import app
 from pbd.control.robot import TOOL_FRAME, RobotModel, builtin_urdf_path
 
-from .helpers import PANDA_CELL, PLACEMENT_BAR_M, STACKING, edit, run
+from .helpers import PANDA_CELL, PLACEMENT_BAR_M, STACKING, edit, put, run
+from .test_invariance import LAYOUT
 
 UR5E_CELL = "cells/sim_ur5e.json"
 PANDA_HOME = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
@@ -77,6 +78,22 @@ def test_stacking_runs_unchanged_on_the_ur5e_cell(examples: Path) -> None:
     arm = result.engine.cell.arm
     assert arm.model.name == "ur5e"
     assert np.allclose(arm.q, result.engine.ctx.configurations["home"], atol=0.01)
+
+
+def test_a_moved_and_turned_layout_runs_on_the_ur5e_cell(examples: Path) -> None:
+    """The 6D-invariance layout of test_invariance, on the other arm."""
+    cell = examples / "cells/ur5e_moved.json"
+    cell.write_text((examples / UR5E_CELL).read_text(encoding="utf-8"), encoding="utf-8")
+
+    def rearrange(data: dict) -> None:
+        for (type_name, tag), (x, y, yaw) in LAYOUT.items():
+            put(data, type_name, tag, x, y, yaw)
+
+    edit(cell, rearrange)
+    result = run(examples / STACKING, cell)
+    assert result.report.success, result.report.failure
+    assert len(result.report.placements) == 3
+    assert all(p["error_m"] <= PLACEMENT_BAR_M for p in result.report.placements)
 
 
 @pytest.mark.parametrize("cell", [PANDA_CELL, UR5E_CELL])
