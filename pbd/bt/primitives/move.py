@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from pbd.bt.primitives.base import Phase, Primitive, StepFailure
@@ -41,7 +43,7 @@ class MoveBehaviour(Primitive):
             )
         ]
 
-    def _joints(self):
+    def _joints(self) -> Sequence[float]:
         """The step's joints, or its configuration: the task's own, else the cell's."""
         name = self.step.configuration
         if name is None:
