@@ -43,7 +43,7 @@ class MoveBehaviour(Primitive):
             )
         ]
 
-    def _joints(self) -> Sequence[float]:
+    def _joints(self) -> Sequence[float] | np.ndarray:
         """The step's joints, or its configuration: the task's own, else the cell's."""
         name = self.step.configuration
         if name is None:
