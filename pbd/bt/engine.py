@@ -20,12 +20,13 @@ from py_trees.common import Status
 
 from pbd.bt.compiler import Compiler
 from pbd.bt.context import Event, RunContext
+from pbd.bt.joint_checks import require_fitting_joints
 from pbd.bt.primitives.base import StepRecord
 from pbd.bt.truth import TruthReport
 from pbd.cell.errors import CellError
 from pbd.cell.interfaces import Cell
 from pbd.cell.perception import CellPerception
-from pbd.cell.registry import open_cell, tag_table
+from pbd.cell.registry import cell_configurations, open_cell, tag_table
 from pbd.devices.errors import DeviceError
 from pbd.dsl.cell import CellFile
 from pbd.dsl.validate import FileReport, InvalidFiles, load_task, validate_paths
@@ -100,6 +101,7 @@ class Engine:
         self._listeners: list[Callable[[Event], None]] = []
         self.memory = SceneMemory(on_event=self._scene_event)
         self.ctx = RunContext(self.cell, self.eyes, objects, self.memory, self._emit)
+        self.ctx.configurations = cell_configurations(cell_file, self.cell.robot)
         if self.cell.truth is not None:
             self.subscribe(TruthReport(self.cell.truth, self.ctx.placements))
         self.compiler = Compiler(self.ctx)
@@ -121,6 +123,7 @@ class Engine:
         """Validate both files (raising :class:`InvalidFiles`) and build the engine."""
         task, _ = load_task(task_path)
         cell_file, cell_objects, _ = load_cell(cell_path)
+        require_fitting_joints(task_path, cell_path)
         return cls(task, cell_file, cell_objects, cell_dir=cell_path.parent, **kwargs)
 
     # -- observing ----------------------------------------------------------------
