@@ -128,6 +128,12 @@ class Held:
     tcp_T_object: Matrix
 
 
+def closed_width(size: Sequence[float], tcp_T_object: Matrix) -> float:
+    """The fingers' width closed on an object: its box's extent along the TCP's y axis."""
+    axis_in_object = np.asarray(tcp_T_object)[:3, :3].T[:, 1]
+    return float(np.abs(axis_in_object) @ np.asarray(size, dtype=float))
+
+
 @dataclass(frozen=True)
 class Clearance:
     """The binding clearance of a query.

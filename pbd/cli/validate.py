@@ -9,6 +9,7 @@ from typing import Annotated
 
 import typer
 
+from pbd.bt.clearance_check import clearance_check
 from pbd.bt.reachability import reachability_check
 from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage
 from pbd.dsl.schema import write_schemas
@@ -27,19 +28,25 @@ def validate(
         OutputFormat, typer.Option("--format", help="text lines or one JSON object")
     ] = OutputFormat.text,
     cell: Annotated[
-        Path | None, typer.Option("--cell", help="also check reachability on this cell")
+        Path | None, typer.Option("--cell", help="also check reach and clearance on this cell")
     ] = None,
 ) -> None:
     """Check files against the language and its semantic rules.
 
     With --cell, every grasp and place frame of the tasks must also be reachable
-    at the cell's object poses. Exit 0 when every file is valid, 1 when one is
+    at the cell's object poses, and keep the gripper and what it holds clear of
+    the table and the other objects. Exit 0 when every file is valid, 1 when one is
     not, 2 on usage errors.
     """
     for path in [*files, *([cell] if cell else [])]:
         if not path.is_file():
             fail_usage(f"{path}: no such file")
-    checks = [reachability_check(path, cell) for path in files] if cell else []
+    checks = (
+        [*(reachability_check(path, cell) for path in files),
+         *(clearance_check(path, cell) for path in files)]
+        if cell
+        else []
+    )  # fmt: skip
     reports = validate_paths(
         [*files, *([cell] if cell else [])], strict=strict, extra_checks=checks
     )

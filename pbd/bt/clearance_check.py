@@ -1,0 +1,345 @@
+"""Clearance on a cell: no taught or task frame drives the gripper through something.
+
+Run by ``pbd validate TASK --cell CELL`` next to the reachability check, and
+walking the same poses: every Grasp and Place at the poses the cell's scene
+gives its objects (every instance a type reference or a for-each could
+select, every level of a stack) and every Move to a pose. At each pose, and
+along the straight segments between a step's poses, the gripper (and what it
+holds) must stay clear of the table and of every other scene instance, under
+the rules of :mod:`pbd.cell.clearance` (fingers may touch what they grasp, a
+placed object may rest on its support). A collision is a ``collision`` error
+at the step, naming what hits what and how deep.
+
+What the walk assumes where a task leaves it open: the object held is the
+last one grasped and not yet placed (in step order); the fingers are at the
+taught opening width before a grasp, at the object's width while holding it,
+at the release width after a place, and wide open (the gripper's
+``max_width``) for a Move with nothing held. Objects stay at their scene
+poses (an earlier place does not move them), except the stack a Place
+builds, whose lower levels are obstacles and whose top is the support.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pbd import geometry
+from pbd.cell.clearance import (
+    FRANKA_HAND,
+    TABLE,
+    Clearance,
+    GripperGeometry,
+    Held,
+    Obstacle,
+    Query,
+    closed_width,
+)
+from pbd.dsl import steps as s
+from pbd.dsl.cell import CellFile, GripperSpec
+from pbd.dsl.diagnostics import pointer_join
+from pbd.dsl.geometry_types import Pose
+from pbd.dsl.loader import LoadedFile
+from pbd.dsl.objects import ObjectType
+from pbd.dsl.workspace import ResolvedTask, Workspace
+
+CELL_CHECK_CODES = frozenset({"unreachable", "collision"})
+"""Errors of the checks against a cell: they do not stop one another."""
+RESTING_GAP = 1e-3
+"""An object whose bottom is within this of another's top (and over it) rests on it, m."""
+
+
+def gripper_geometry(spec: GripperSpec) -> GripperGeometry:
+    """The gripper's boxes as the cell file gives them (a Franka Hand by default)."""
+    g = getattr(spec, "geometry", None)
+    if g is None:
+        return FRANKA_HAND
+    return GripperGeometry(
+        flange_to_tcp=g.flange_to_tcp,
+        hand=(g.hand.x, g.hand.y, g.hand.z),
+        finger=(g.finger.x, g.finger.y, g.finger.z),
+        finger_tip=g.finger_tip,
+    )
+
+
+@dataclass(frozen=True)
+class _Instance:
+    name: str
+    type: ObjectType
+    pose: np.ndarray
+
+
+@dataclass(frozen=True)
+class _Held:
+    """What the walk believes is in the hand: an object reference in its scope."""
+
+    ref: str
+    scope: dict[str, str]
+    type: ObjectType
+
+
+class _Scene:
+    """The cell's table and scene instances as obstacles, and the walk's state."""
+
+    def __init__(self, ws: Workspace, cell_lf: LoadedFile) -> None:
+        cell: CellFile = cell_lf.model  # type: ignore[assignment]
+        types = {name: odef.type for name, odef in ws.objects_of(cell_lf).items()}
+        t = cell.scene.table
+        self.table = Obstacle.table(t.size_x, t.size_y, t.center_x, t.center_y)
+        self.gripper = gripper_geometry(cell.gripper)
+        self.open_width = cell.gripper.max_width
+        self.world_T_base = cell.robot.base.matrix()
+        self.instances: dict[str, list[_Instance]] = {}
+        for inst in cell.scene.instances:
+            if inst.type in types:
+                self.instances.setdefault(inst.type, []).append(
+                    _Instance(f"{inst.type}#{inst.tag_id}", types[inst.type], inst.pose.matrix())
+                )
+        self.obstacles = [self.table] + [
+            Obstacle.object(i.name, _size(i.type), i.pose) for i in self._all()
+        ]
+        self.held: _Held | None = None
+
+    def _all(self) -> list[_Instance]:
+        return [i for group in self.instances.values() for i in group]
+
+    def candidates(self, ref: str, scope: dict[str, str]) -> list[_Instance]:
+        if ref.startswith("$"):
+            return self.instances.get(scope.get(ref[1:], ""), [])
+        type_name, _, tag = ref.partition("#")
+        found = self.instances.get(type_name, [])
+        return [c for c in found if c.name == ref] if tag else found
+
+    def support_of(self, inst: _Instance) -> str:
+        """What an instance rests on in the scene: the object under its centre, or the table."""
+        centre = inst.pose[:3, 3]
+        for other in self._all():
+            if other is inst:
+                continue
+            local = geometry.invert(other.pose) @ np.append(centre, 1.0)
+            size = _size(other.type)
+            if (
+                abs(local[2] - size[2]) <= RESTING_GAP
+                and abs(local[0]) <= size[0] / 2
+                and abs(local[1]) <= size[1] / 2
+            ):
+                return other.name
+        return TABLE
+
+    def frame_poses(self, pose: Pose, scope: dict[str, str]) -> list[np.ndarray]:
+        """World poses a task pose can stand for (one per candidate object of its frame)."""
+        if pose.frame == "world":
+            return [pose.matrix()]
+        if pose.frame == "base":
+            return [self.world_T_base @ pose.matrix()]
+        if pose.frame in ("tcp", "flange"):
+            return []  # relative to where the arm is then: only the run knows
+        return [c.pose @ pose.matrix() for c in self.candidates(pose.frame, scope)]
+
+
+def _size(otype: ObjectType) -> tuple[float, float, float]:
+    d = otype.dimensions
+    return (d.x, d.y, d.z)
+
+
+def _held(inst: _Instance, otype: ObjectType) -> tuple[Held, float]:
+    """The object in the hand at its taught grasp, and the fingers' width on it."""
+    tcp_T_object = geometry.invert(otype.grasp.grasp.matrix())
+    return Held(inst.name, _size(otype), tcp_T_object), closed_width(_size(otype), tcp_T_object)
+
+
+class _Walk:
+    def __init__(self, scene: _Scene) -> None:
+        self.scene = scene
+
+    def query(self, **rules) -> Query:
+        return Query(self.scene.obstacles, gripper=self.scene.gripper, **rules)
+
+    def first_collision(self, checks) -> tuple[str, Clearance] | None:
+        """The first of (label, Clearance) that collides: poses before the segments."""
+        return next(((label, c) for label, c in checks if c.collides), None)
+
+    def steps(self, rt: ResolvedTask, steps, base: str, scope: dict) -> None:
+        for i, step in enumerate(steps):
+            self.step(rt, step, pointer_join(base, i), scope)
+
+    def step(self, rt: ResolvedTask, step, pointer: str, scope: dict) -> None:
+        if isinstance(step, s.Grasp):
+            self.grasp(rt, step, pointer, scope)
+        elif isinstance(step, s.Place):
+            self.place(rt, step, pointer, scope)
+        elif isinstance(step, s.Move) and (step.pose is not None or step.to is not None):
+            self.move(rt, step, pointer, scope)
+        elif isinstance(step, s.ForEach):
+            self.steps(rt, step.steps, pointer + "/steps", {**scope, step.as_: step.object})
+        elif isinstance(step, (s.Sequence, s.Retry, s.Repeat)):
+            self.steps(rt, step.steps, pointer + "/steps", scope)
+        elif isinstance(step, s.Fallback):
+            entry, after = self.scene.held, None
+            for j, alternative in enumerate(step.alternatives):
+                self.scene.held = entry  # each alternative starts from the same hand
+                self.step(rt, alternative, pointer_join(pointer, "alternatives", j), scope)
+                after = self.scene.held if j == 0 else after
+            self.scene.held = after
+        elif isinstance(step, s.Include) and pointer in rt.includes:
+            sub = rt.includes[pointer]
+            self.steps(sub, sub.task.steps, "/steps", {})
+
+    # -- the primitives ---------------------------------------------------------------
+    def grasp(self, rt: ResolvedTask, step: s.Grasp, pointer: str, scope) -> None:
+        otype = rt.objects[_type_of(step.object, scope)].type
+        grasp = otype.grasp
+        if grasp is None:
+            return
+        for inst in self.scene.candidates(step.object, scope):
+            pre, at, post = (
+                inst.pose @ getattr(grasp, n).matrix() for n in ("pre_grasp", "grasp", "post_grasp")
+            )
+            held, width = _held(inst, otype)
+            opened = self.query(grasping=inst.name)
+            carrying = self.query(
+                held=held, support=self.scene.support_of(inst), ignore={inst.name}
+            )
+            w = grasp.gripper.opening_width
+            hit = self.first_collision(
+                [
+                    ("pre-grasp", opened.clearance(pre, w)),
+                    ("grasp", opened.clearance(at, w)),
+                    ("post-grasp", carrying.clearance(post, width)),
+                    ("the approach from pre-grasp to grasp", opened.swept(pre, at, w)),
+                    ("the retreat from grasp to post-grasp", carrying.swept(at, post, width)),
+                ]
+            )
+            if hit is not None:
+                _report(
+                    rt.file, pointer_join(pointer, "object"), f"{hit[0]} of {inst.name}", hit[1]
+                )
+        self.scene.held = _Held(step.object, dict(scope), otype)
+
+    def place(self, rt: ResolvedTask, step: s.Place, pointer: str, scope) -> None:
+        otype = rt.objects[_type_of(step.object, scope)].type
+        self.scene.held = None
+        if otype.grasp is None:
+            return
+        for inst in self.scene.candidates(step.object, scope):
+            if step.at is not None:
+                pose = rt.task.poses.get(step.at)
+                params = otype.place_on.get(TABLE)
+                if pose is None or params is None:
+                    return
+                for world_T_target in self.scene.frame_poses(pose, scope):
+                    where = f"place of {inst.name} at {step.at!r}"
+                    self.place_at(rt, pointer_join(pointer, "at"), where, inst, otype, params,
+                                  world_T_target, TABLE, [])  # fmt: skip
+                continue
+            levels = len(self.scene.candidates(step.object, scope)) if step.stack else 1
+            for target in self.scene.candidates(step.on, scope):
+                base, key, support, stacked = target.pose, target.type.name, target.name, []
+                for level in range(max(levels, 1)):
+                    params = otype.place_on.get(key)
+                    if params is None:
+                        break
+                    where = f"place of {inst.name} on {target.name}" + (
+                        f" (stack level {level + 1})" if level else ""
+                    )
+                    self.place_at(rt, pointer_join(pointer, "on"), where, inst, otype, params,
+                                  base, support, stacked)  # fmt: skip
+                    base, key = base @ params.place.matrix(), otype.name
+                    support = f"the {otype.name} stacked at level {level + 1}"
+                    stacked = [*stacked, Obstacle.object(support, _size(otype), base)]
+
+    def place_at(
+        self,
+        rt: ResolvedTask,
+        pointer: str,
+        where: str,
+        inst: _Instance,
+        otype: ObjectType,
+        params,
+        world_T_target: np.ndarray,
+        support: str,
+        stacked: list[Obstacle],
+    ) -> None:
+        """Pre-place, place and post-place of one held instance on one target pose."""
+        obj_T_tcp = otype.grasp.grasp.matrix()
+        pre, at, post = (
+            world_T_target @ getattr(params, n).matrix() @ obj_T_tcp
+            for n in ("pre_place", "place", "post_place")
+        )
+        held, width = _held(inst, otype)
+        obstacles = [*self.scene.obstacles, *stacked]
+        carrying = Query(
+            obstacles, gripper=self.scene.gripper, held=held, support=support, ignore={inst.name}
+        )
+        placed = Obstacle.object(inst.name, _size(otype), world_T_target @ params.place.matrix())
+        released = Query(
+            [*(o for o in obstacles if o.name != inst.name), placed],
+            gripper=self.scene.gripper,
+            grasping=inst.name,
+        )
+        release_width = params.release_width or otype.grasp.gripper.opening_width
+        hit = self.first_collision(
+            [
+                ("pre-place", carrying.clearance(pre, width)),
+                ("place", carrying.clearance(at, width)),
+                ("opening at place", released.clearance(at, release_width)),
+                ("post-place", released.clearance(post, release_width)),
+                ("the approach from pre-place to place", carrying.swept(pre, at, width)),
+                ("the retreat from place to post-place", released.swept(at, post, release_width)),
+            ]
+        )
+        if hit is not None:
+            label = where if hit[0] == "place" else f"{hit[0]} ({where})"
+            _report(rt.file, pointer, label, hit[1])
+
+    def move(self, rt: ResolvedTask, step: s.Move, pointer: str, scope) -> None:
+        pose, key = (
+            (step.pose, "pose") if step.pose is not None else (rt.task.poses.get(step.to), "to")
+        )
+        if pose is None:
+            return
+        what = f"move to {step.to!r}" if step.to is not None else "move to the pose"
+        held = self.scene.held
+        carried = self.scene.candidates(held.ref, held.scope) if held is not None else [None]
+        for world_T_tcp in self.scene.frame_poses(pose, scope):
+            for inst in carried:
+                if inst is None:
+                    c = self.query().clearance(world_T_tcp, self.scene.open_width)
+                    label = what
+                else:
+                    box, width = _held(inst, held.type)
+                    c = self.query(held=box, ignore={inst.name}).clearance(world_T_tcp, width)
+                    label = f"{what} holding {inst.name}"
+                if c.collides:
+                    _report(rt.file, pointer_join(pointer, key), label, c)
+                    return
+
+
+def _type_of(ref: str, scope: dict) -> str:
+    return scope[ref[1:]] if ref.startswith("$") else ref.split("#")[0]
+
+
+def _report(lf: LoadedFile, pointer: str, what: str, c: Clearance) -> None:
+    along = f" ({c.at:.0%} of the way)" if 0.0 < c.at < 1.0 else ""
+    message = f"{what}: {c.describe()}{along}"
+    if not any(d.message == message and d.pointer == pointer for d in lf.diagnostics):
+        lf.diag("error", "collision", message, pointer)  # once, though two tasks include it
+
+
+def clearance_check(task_path: Path, cell_path: Path):
+    """An extra check for :func:`pbd.dsl.validate.validate_paths`."""
+
+    def check(ws: Workspace) -> None:
+        task_lf, cell_lf = ws.load(task_path), ws.load(cell_path)
+        if not isinstance(cell_lf.model, CellFile) or cell_lf.diagnostics:
+            return
+        rt = ws.resolve_task(task_lf)
+        if rt is None or any(
+            d.severity == "error" and d.code not in CELL_CHECK_CODES for d in task_lf.diagnostics
+        ):
+            return
+        _Walk(_Scene(ws, cell_lf)).steps(rt, rt.task.steps, "/steps", {})
+
+    return check
