@@ -36,6 +36,7 @@ from pbd.cell.clearance import (
     Obstacle,
     Query,
     closed_width,
+    resting_on,
 )
 from pbd.dsl import steps as s
 from pbd.dsl.cell import CellFile, GripperSpec
@@ -47,8 +48,6 @@ from pbd.dsl.workspace import ResolvedTask, Workspace
 
 CELL_CHECK_CODES = frozenset({"unreachable", "collision"})
 """Errors of the checks against a cell: they do not stop one another."""
-RESTING_GAP = 1e-3
-"""An object whose bottom is within this of another's top (and over it) rests on it, m."""
 
 
 def gripper_geometry(spec: GripperSpec) -> GripperGeometry:
@@ -113,20 +112,9 @@ class _Scene:
         return [c for c in found if c.name == ref] if tag else found
 
     def support_of(self, inst: _Instance) -> str:
-        """What an instance rests on in the scene: the object under its centre, or the table."""
-        centre = inst.pose[:3, 3]
-        for other in self._all():
-            if other is inst:
-                continue
-            local = geometry.invert(other.pose) @ np.append(centre, 1.0)
-            size = _size(other.type)
-            if (
-                abs(local[2] - size[2]) <= RESTING_GAP
-                and abs(local[0]) <= size[0] / 2
-                and abs(local[1]) <= size[1] / 2
-            ):
-                return other.name
-        return TABLE
+        """What an instance rests on in the scene (the table when nothing else fits)."""
+        others = [o for o in self.obstacles if o.name != inst.name]
+        return resting_on(_size(inst.type), inst.pose, others) or TABLE
 
     def frame_poses(self, pose: Pose, scope: dict[str, str]) -> list[np.ndarray]:
         """World poses a task pose can stand for (one per candidate object of its frame)."""

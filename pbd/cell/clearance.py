@@ -43,6 +43,8 @@ CONTACT_ALLOWANCE = 0.001
 """How far the fingers may press into the object they grasp, m (pads are compliant)."""
 RESTING_TOLERANCE = 0.002
 """How far a held object may be taught into its support, m (frames are demonstrated by hand)."""
+RESTING_GAP = 0.001
+"""An object whose bottom is this close above or below a top face rests on it, m."""
 TABLE_THICKNESS = 1.0
 """Depth of the table slab, m: deep enough that a penetration is measured from the top."""
 SWEEP_STEP = 0.002
@@ -126,6 +128,30 @@ class Held:
     name: str
     size: tuple[float, float, float]
     tcp_T_object: Matrix
+
+
+def resting_on(
+    size: Sequence[float], world_T_object: Matrix, obstacles: Sequence[Obstacle]
+) -> str | None:
+    """The obstacle an object rests on: its top face under the object's bottom centre.
+
+    Within ``RESTING_GAP`` of height and inside the top face; the highest such
+    obstacle wins (an object on a plate on the table rests on the plate).
+    """
+    bottom = np.asarray(world_T_object, dtype=float) @ np.array([0.0, 0.0, 0.0, 1.0])
+    best, best_top = None, -math.inf
+    for o in obstacles:
+        local = geometry.invert(o.box.pose) @ bottom
+        hx, hy, hz = (v / 2 for v in o.box.size)
+        top = float((o.box.pose @ np.array([0.0, 0.0, hz, 1.0]))[2])
+        if (
+            abs(local[2] - hz) <= RESTING_GAP
+            and abs(local[0]) <= hx
+            and abs(local[1]) <= hy
+            and top > best_top
+        ):
+            best, best_top = o.name, top
+    return best
 
 
 def closed_width(size: Sequence[float], tcp_T_object: Matrix) -> float:
