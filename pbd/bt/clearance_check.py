@@ -218,7 +218,7 @@ class _Walk:
                 if pose is None or params is None:
                     return
                 for world_T_target in self.scene.frame_poses(pose, scope):
-                    where = f"place of {inst.name} at {step.at!r}"
+                    where = f"of {inst.name} at {step.at!r}"
                     self.place_at(rt, pointer_join(pointer, "at"), where, inst, otype, params,
                                   world_T_target, TABLE, [])  # fmt: skip
                 continue
@@ -229,7 +229,7 @@ class _Walk:
                     params = otype.place_on.get(key)
                     if params is None:
                         break
-                    where = f"place of {inst.name} on {target.name}" + (
+                    where = f"of {inst.name} on {target.name}" + (
                         f" (stack level {level + 1})" if level else ""
                     )
                     self.place_at(rt, pointer_join(pointer, "on"), where, inst, otype, params,
@@ -272,15 +272,14 @@ class _Walk:
             [
                 ("pre-place", carrying.clearance(pre, width)),
                 ("place", carrying.clearance(at, width)),
-                ("opening at place", released.clearance(at, release_width)),
+                ("release at place", released.clearance(at, release_width)),
                 ("post-place", released.clearance(post, release_width)),
                 ("the approach from pre-place to place", carrying.swept(pre, at, width)),
                 ("the retreat from place to post-place", released.swept(at, post, release_width)),
             ]
         )
         if hit is not None:
-            label = where if hit[0] == "place" else f"{hit[0]} ({where})"
-            _report(rt.file, pointer, label, hit[1])
+            _report(rt.file, pointer, f"{hit[0]} {where}", hit[1])
 
     def move(self, rt: ResolvedTask, step: s.Move, pointer: str, scope) -> None:
         pose, key = (
