@@ -16,9 +16,10 @@ largest gap along any of them:
 
 - **overlapping**: minus the penetration depth, exact (for convex polyhedra
   the shortest translation that separates them lies along one of these axes);
-- **apart**: a lower bound of the distance (exact when the nearest features
-  are faces facing each other; corner to corner it can be up to sqrt(3)
-  times smaller than the true distance). A lower bound errs on the safe side.
+- **apart**: a lower bound of the distance, exact when the nearest features
+  are a face and what faces it or two edges; two aligned boxes corner to
+  corner get 1/sqrt(3) of it (the tests compare with Coal's GJK). A lower
+  bound errs on the safe side.
 
 Rules that keep real work legal (``Query``): the object being grasped sits
 between the fingers, and the fingers may touch it (``CONTACT_ALLOWANCE``);

@@ -4,6 +4,7 @@ Two brute forces keep the separating-axis test honest: sampled points of one
 box against the exact point-to-box distance of the other (an upper bound of
 the distance), and the support functions of both boxes along thousands of
 directions (the signed clearance is the largest gap along any direction).
+Coal's GJK/EPA, where installed (it comes with Pinocchio), is the exact peer.
 """
 
 from __future__ import annotations
@@ -144,6 +145,29 @@ def test_moving_a_box_by_less_than_the_depth_never_separates_it(seed: int) -> No
     for u in _directions(200):
         moved = Box(a.size, geometry.transform(a.pose[:3, :3], a.pose[:3, 3] + 0.99 * depth * u))
         assert _gap(moved, b) < 0.0
+
+
+def _coal_signed_distance(coal, a: Box, b: Box) -> float:
+    shapes = [
+        (coal.Box(*box.size), coal.Transform3s(box.pose[:3, :3], box.pose[:3, 3])) for box in (a, b)
+    ]
+    return coal.distance(*shapes[0], *shapes[1], coal.DistanceRequest(), coal.DistanceResult())
+
+
+def test_random_boxes_agree_with_coal_gjk_and_epa() -> None:
+    """Coal (the FCL successor Pinocchio ships) computes exact distances and depths."""
+    coal = pytest.importorskip("coal")
+    overlapping = 0
+    for seed in range(300):
+        rng = np.random.default_rng(1000 + seed)
+        a, b = _random_box(rng, 0.08), _random_box(rng, 0.08)
+        gap, exact = _gap(a, b), _coal_signed_distance(coal, a, b)
+        if gap < 0.0:
+            overlapping += 1
+            assert gap == pytest.approx(exact, abs=1e-7)
+        else:
+            assert exact / math.sqrt(3) - 1e-9 <= gap <= exact + 1e-9
+    assert 30 < overlapping < 270  # both branches exercised
 
 
 def test_parallel_edges_do_not_make_a_spurious_axis() -> None:
