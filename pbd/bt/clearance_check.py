@@ -52,7 +52,7 @@ CELL_CHECK_CODES = frozenset({"unreachable", "collision"})
 
 def gripper_geometry(spec: GripperSpec) -> GripperGeometry:
     """The gripper's boxes as the cell file gives them (a Franka Hand by default)."""
-    g = getattr(spec, "geometry", None)
+    g = spec.geometry
     if g is None:
         return FRANKA_HAND
     return GripperGeometry(

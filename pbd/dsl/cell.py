@@ -13,6 +13,7 @@ from pydantic import Field, model_validator
 
 from pbd.dsl.files import DocumentBase, ObjectEntry
 from pbd.dsl.geometry_types import IDENTITY, Pose, Strict, Vector3
+from pbd.dsl.gripper_geometry import GripperGeometrySpec
 from pbd.dsl.objects import NAME_PATTERN
 
 
@@ -53,6 +54,9 @@ class GripperSpec(Strict):
     max_speed: float = Field(0.1, gt=0, description="finger speed, m/s")
     max_force: float = Field(70.0, gt=0, description="grasp force, N")
     url: str | None = Field(None, description="real backend: gripper device URL")
+    geometry: GripperGeometrySpec | None = Field(
+        None, description="shape for clearance checks (default: a Franka Hand)"
+    )
 
 
 class DeviceSpec(Strict):

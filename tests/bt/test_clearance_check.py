@@ -15,7 +15,10 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
+from pbd.bt.clearance_check import gripper_geometry
+from pbd.cell.clearance import FRANKA_HAND
 from pbd.cli import app
+from pbd.dsl.cell import GripperSpec
 
 from .helpers import PANDA_CELL, SORTING, SORTING_CELL, STACKING, TENDING, edit, instance, put
 from .test_invariance import LAYOUT
@@ -226,3 +229,28 @@ def test_the_same_move_with_an_empty_hand_is_clear(examples: Path) -> None:
     code, diagnostics = _validate(_task_copy(examples, "low_empty", TENDING, low_move),
                                   examples / PANDA_CELL)  # fmt: skip
     assert code == 0, diagnostics
+
+
+# -- the gripper's shape from the cell file ------------------------------------------------------
+
+
+def test_the_cell_files_default_geometry_is_the_franka_hand() -> None:
+    spec = GripperSpec.model_validate({"geometry": {}})
+    assert gripper_geometry(spec) == FRANKA_HAND
+    assert gripper_geometry(GripperSpec()) == FRANKA_HAND
+
+
+def test_longer_fingers_from_the_cell_file_reach_the_table(examples: Path) -> None:
+    """Fingers 20 mm past the TCP cannot grasp a 25 mm tray at its mid-height."""
+
+    def long_fingers(cell: dict) -> None:
+        cell["gripper"]["geometry"] = {"finger_tip": 0.02}
+
+    cell = _cell_copy(examples, "long_fingers", long_fingers)
+    code, diagnostics = _validate(examples / STACKING, cell)
+    assert code == 1
+    hits = _collisions(diagnostics)
+    assert hits and {h["pointer"] for h in hits} >= {f"{STACK_GRASP}/object"}
+    grasps = [h["message"] for h in hits if h["pointer"] == f"{STACK_GRASP}/object"]
+    assert all(m.endswith("the gripper would be 7.5 mm inside the table") for m in grasps)
+    assert len(grasps) == 3  # one per tray

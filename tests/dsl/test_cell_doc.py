@@ -7,7 +7,7 @@ import json
 import pytest
 from pydantic import BaseModel, TypeAdapter
 
-from pbd.dsl import cell
+from pbd.dsl import cell, gripper_geometry
 
 from .helpers import REPO
 from .test_doc import _sections, _table, _unquote
@@ -18,6 +18,7 @@ MODELS: dict[str, type[BaseModel]] = {
     for m in (
         cell.CellFile, cell.RobotSpec, cell.CameraSpec, cell.GripperSpec, cell.DeviceSpec,
         cell.SceneSpec, cell.TableSpec, cell.InstanceSpec, cell.SimSpec, cell.InputRegistration,
+        gripper_geometry.GripperGeometrySpec, gripper_geometry.BoxSize,
     )
 }  # fmt: skip
 

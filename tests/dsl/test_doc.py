@@ -60,7 +60,11 @@ DERIVED_CODES = {
     ("error", "unknown-object-type"),
     ("error", "quaternion"),
 }
-CODE_SOURCES = [*sorted((REPO / "pbd" / "dsl").glob("*.py")), REPO / "pbd/bt/reachability.py"]
+CODE_SOURCES = [
+    *sorted((REPO / "pbd" / "dsl").glob("*.py")),
+    REPO / "pbd/bt/reachability.py",
+    REPO / "pbd/bt/clearance_check.py",
+]
 
 
 def _text() -> str:
