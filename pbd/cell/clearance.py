@@ -265,8 +265,10 @@ class Query:
         """The binding clearance along the straight TCP segment ``start`` → ``goal``.
 
         Sampled every ``SWEEP_STEP`` of travel and ``SWEEP_STEP_ROTATION`` of
-        turn, both ends included, so a penetration shallower than half a step
-        between two samples can be missed.
+        turn, both ends included: a penetration between two samples shallower
+        than half the way a point of the gripper moves from one to the next
+        (1 mm in a straight move; plus 2 deg times the point's distance from
+        the TCP in a turn) can be missed.
         """
         fractions = sweep_fractions(start, goal)
         return self._binding(self.gaps(interpolate(start, goal, fractions), width), fractions)
@@ -304,30 +306,26 @@ def box_gaps(
     gap along the 15 axes, in A's frame with ``R = A^T B`` (Gottschalk's
     OBB test); negative is minus the penetration depth.
     """
-    r = np.swapaxes(a_rot, -1, -2)[:, :, None] @ b_rot[None, None]  # (S, P, O, 3, 3)
-    d = b_centre[None, None] - a_centre[:, :, None]
-    t = np.einsum("spji,spoj->spoi", a_rot, d)  # B's centre in A's frame
+    a_t = np.swapaxes(a_rot, -1, -2)[:, :, None]  # (S, P, 1, 3, 3)
+    r = a_t @ b_rot  # (S, P, O, 3, 3): B's axes in A's frame
+    t = (a_t @ (b_centre - a_centre[:, :, None])[..., None])[..., 0]  # B's centre in A's frame
     ar = np.abs(r)
-    ha = a_half[None, :, None, :]  # (1, P, 1, 3)
-    hb = b_half[None, None, :, :]  # (1, 1, O, 3)
-    face_a = np.abs(t) - ha - (ar * hb[..., None, :]).sum(-1)  # axes of A
-    face_b = np.abs(np.einsum("spoi,spoij->spoj", t, r)) - hb - (ar * ha[..., :, None]).sum(-2)
-    # axis a_i x b_j; its length is sqrt(1 - R_ij^2) (0 for parallel edges: skipped)
+    ha, hb = a_half[:, None, :], b_half  # (P, 1, 3), (O, 3)
+    face_a = np.abs(t) - ha - (ar @ hb[..., None])[..., 0]
+    face_b = np.abs((t[..., None, :] @ r)[..., 0, :]) - hb - (ha[..., None, :] @ ar)[..., 0, :]
+    # axis a_i x b_j, of length sqrt(1 - R_ij^2); parallel edges (length 0) are skipped,
+    # their face axes already cover them
     i1, i2 = _NEXT, _AFTER
-    t1, t2 = t[..., i1, None], t[..., i2, None]  # (S, P, O, 3, 1)
-    r1, r2 = r[..., i1, :], r[..., i2, :]  # rows i+1, i+2
-    ar1, ar2 = ar[..., i1, :], ar[..., i2, :]
-    ha1, ha2 = ha[..., i1, None], ha[..., i2, None]
-    hb1, hb2 = hb[..., None, i1], hb[..., None, i2]
-    arc1, arc2 = ar[..., :, i1], ar[..., :, i2]  # columns j+1, j+2
-    dist = np.abs(t2 * r1 - t1 * r2)
-    radius = ha1 * ar2 + ha2 * ar1 + hb1 * arc2 + hb2 * arc1
+    dist = np.abs(t[..., i2, None] * r[..., i1, :] - t[..., i1, None] * r[..., i2, :])
+    radius = (
+        ha[..., i1, None] * ar[..., i2, :]
+        + ha[..., i2, None] * ar[..., i1, :]
+        + hb[:, None, i1] * ar[..., i2]
+        + hb[:, None, i2] * ar[..., i1]
+    )
     length = np.sqrt(np.maximum(1.0 - r * r, 0.0))
     edge = np.where(length > 1e-6, (dist - radius) / np.maximum(length, 1e-6), -np.inf)
-    return np.maximum(
-        np.maximum(face_a.max(axis=-1), face_b.max(axis=-1)),
-        edge.reshape(*edge.shape[:3], 9).max(-1),
-    )
+    return np.maximum(np.maximum(face_a.max(-1), face_b.max(-1)), edge.max(axis=(-2, -1)))
 
 
 def sweep_fractions(start: Matrix, goal: Matrix) -> np.ndarray:
