@@ -8,9 +8,10 @@ in blocks so both share the machine's load:
 - ``query``: :meth:`pbd.cell.clearance.Query.clearance`, one TCP pose;
 - ``swept``: :meth:`Query.swept` over the 80 mm pre-place -> place segment
   (41 poses at the 2 mm step);
-- ``coal``: the same 24 box pairs through Coal's GJK/EPA signed distance
-  (the FCL successor Pinocchio ships), boxes and transforms prebuilt: the
-  peer for one ``query``.
+- ``coal`` / ``coal_swept``: the same box pairs through Coal's GJK/EPA
+  signed distance (the FCL successor Pinocchio ships), the obstacles' shapes
+  prebuilt, the moving parts' transforms made per pose: the peers of
+  ``query`` and ``swept``.
 
     python benchmarks/clearance.py --json [--repeats 3000]
 
@@ -32,7 +33,14 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from pbd import geometry  # noqa: E402
-from pbd.cell.clearance import Held, Obstacle, Query, object_box  # noqa: E402
+from pbd.cell.clearance import (  # noqa: E402
+    Held,
+    Obstacle,
+    Query,
+    interpolate,
+    object_box,
+    sweep_fractions,
+)
 
 RESULTS = ROOT / "benchmarks" / "results" / "clearance.json"
 BLOCK = 100
@@ -61,25 +69,31 @@ def problem() -> tuple[Query, list[Obstacle], np.ndarray, np.ndarray]:
     return query, obstacles, pre, target @ grasp
 
 
-def coal_peer(query: Query, obstacles: list[Obstacle], world_T_tcp: np.ndarray, width: float):
-    """A closure giving the same pairs' smallest signed distance by Coal, or None without it."""
+def coal_peer(query: Query, obstacles: list[Obstacle], width: float):
+    """Coal on the same pairs: smallest signed distance over some TCP poses, or None."""
     try:
         import coal
     except ImportError:
         return None
-    parts = [b.transformed(world_T_tcp) for b in query.gripper.boxes(width)]
-    held = query.held
-    parts.append(object_box(held.size, world_T_tcp @ held.tcp_T_object))
+    local = list(query.gripper.boxes(width))
+    local.append(object_box(query.held.size, query.held.tcp_T_object))
+    part_shapes = [coal.Box(*box.size) for box in local]
     kept = [o.box for o in obstacles if o.name in query.obstacle_names]
-
-    def shape(box):
-        return coal.Box(*box.size), coal.Transform3s(box.pose[:3, :3], box.pose[:3, 3])
-
-    a, b = [shape(p) for p in parts], [shape(o) for o in kept]
+    fixed = [(coal.Box(*o.size), coal.Transform3s(o.pose[:3, :3], o.pose[:3, 3])) for o in kept]
     request = coal.DistanceRequest()
 
-    def run() -> float:
-        return min(coal.distance(*x, *y, request, coal.DistanceResult()) for x in a for y in b)
+    def run(poses: list[np.ndarray]) -> float:
+        best = np.inf
+        for world_T_tcp in poses:
+            for shape, box in zip(part_shapes, local, strict=True):
+                pose = world_T_tcp @ box.pose
+                moved = coal.Transform3s(pose[:3, :3], pose[:3, 3])
+                for other, where in fixed:
+                    best = min(
+                        best,
+                        coal.distance(shape, moved, other, where, request, coal.DistanceResult()),
+                    )
+        return best
 
     return run
 
@@ -101,18 +115,20 @@ def main() -> None:
     args = parser.parse_args()
     query, obstacles, pre, at = problem()
     width = 0.06
-    peer = coal_peer(query, obstacles, at, width)
-    timed = {"query": [], "swept": [], "coal": []}
+    peer = coal_peer(query, obstacles, width)
+    sweep = list(interpolate(pre, at, sweep_fractions(pre, at)))
+    timed = {"query": [], "swept": [], "coal": [], "coal_swept": []}
     calls = {
         "query": lambda: query.clearance(at, width),
         "swept": lambda: query.swept(pre, at, width),
-        "coal": peer,
+        "coal": (lambda: peer([at])) if peer else None,
+        "coal_swept": (lambda: peer(sweep)) if peer else None,
     }
     for _ in range(max(1, args.repeats // BLOCK)):
         for name, call in calls.items():
             if call is None:
                 continue
-            n = BLOCK if name != "swept" else BLOCK // 10
+            n = BLOCK // 10 if "swept" in name else BLOCK
             for _ in range(n):
                 t0 = time.perf_counter()
                 call()
@@ -123,17 +139,21 @@ def main() -> None:
         "query": stats(timed["query"]),
         "swept_41_poses": stats(timed["swept"]),
         "coal_same_pairs": stats(timed["coal"]) if timed["coal"] else None,
+        "coal_swept_41_poses": stats(timed["coal_swept"]) if timed["coal_swept"] else None,
         "binding": ours.describe(),
         "smallest_gap_m": {
             "pbd_lower_bound": float(query.gaps(at, width).min()),
-            "coal_exact": peer() if peer else None,
+            "coal_exact": peer([at]) if peer else None,
         },
         "tick_budget_us": 20000,
     }
-    if result["coal_same_pairs"]:
-        result["coal_over_query"] = round(
-            result["coal_same_pairs"]["median_us"] / result["query"]["median_us"], 2
-        )
+    if peer:
+        for ours_key, theirs in (
+            ("query", "coal_same_pairs"),
+            ("swept_41_poses", "coal_swept_41_poses"),
+        ):
+            ratio = result[theirs]["median_us"] / result[ours_key]["median_us"]
+            result[f"{theirs}_over_{ours_key}"] = round(ratio, 2)
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(result, indent=2) + "\n")
     print(json.dumps(result, indent=2))

@@ -183,11 +183,13 @@ class Clearance:
         return self.min_m + self.allowed_m < 0.0
 
     def describe(self) -> str:
-        """``the gripper would be 12.0 mm inside the table`` or ``... 3.5 mm clear of ...``."""
+        """``the gripper would be 12.0 mm inside the table`` (or ``3.5 mm clear of``, ``touch``)."""
         if self.obstacle is None:
             return "nothing to collide with"
         who = "the gripper" if self.part == "gripper" else self.part
         mm = abs(self.min_m) * 1000
+        if mm < 0.05:
+            return f"{who} would touch {_article(self.obstacle)}"
         where = "inside" if self.min_m < 0.0 else "clear of"
         return f"{who} would be {mm:.1f} mm {where} {_article(self.obstacle)}"
 

@@ -232,6 +232,13 @@ def test_a_held_object_may_rest_on_its_support_within_the_tolerance_only() -> No
         tcp = _looking_down_at(0.4, 0.0, 0.0125 - depth)
         assert resting.clearance(tcp, 0.06).collides is not allowed
     assert loose.clearance(_looking_down_at(0.4, 0.0, 0.0125 - 0.001), 0.06).collides
+    assert resting.clearance(_looking_down_at(0.4, 0.0, 0.0125), 0.06).describe() == (
+        "tray#1 would touch the table"
+    )
+    fingertips_low = _looking_down_at(0.4, 0.0, 0.01)  # they reach 9.5 mm past the TCP
+    assert Query([TABLE_TOP]).clearance(fingertips_low, 0.06).describe() == (
+        "the gripper would be 0.5 mm clear of the table"
+    )
 
 
 def test_a_held_object_inside_another_objects_footprint_collides() -> None:
