@@ -254,3 +254,30 @@ def test_longer_fingers_from_the_cell_file_reach_the_table(examples: Path) -> No
     grasps = [h["message"] for h in hits if h["pointer"] == f"{STACK_GRASP}/object"]
     assert all(m.endswith("the gripper would be 7.5 mm inside the table") for m in grasps)
     assert len(grasps) == 3  # one per tray
+
+
+# -- where the errors go ---------------------------------------------------------------------------
+
+
+def test_each_fallback_alternative_is_located_on_its_own(examples: Path) -> None:
+    """Machine tending grasps tray#1 in both alternatives of a Fallback, and later unloads it."""
+    data = json.loads((examples / PANDA_CELL).read_text())
+    tray = instance(data, "wafer_tray", 1)["pose"]["position"]
+    cell = _cell_copy(examples, "shelf_over_tending", _with_shelf(tray["x"], tray["y"], 0.1))
+    code, diagnostics = _validate(examples / TENDING, cell)
+    assert code == 1
+    pointers = sorted(h["pointer"] for h in _collisions(diagnostics))
+    assert pointers == [
+        "/steps/3/alternatives/0/object",
+        "/steps/3/alternatives/1/steps/2/object",
+        "/steps/7/object",
+    ]
+
+
+def test_a_collision_is_one_located_text_line_and_exit_1(examples: Path) -> None:
+    task = _task_copy(examples, "sunk_text", TENDING, _output_slot_at(0.34, 0.02, -0.05))
+    result = CliRunner().invoke(app, ["validate", str(task), "--cell", str(examples / PANDA_CELL)])
+    assert result.exit_code == 1
+    [line] = [x for x in result.stdout.splitlines() if "[collision]" in x]
+    assert line.startswith(f"{task}:") and line.endswith(f"(at {UNLOAD}/at)")
+    assert ": error[collision]: place of wafer_tray#1 at 'output_slot': " in line
