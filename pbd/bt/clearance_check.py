@@ -27,11 +27,10 @@ from pathlib import Path
 import numpy as np
 
 from pbd import geometry
+from pbd.bt.clearance_guard import gripper_geometry, table_obstacle
 from pbd.cell.clearance import (
-    FRANKA_HAND,
     TABLE,
     Clearance,
-    GripperGeometry,
     Held,
     Obstacle,
     Query,
@@ -39,7 +38,7 @@ from pbd.cell.clearance import (
     resting_on,
 )
 from pbd.dsl import steps as s
-from pbd.dsl.cell import CellFile, GripperSpec
+from pbd.dsl.cell import CellFile
 from pbd.dsl.diagnostics import pointer_join
 from pbd.dsl.geometry_types import Pose
 from pbd.dsl.loader import LoadedFile
@@ -48,19 +47,6 @@ from pbd.dsl.workspace import ResolvedTask, Workspace
 
 CELL_CHECK_CODES = frozenset({"unreachable", "collision"})
 """Errors of the checks against a cell: they do not stop one another."""
-
-
-def gripper_geometry(spec: GripperSpec) -> GripperGeometry:
-    """The gripper's boxes as the cell file gives them (a Franka Hand by default)."""
-    g = spec.geometry
-    if g is None:
-        return FRANKA_HAND
-    return GripperGeometry(
-        flange_to_tcp=g.flange_to_tcp,
-        hand=(g.hand.x, g.hand.y, g.hand.z),
-        finger=(g.finger.x, g.finger.y, g.finger.z),
-        finger_tip=g.finger_tip,
-    )
 
 
 @dataclass(frozen=True)
@@ -85,8 +71,7 @@ class _Scene:
     def __init__(self, ws: Workspace, cell_lf: LoadedFile) -> None:
         cell: CellFile = cell_lf.model  # type: ignore[assignment]
         types = {name: odef.type for name, odef in ws.objects_of(cell_lf).items()}
-        t = cell.scene.table
-        self.table = Obstacle.table(t.size_x, t.size_y, t.center_x, t.center_y)
+        self.table = table_obstacle(cell.scene.table)
         self.gripper = gripper_geometry(cell.gripper)
         self.open_width = cell.gripper.max_width
         self.world_T_base = cell.robot.base.matrix()

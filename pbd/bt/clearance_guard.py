@@ -1,22 +1,47 @@
-"""The run-time side of the clearance rule: obstacles from what the cell has perceived.
+"""The run-time side of the clearance rule: every commanded goal, against what is perceived.
 
 ``pbd validate --cell`` checks frames at the cell file's scene poses; at run
-time the primitives check every goal they command at the poses the scene
-memory holds, with the same geometry (:mod:`pbd.cell.clearance`). These two
-helpers turn the memory's beliefs into that geometry's inputs; the primitive
-then asks ``Query(...).swept(world_T_tcp_now, goal, width)`` before it
-commands the goal and fails the step when the answer ``collides``.
+time a primitive checks each goal before it commands it, at the poses the
+scene memory holds, with the same geometry (:mod:`pbd.cell.clearance`):
+
+    guard = ClearanceGuard.from_cell(cell_file, objects)        # once per run
+    c = guard.check(memory.instances(), tcp_now, goal, width,   # per goal
+                    held=..., grasping=..., support=...)
+    if c.collides:
+        raise StepFailure(f"moving to pre-place: {c.describe()}")
+
+The check sweeps the straight TCP segment from where the arm is to the goal
+(what a task-space pose goal drives), so approaches and retreats count too.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
 
 from pbd import geometry
-from pbd.cell.clearance import Held, Obstacle
+from pbd.cell.clearance import FRANKA_HAND, Clearance, GripperGeometry, Held, Obstacle, Query
+from pbd.dsl.cell import CellFile, GripperSpec, TableSpec
 from pbd.dsl.objects import ObjectType
 from pbd.geometry import Matrix
 from pbd.perception.scene_memory import ObjectEstimate
+
+
+def gripper_geometry(spec: GripperSpec) -> GripperGeometry:
+    """The gripper's boxes as the cell file gives them (a Franka Hand by default)."""
+    g = spec.geometry
+    if g is None:
+        return FRANKA_HAND
+    return GripperGeometry(
+        flange_to_tcp=g.flange_to_tcp,
+        hand=(g.hand.x, g.hand.y, g.hand.z),
+        finger=(g.finger.x, g.finger.y, g.finger.z),
+        finger_tip=g.finger_tip,
+    )
+
+
+def table_obstacle(table: TableSpec) -> Obstacle:
+    return Obstacle.table(table.size_x, table.size_y, table.center_x, table.center_y)
 
 
 def scene_obstacles(
@@ -37,3 +62,43 @@ def held_in_hand(estimate: ObjectEstimate, otype: ObjectType, world_T_tcp: Matri
     """The held object as the memory has it in the hand (not as taught)."""
     d = otype.dimensions
     return Held(estimate.instance_id, (d.x, d.y, d.z), geometry.invert(world_T_tcp) @ estimate.pose)
+
+
+@dataclass(frozen=True)
+class ClearanceGuard:
+    """What a run's goal checks share: the table, the gripper's shape, the object types."""
+
+    table: Obstacle
+    objects: Mapping[str, ObjectType]
+    gripper: GripperGeometry = FRANKA_HAND
+
+    @staticmethod
+    def from_cell(cell: CellFile, objects: Mapping[str, ObjectType]) -> ClearanceGuard:
+        return ClearanceGuard(
+            table_obstacle(cell.scene.table), objects, gripper_geometry(cell.gripper)
+        )
+
+    def check(
+        self,
+        estimates: Iterable[ObjectEstimate],
+        world_T_tcp: Matrix,
+        goal: Matrix,
+        width: float,
+        *,
+        held: Held | None = None,
+        grasping: str | None = None,
+        support: str | None = None,
+        extra: Iterable[Obstacle] = (),
+    ) -> Clearance:
+        """The binding clearance from the TCP pose now to ``goal``, fingers ``width`` apart.
+
+        ``held``: what the hand carries (:func:`held_in_hand`); ``grasping``: the
+        instance between the open fingers; ``support``: what the held object may
+        rest on (``"table"`` or an instance); ``extra``: obstacles the memory does
+        not hold yet (the object just released, at its intended pose).
+        """
+        obstacles = [*scene_obstacles(self.table, estimates, self.objects), *extra]
+        query = Query(
+            obstacles, gripper=self.gripper, held=held, grasping=grasping, support=support
+        )
+        return query.swept(world_T_tcp, goal, width)

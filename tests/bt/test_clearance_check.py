@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from pbd.bt.clearance_check import gripper_geometry
+from pbd.bt.clearance_guard import gripper_geometry
 from pbd.cell.clearance import FRANKA_HAND
 from pbd.cli import app
 from pbd.dsl.cell import GripperSpec

@@ -11,10 +11,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from pbd import geometry
-from pbd.bt.clearance_guard import held_in_hand, scene_obstacles
-from pbd.cell.clearance import TABLE, Obstacle, Query, closed_width
+from pbd.bt.clearance_guard import ClearanceGuard, held_in_hand, scene_obstacles
+from pbd.cell.clearance import FRANKA_HAND, TABLE, Obstacle, Query, closed_width
 from pbd.dsl.workspace import Workspace
 from pbd.perception.scene_memory import ObjectObservation, SceneMemory
 
@@ -70,3 +71,26 @@ def test_a_place_goal_under_the_table_is_caught_before_it_is_commanded() -> None
     on_plate = geometry.transform(None, (0.4, 0.18, 0.0125)) @ FLIP
     c = query.swept(now, on_plate, width)
     assert c.collides and c.obstacle == "stack_plate#20" and abs(c.min_m + 0.01) < 1e-9
+
+
+def test_the_guard_built_from_the_cell_file_checks_a_goal_from_where_the_arm_is() -> None:
+    ws = Workspace()
+    cell_lf = ws.load(EXAMPLES / "cells/sim_panda.json")
+    objects = _objects()
+    guard = ClearanceGuard.from_cell(cell_lf.model, objects)
+    assert guard.gripper == FRANKA_HAND and guard.table.box.size == (1.2, 1.0, 1.0)
+    grasp = geometry.transform(None, (0.52, -0.08, 0.0125)) @ FLIP
+    memory = _memory_holding_tray_1(grasp)
+    held = held_in_hand(memory.get("wafer_tray#1"), objects["wafer_tray"], grasp)
+    now = geometry.transform(None, (0.34, 0.02, 0.0925)) @ FLIP
+    sunk = geometry.transform(None, (0.34, 0.02, 0.0125 - 0.05)) @ FLIP
+    c = guard.check(memory.instances(), now, sunk, 0.06, held=held, support=TABLE)
+    assert c.collides and c.part == "wafer_tray#1" and c.obstacle == TABLE
+    assert c.at == 1.0 and c.min_m == pytest.approx(-0.05)  # deepest at the goal
+    released = Obstacle.object("wafer_tray#1", held.size, geometry.transform(None, (0.34, 0.02, 0)))
+    place = geometry.transform(None, (0.34, 0.02, 0.0125)) @ FLIP
+    retreat = guard.check(
+        memory.instances(), place, now, 0.07, grasping="wafer_tray#1", extra=[released]
+    )
+    assert not retreat.collides
+    assert guard.check(memory.instances(), place, now, 0.05, extra=[released]).collides
