@@ -116,7 +116,7 @@ def main() -> None:
     query, obstacles, pre, at = problem()
     width = 0.06
     peer = coal_peer(query, obstacles, width)
-    sweep = list(interpolate(pre, at, sweep_fractions(pre, at)))
+    sweep = list(interpolate(pre, at, sweep_fractions(pre, at, query.reach(width))))
     timed = {"query": [], "swept": [], "coal": [], "coal_swept": []}
     calls = {
         "query": lambda: query.clearance(at, width),

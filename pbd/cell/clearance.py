@@ -31,6 +31,7 @@ flange.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Collection, Sequence
 from dataclasses import dataclass
@@ -49,9 +50,7 @@ RESTING_GAP = 0.001
 TABLE_THICKNESS = 1.0
 """Depth of the table slab, m: deep enough that a penetration is measured from the top."""
 SWEEP_STEP = 0.002
-"""Largest TCP travel between two samples of a swept check, m."""
-SWEEP_STEP_ROTATION = math.radians(2.0)
-"""Largest TCP rotation between two samples of a swept check, rad."""
+"""Largest travel of any point of the moving boxes between two samples of a sweep, m."""
 TABLE = "table"
 """The table's obstacle name."""
 
@@ -259,6 +258,13 @@ class Query:
         centre = np.einsum("sij,pj->spi", poses[:, :3, :3], p_centre) + poses[:, None, :3, 3]
         return box_gaps(rot, centre, p_half, self._o_rot, self._o_centre, self._o_half)
 
+    def reach(self, width: float) -> float:
+        """The farthest corner of the moving boxes from the TCP, m."""
+        p_rot, p_centre, p_half = self._parts(width)
+        corners = np.array(list(itertools.product((-1.0, 1.0), repeat=3)))
+        offsets = np.einsum("pij,cpj->cpi", p_rot, corners[:, None, :] * p_half[None])
+        return float(np.linalg.norm(offsets + p_centre[None], axis=-1).max())
+
     def clearance(self, world_T_tcp: Matrix, width: float) -> Clearance:
         """The binding clearance with the fingers ``width`` apart at one TCP pose."""
         return self._binding(self.gaps(world_T_tcp, width), np.zeros(1))
@@ -266,13 +272,12 @@ class Query:
     def swept(self, start: Matrix, goal: Matrix, width: float) -> Clearance:
         """The binding clearance along the straight TCP segment ``start`` → ``goal``.
 
-        Sampled every ``SWEEP_STEP`` of travel and ``SWEEP_STEP_ROTATION`` of
-        turn, both ends included: a penetration between two samples shallower
-        than half the way a point of the gripper moves from one to the next
-        (1 mm in a straight move; plus 2 deg times the point's distance from
-        the TCP in a turn) can be missed.
+        Sampled so that no point of the gripper or the held object moves more
+        than ``SWEEP_STEP`` from one sample to the next (turns count with the
+        farthest corner's distance from the TCP), both ends included: only a
+        penetration shallower than half a step (1 mm) can pass between samples.
         """
-        fractions = sweep_fractions(start, goal)
+        fractions = sweep_fractions(start, goal, self.reach(width))
         return self._binding(self.gaps(interpolate(start, goal, fractions), width), fractions)
 
     def _binding(self, gaps: np.ndarray, fractions: np.ndarray) -> Clearance:
@@ -330,11 +335,16 @@ def box_gaps(
     return np.maximum(np.maximum(face_a.max(-1), face_b.max(-1)), edge.max(axis=(-2, -1)))
 
 
-def sweep_fractions(start: Matrix, goal: Matrix) -> np.ndarray:
-    """Where along ``start`` → ``goal`` a swept check samples (0 and 1 included)."""
+def sweep_fractions(start: Matrix, goal: Matrix, reach: float = 0.0) -> np.ndarray:
+    """Where along ``start`` → ``goal`` a sweep samples (0 and 1 included).
+
+    A point ``reach`` from the TCP moves at most ``travel + turn * reach``
+    along the whole segment (linear in the fraction), so equal fractions of
+    that over ``SWEEP_STEP`` keep every such point within a step.
+    """
     travel = float(np.linalg.norm(goal[:3, 3] - start[:3, 3]))
     turn = geometry.rotation_angle(start[:3, :3], goal[:3, :3])
-    n = max(1, math.ceil(max(travel / SWEEP_STEP, turn / SWEEP_STEP_ROTATION)))
+    n = max(1, math.ceil((travel + turn * reach) / SWEEP_STEP))
     return np.linspace(0.0, 1.0, n + 1)
 
 

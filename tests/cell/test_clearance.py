@@ -28,6 +28,7 @@ from pbd.cell.clearance import (
     box_gaps,
     closed_width,
     interpolate,
+    object_box,
     resting_on,
     sweep_fractions,
 )
@@ -273,14 +274,20 @@ def test_a_sweep_catches_an_obstacle_between_two_clear_poses() -> None:
     assert c.collides and c.obstacle == "wall#1" and 0.3 < c.at < 0.7
 
 
-def test_sweep_samples_are_no_further_apart_than_the_step() -> None:
+def test_no_corner_of_the_gripper_or_its_load_moves_more_than_a_step_between_samples() -> None:
     start = _looking_down_at(0.3, 0.0, 0.2)
     goal = geometry.transform(FLIP @ geometry.axis_angle((0, 0, 1), 1.0), (0.4, 0.05, 0.1))
-    poses = interpolate(start, goal, sweep_fractions(start, goal))
-    steps = np.linalg.norm(np.diff(poses[:, :3, 3], axis=0), axis=1)
-    turns = [geometry.rotation_angle(a[:3, :3], b[:3, :3]) for a, b in itertools.pairwise(poses)]
-    assert steps.max() <= 0.002 + 1e-12 and max(turns) <= math.radians(2.0) + 1e-9
+    query = Query([TABLE_TOP], held=_held_tray())
+    reach = query.reach(0.06)
+    poses = interpolate(start, goal, sweep_fractions(start, goal, reach))
     assert np.allclose(poses[0], start) and np.allclose(poses[-1], goal)
+    boxes = [*FRANKA_HAND.boxes(0.06), object_box(_held_tray().size, _held_tray().tcp_T_object)]
+    corners = np.concatenate([_vertices(b) for b in boxes])  # in the TCP frame
+    assert np.linalg.norm(corners, axis=1).max() <= reach + 1e-12
+    world = np.einsum("sij,cj->sci", poses[:, :3, :3], corners) + poses[:, None, :3, 3]
+    moved = np.linalg.norm(np.diff(world, axis=0), axis=-1)
+    assert moved.max() <= 0.002 + 1e-9
+    assert moved.max() > 0.0015  # and not needlessly finer
 
 
 def test_interpolation_turns_about_one_axis_even_by_half_a_turn() -> None:
