@@ -13,8 +13,8 @@ at the step, naming what hits what and how deep.
 What the walk assumes where a task leaves it open: the object held is the
 last one grasped and not yet placed (in step order); the fingers are at the
 taught opening width before a grasp, at the object's width while holding it,
-at the release width after a place, and wide open (the gripper's
-``max_width``) for a Move with nothing held. Objects stay at their scene
+at the release width while retreating from a place, and wide open (the
+gripper's ``max_width``) for a Move with nothing held. Objects stay at their scene
 poses (an earlier place does not move them), except the stack a Place
 builds, whose lower levels are obstacles and whose top is the support.
 """
@@ -130,10 +130,6 @@ class _Walk:
     def query(self, **rules) -> Query:
         return Query(self.scene.obstacles, gripper=self.scene.gripper, **rules)
 
-    def first_collision(self, checks) -> tuple[str, Clearance] | None:
-        """The first of (label, Clearance) that collides: poses before the segments."""
-        return next(((label, c) for label, c in checks if c.collides), None)
-
     def steps(self, rt: ResolvedTask, steps, base: str, scope: dict) -> None:
         for i, step in enumerate(steps):
             self.step(rt, step, pointer_join(base, i), scope)
@@ -176,7 +172,7 @@ class _Walk:
                 held=held, support=self.scene.support_of(inst), ignore={inst.name}
             )
             w = grasp.gripper.opening_width
-            hit = self.first_collision(
+            hit = _first_collision(
                 [
                     ("pre-grasp", opened.clearance(pre, w)),
                     ("grasp", opened.clearance(at, w)),
@@ -196,18 +192,19 @@ class _Walk:
         self.scene.held = None
         if otype.grasp is None:
             return
-        for inst in self.scene.candidates(step.object, scope):
-            if step.at is not None:
-                pose = rt.task.poses.get(step.at)
-                params = otype.place_on.get(TABLE)
-                if pose is None or params is None:
-                    return
+        held = self.scene.candidates(step.object, scope)
+        if step.at is not None:
+            pose, params = rt.task.poses.get(step.at), otype.place_on.get(TABLE)
+            if pose is None or params is None:
+                return
+            for inst in held:
                 for world_T_target in self.scene.frame_poses(pose, scope):
                     where = f"of {inst.name} at {step.at!r}"
                     self.place_at(rt, pointer_join(pointer, "at"), where, inst, otype, params,
                                   world_T_target, TABLE, [])  # fmt: skip
-                continue
-            levels = len(self.scene.candidates(step.object, scope)) if step.stack else 1
+            return
+        levels = len(held) if step.stack else 1
+        for inst in held:
             for target in self.scene.candidates(step.on, scope):
                 base, key, support, stacked = target.pose, target.type.name, target.name, []
                 for level in range(max(levels, 1)):
@@ -253,7 +250,7 @@ class _Walk:
             grasping=inst.name,
         )
         release_width = params.release_width or otype.grasp.gripper.opening_width
-        hit = self.first_collision(
+        hit = _first_collision(
             [
                 ("pre-place", carrying.clearance(pre, width)),
                 ("place", carrying.clearance(at, width)),
@@ -287,6 +284,11 @@ class _Walk:
                 if c.collides:
                     _report(rt.file, pointer_join(pointer, key), label, c)
                     return
+
+
+def _first_collision(checks: list[tuple[str, Clearance]]) -> tuple[str, Clearance] | None:
+    """The first (label, clearance) that collides: poses are listed before the segments."""
+    return next(((label, c) for label, c in checks if c.collides), None)
 
 
 def _type_of(ref: str, scope: dict) -> str:
