@@ -65,6 +65,7 @@ CODE_SOURCES = [
     *sorted((REPO / "pbd" / "dsl").glob("*.py")),
     REPO / "pbd/bt/reachability.py",
     REPO / "pbd/bt/joint_checks.py",
+    REPO / "pbd/bt/clearance_check.py",
 ]
 
 
