@@ -17,6 +17,7 @@ import numpy as np
 import py_trees
 from py_trees.common import Status
 
+from pbd.bt.cell_checks import cell_checks
 from pbd.bt.cell_factory import build_sim_cell
 from pbd.bt.compiler import Compiler
 from pbd.bt.context import Event, RunContext
@@ -54,7 +55,7 @@ class RunReport:
 def load_cell(path: Path) -> tuple[CellFile, dict, list[FileReport]]:
     """Validate a cell file; return it with its object types, or raise InvalidFiles."""
     ws = Workspace()
-    reports = validate_paths([path], workspace=ws)
+    reports = validate_paths([path], workspace=ws, extra_checks=[cell_checks(path)])
     if not all(r.valid for r in reports):
         raise InvalidFiles(reports)
     lf = ws.load(path)

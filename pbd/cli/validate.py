@@ -9,6 +9,7 @@ from typing import Annotated
 
 import typer
 
+from pbd.bt.cell_checks import cell_checks
 from pbd.bt.reachability import reachability_check
 from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage
 from pbd.dsl.schema import write_schemas
@@ -32,17 +33,19 @@ def validate(
 ) -> None:
     """Check files against the language and its semantic rules.
 
-    With --cell, every grasp and place frame of the tasks must also be reachable
+    A cell file's robot block is checked against the robot (model, frames, joints,
+    home). With --cell, every grasp and place frame of the tasks must also be reachable
     at the cell's object poses. Exit 0 when every file is valid, 1 when one is
     not, 2 on usage errors.
     """
     for path in [*files, *([cell] if cell else [])]:
         if not path.is_file():
             fail_usage(f"{path}: no such file")
-    checks = [reachability_check(path, cell) for path in files] if cell else []
-    reports = validate_paths(
-        [*files, *([cell] if cell else [])], strict=strict, extra_checks=checks
-    )
+    given = [*files, *([cell] if cell else [])]
+    # the robot checks first: reachability skips a cell that has errors
+    checks = [cell_checks(path) for path in given]
+    checks += [reachability_check(path, cell) for path in files] if cell else []
+    reports = validate_paths(given, strict=strict, extra_checks=checks)
     if output is OutputFormat.json:
         typer.echo(json.dumps({"files": [r.as_json() for r in reports]}, indent=2))
     else:

@@ -3,17 +3,38 @@
 One cell file describes one work cell. The ``sim`` backend builds a simulated
 cell from it (the scene block says what is on the table); a real backend would
 open the device URLs instead. World frame: on the table surface (z = 0, up).
+
+Every number has the range a real cell can have, and fields that depend on each
+other are checked together (``pbd.dsl.cell_limits`` says why each limit is where
+it is): a cell that validates builds and runs, never crashes or stalls.
 """
 
 from __future__ import annotations
 
-from typing import Literal
+import math
+from typing import Annotated, Literal
 
-from pydantic import Field, model_validator
+from pydantic import AfterValidator, Field, ValidationInfo, field_validator, model_validator
 
+from pbd.dsl import cell_limits as lim
 from pbd.dsl.files import DocumentBase, ObjectEntry
 from pbd.dsl.geometry_types import IDENTITY, Pose, Strict, Vector3
 from pbd.dsl.objects import NAME_PATTERN
+
+WorldPose = Annotated[Pose, AfterValidator(lim.placed(lim.CELL_EXTENT_M, "the world origin"))]
+WorldPoint = Annotated[Vector3, AfterValidator(lim.within(lim.CELL_EXTENT_M, "the world origin"))]
+
+
+def _problem(check):
+    """A pydantic after-validator from a ``value -> problem or None`` check."""
+
+    def validate(value):
+        problem = None if value is None else check(value)
+        if problem is not None:
+            raise ValueError(f"{problem}; found {value!r}")
+        return value
+
+    return AfterValidator(validate)
 
 
 def _identity_in(frame: str) -> Pose:
@@ -25,34 +46,154 @@ def _identity_in(frame: str) -> Pose:
 class RobotSpec(Strict):
     """The arm: a built-in model or a URDF, where it stands, where it rests."""
 
-    model: str = Field("panda", description="built-in name (panda, ur5e) or a URDF path")
-    tcp_frame: str | None = Field(None, description="TCP frame of a URDF (built-ins know theirs)")
-    joints: list[str] | None = Field(None, description="arm joints of a URDF (default: all)")
-    base: Pose = Field(default_factory=lambda: _identity_in("world"), description="world_T_base")
-    home: list[float] | None = Field(None, description="home configuration, rad (default: model's)")
+    model: str = Field(
+        "panda",
+        min_length=1,
+        description="built-in name (panda, ur5e) or a URDF path (relative to the cell file)",
+    )
+    tcp_frame: str | None = Field(
+        None, min_length=1, description="TCP frame of a URDF (built-ins know theirs)"
+    )
+    joints: list[Annotated[str, Field(min_length=1)]] | None = Field(
+        None, min_length=1, description="arm joints of a URDF, in kinematic order (default: all)"
+    )
+    base: WorldPose = Field(
+        default_factory=lambda: _identity_in("world"),
+        description="world_T_base, in 'world', within ±10 m of the origin",
+    )
+    home: list[Annotated[float, Field(ge=-12.6, le=12.6)]] | None = Field(
+        None,
+        description=(
+            "home configuration, rad (m for prismatic joints), one value per arm joint "
+            "within its limits (default: model's); no cobot joint turns more than two turns"
+        ),
+    )
+
+
+DeviceUrl = Annotated[str | None, _problem(lim.device_url_problem)]
 
 
 class CameraSpec(Strict):
     """The in-hand camera: pinhole intrinsics (OpenCV convention) and its mount."""
 
-    width: int = Field(640, gt=0, description="pixels")
-    height: int = Field(480, gt=0, description="pixels")
-    fx: float = Field(600.0, gt=0, description="focal length, pixels")
-    fy: float = Field(600.0, gt=0, description="focal length, pixels")
-    cx: float = Field(319.5, description="principal point x, pixels (pixel centres at integers)")
-    cy: float = Field(239.5, description="principal point y, pixels")
-    distortion: list[float] = Field(default_factory=list, description="OpenCV k1 k2 p1 p2 [k3]")
-    mount: Pose = Field(description="flange_T_camera (optical frame: z forward, x right, y down)")
-    device: str | None = Field(None, description="real backend: OpenCV device index or path")
+    width: int = Field(
+        640,
+        ge=64,
+        le=8192,
+        description=(
+            "pixels: the tag detector needs 64 (it crashes on a few), 8192 is wider than any "
+            "in-hand sensor; width x height at most 2^24 (16.8 MP)"
+        ),
+    )
+    height: int = Field(480, ge=64, le=8192, description="pixels, as width")
+    fx: float = Field(
+        600.0,
+        ge=1.0,
+        le=1e6,
+        description="focal length, pixels: the width's field of view must be 1 to 160 deg",
+    )
+    fy: float = Field(
+        600.0,
+        ge=1.0,
+        le=1e6,
+        description="focal length, pixels: the height's field of view must be 1 to 160 deg",
+    )
+    cx: float = Field(
+        319.5,
+        ge=-0.5,
+        le=8191.5,
+        description="principal point x, pixels (pixel centres at integers), inside the image",
+    )
+    cy: float = Field(239.5, ge=-0.5, le=8191.5, description="principal point y, inside the image")
+    distortion: list[float] = Field(
+        default_factory=list,
+        description=(
+            "OpenCV k1 k2 p1 p2 [k3 [k4 k5 k6 [s1 s2 s3 s4 [tx ty]]]] (0, 4, 5, 8, 12 or 14 "
+            "terms): |k| <= 1000, |p|, |s| <= 0.1, |t| <= 0.5 rad, and the radial part must "
+            "map rays one-to-one onto the whole image"
+        ),
+    )
+    mount: Annotated[Pose, AfterValidator(lim.placed(lim.MOUNT_REACH_M, "the flange"))] = Field(
+        description=(
+            "flange_T_camera (optical frame: z forward, x right, y down), in 'flange', "
+            "within 0.5 m of it"
+        )
+    )
+    device: Annotated[str | None, _problem(lim.camera_device_problem)] = Field(
+        None,
+        description="real backend: OpenCV device index (0..999), absolute path or stream URL",
+    )
+
+    @field_validator("height")
+    @classmethod
+    def _pixels(cls, height: int, info: ValidationInfo) -> int:
+        width = info.data.get("width")
+        if width is not None and width * height > lim.MAX_PIXELS:
+            raise ValueError(
+                f"{width} x {height} is {width * height / 1e6:.1f} MP; at most "
+                f"{lim.MAX_PIXELS / 1e6:.1f} MP"
+            )
+        return height
+
+    @field_validator("fx", "fy")
+    @classmethod
+    def _field_of_view(cls, focal: float, info: ValidationInfo) -> float:
+        axis = "x" if info.field_name == "fx" else "y"
+        pixels = info.data.get("width" if axis == "x" else "height")
+        problem = None if pixels is None else lim.fov_problem(axis, pixels, focal)
+        if problem is not None:
+            raise ValueError(problem)
+        return focal
+
+    @field_validator("cx", "cy")
+    @classmethod
+    def _principal_point(cls, centre: float, info: ValidationInfo) -> float:
+        size = info.data.get("width" if info.field_name == "cx" else "height")
+        if size is not None and not -0.5 <= centre <= size - 0.5:
+            raise ValueError(
+                f"principal point {info.field_name} = {centre:g} px is outside the image "
+                f"(-0.5 to {size - 0.5:g})"
+            )
+        return centre
+
+    @field_validator("distortion")
+    @classmethod
+    def _lens(cls, coeffs: list[float], info: ValidationInfo) -> list[float]:
+        problem = lim.distortion_problem(coeffs)
+        d = info.data
+        if problem is None and all(k in d for k in ("width", "height", "fx", "fy", "cx", "cy")):
+            corners = [(u, v) for u in (-0.5, d["width"] - 0.5) for v in (-0.5, d["height"] - 0.5)]
+            radius = max(
+                math.hypot((u - d["cx"]) / d["fx"], (v - d["cy"]) / d["fy"]) for u, v in corners
+            )
+            problem = lim.lens_cover_problem(coeffs, radius)
+        if problem is not None:
+            raise ValueError(problem)
+        return coeffs
 
 
 class GripperSpec(Strict):
     """A parallel gripper."""
 
-    max_width: float = Field(0.08, gt=0, description="largest finger opening, m")
-    max_speed: float = Field(0.1, gt=0, description="finger speed, m/s")
-    max_force: float = Field(70.0, gt=0, description="grasp force, N")
-    url: str | None = Field(None, description="real backend: gripper device URL")
+    max_width: float = Field(
+        0.08,
+        ge=0.001,
+        le=0.5,
+        description="largest finger opening, m: 1 mm (micro grippers) to 0.5 m (the widest)",
+    )
+    max_speed: float = Field(
+        0.1,
+        ge=0.001,
+        le=1.0,
+        description="finger speed, m/s: parallel grippers close at 0.02-0.3 m/s",
+    )
+    max_force: float = Field(
+        70.0,
+        ge=0.1,
+        le=1000.0,
+        description="grasp force, N: cobot grippers grip with 5-250 N, industrial ones below 1 kN",
+    )
+    url: DeviceUrl = Field(None, description="real backend: gripper device URL")
 
 
 class DeviceSpec(Strict):
@@ -63,38 +204,69 @@ class DeviceSpec(Strict):
     ``url`` is for real backends.
     """
 
-    url: str | None = Field(None, description="device URL of a real backend")
+    url: DeviceUrl = Field(None, description="device URL of a real backend")
 
 
 class TableSpec(Strict):
     """The table top, centred under the world origin's x/y offset."""
 
-    size_x: float = Field(1.2, gt=0, description="m")
-    size_y: float = Field(0.8, gt=0, description="m")
-    center_x: float = Field(0.45, description="m, in world")
-    center_y: float = Field(0.0, description="m, in world")
+    size_x: float = Field(1.2, ge=0.05, le=10.0, description="m: 5 cm (a fixture) to 10 m")
+    size_y: float = Field(0.8, ge=0.05, le=10.0, description="m: 5 cm to 10 m")
+    center_x: float = Field(0.45, ge=-10.0, le=10.0, description="m, in world, within ±10 m")
+    center_y: float = Field(0.0, ge=-10.0, le=10.0, description="m, in world, within ±10 m")
 
 
 class InstanceSpec(Strict):
     """An object on the simulated table: its type, the tag it carries, its pose."""
 
     type: str = Field(pattern=NAME_PATTERN, description="object type name")
-    tag_id: int = Field(ge=0, description="the instance's tag id (it is TYPE#TAG_ID)")
-    pose: Pose = Field(description="world_T_object")
+    tag_id: int = Field(
+        ge=0,
+        le=65535,
+        description="the instance's tag id (it is TYPE#TAG_ID); AprilTag families have < 65536",
+    )
+    pose: WorldPose = Field(description="world_T_object, in 'world', within ±10 m of the origin")
 
 
 class SimSpec(Strict):
     """How the simulation runs."""
 
-    control_rate_hz: float = Field(500.0, gt=0, description="control steps per simulated second")
-    tick_rate_hz: float = Field(50.0, gt=0, description="behaviour tree ticks per second")
+    control_rate_hz: float = Field(
+        500.0,
+        ge=50.0,
+        le=5000.0,
+        description="control steps per simulated second: arms run 125 Hz to 1 kHz; 5 kHz at most",
+    )
+    tick_rate_hz: float = Field(
+        50.0,
+        ge=1.0,
+        le=1000.0,
+        description="behaviour tree ticks per second, at most the control rate",
+    )
     image_noise: float = Field(
-        2.0, ge=0, description="std of the simulated camera's pixel noise, grey levels"
+        2.0,
+        ge=0.0,
+        le=50.0,
+        description="std of the simulated camera's pixel noise, grey levels: sensors have 1-5",
     )
     image_blur_px: float = Field(
-        0.0, ge=0, description="Gaussian blur of the simulated camera's images, pixels"
+        0.0,
+        ge=0.0,
+        le=10.0,
+        description="Gaussian blur of the simulated camera's images, pixels: defocus is 0-3 px",
     )
-    seed: int = Field(0, description="random seed of the simulation")
+    seed: int = Field(0, ge=0, le=2**64 - 1, description="random seed of the simulation, 64-bit")
+
+    @field_validator("tick_rate_hz")
+    @classmethod
+    def _tick_within_control(cls, tick: float, info: ValidationInfo) -> float:
+        control = info.data.get("control_rate_hz")
+        if control is not None and tick > control:
+            raise ValueError(
+                f"the tree ticks at {tick:g} Hz, faster than the control loop "
+                f"({control:g} Hz); a tick runs at least one control step"
+            )
+        return tick
 
 
 class SceneSpec(Strict):
@@ -111,12 +283,42 @@ class InputRegistration(Strict):
     axis, a point in the xy plane, touched on marks whose world positions are known.
     """
 
-    world_T_input: Pose = Field(description="the device's tracking frame in the world")
-    residual_rms_m: float = Field(ge=0, description="RMS miss of the touched points, m")
-    residual_max_m: float = Field(ge=0, description="largest miss of a touched point, m")
-    measured: list[Vector3] = Field(min_length=3, max_length=3, description="touches, input frame")
-    marks: list[Vector3] = Field(min_length=3, max_length=3, description="marks, world frame")
-    taught_at: str | None = Field(None, description="ISO 8601 time of the registration")
+    world_T_input: WorldPose = Field(
+        description="the device's tracking frame in the world, within ±10 m of the origin"
+    )
+    residual_rms_m: float = Field(
+        ge=0.0, le=1.0, description="RMS miss of the touched points, m (at most the largest)"
+    )
+    residual_max_m: float = Field(ge=0.0, le=1.0, description="largest miss of a touched point, m")
+    measured: list[WorldPoint] = Field(
+        min_length=3,
+        max_length=3,
+        description="touches, input frame: 50 mm apart or more, not on one line",
+    )
+    marks: list[WorldPoint] = Field(
+        min_length=3,
+        max_length=3,
+        description="marks, world frame: 50 mm apart or more, not on one line",
+    )
+    taught_at: Annotated[str | None, _problem(lim.iso_time_problem)] = Field(
+        None, description="ISO 8601 time of the registration"
+    )
+
+    @field_validator("residual_max_m")
+    @classmethod
+    def _max_not_below_rms(cls, largest: float, info: ValidationInfo) -> float:
+        rms = info.data.get("residual_rms_m")
+        if rms is not None and rms > largest + 1e-6:
+            raise ValueError(f"the largest miss ({largest:g} m) is below the RMS miss ({rms:g} m)")
+        return largest
+
+    @field_validator("measured", "marks")
+    @classmethod
+    def _spread(cls, points: list[Vector3]) -> list[Vector3]:
+        problem = lim.spread_problem(points)
+        if problem is not None:
+            raise ValueError(problem)
+        return points
 
 
 class CellFile(DocumentBase):

@@ -1,0 +1,137 @@
+"""A cell file's robot checked against the robot itself: model, frames, joints, home.
+
+The cell-file model (``pbd.dsl.cell``) checks every number against physical
+ranges, but it cannot load robots. This check does, with the loader the cell
+is built with, so what validates is what runs: the model is a built-in name or
+a URDF that loads with its ``tcp_frame`` and ``joints``; ``home`` has one value
+per arm joint, each within the joint's limits; the camera mount is written in
+the frame the cell mounts the camera on. Every miss is a located error of the
+cell file. It runs as an extra check of :func:`pbd.dsl.validate.validate_paths`
+from ``pbd validate`` and :func:`pbd.bt.engine.load_cell`.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Callable
+from pathlib import Path
+
+from pbd.cell.robots import builtin_names, load_robot
+from pbd.dsl.cell import CellFile
+from pbd.dsl.diagnostics import pointer_join
+from pbd.dsl.loader import LoadedFile
+from pbd.dsl.workspace import Workspace
+
+MOUNT_FRAME = "flange"
+"""The frame camera mounts are written in; the sim cell mounts the camera on the flange."""
+
+
+def cell_checks(cell_path: Path) -> Callable[[Workspace], None]:
+    """An extra check for :func:`pbd.dsl.validate.validate_paths` (skips non-cell files)."""
+
+    def check(ws: Workspace) -> None:
+        lf = ws.load(cell_path)
+        if isinstance(lf.model, CellFile):
+            check_world_frames(lf, lf.model)
+            check_robot(lf, lf.model)
+
+    return check
+
+
+def check_world_frames(lf: LoadedFile, cell: CellFile) -> None:
+    """The robot base and the registrations are poses in the world (the cell reads them so)."""
+    written = [("/robot/base/frame", cell.robot.base.frame)] + [
+        (pointer_join("/registrations", name, "world_T_input", "frame"), reg.world_T_input.frame)
+        for name, reg in cell.registrations.items()
+    ]
+    for pointer, frame in written:
+        if frame != "world":
+            lf.diag("error", "frame", f"expected a pose in 'world', found {frame!r}", pointer)
+
+
+def check_robot(lf: LoadedFile, cell: CellFile) -> None:
+    """Report at ``lf`` what of the cell's robot block does not match the robot."""
+    robot = _load(lf, cell)
+    if robot is None:
+        return
+    home = cell.robot.home
+    if home is not None and len(home) != robot.nq:
+        lf.diag(
+            "error",
+            "robot-home",
+            f"expected {robot.nq} joint positions for {robot.name}, found {len(home)}",
+            "/robot/home",
+        )
+    elif home is not None:
+        for i, (name, q, lo, hi) in enumerate(
+            zip(robot.joint_names, home, robot.q_min, robot.q_max, strict=True)
+        ):
+            if not lo <= q <= hi:
+                lf.diag(
+                    "error",
+                    "robot-home",
+                    f"{name} = {q:g} is outside its limits [{lo:.4g}, {hi:.4g}]",
+                    pointer_join("/robot/home", i),
+                )
+    frame = cell.camera.mount.frame
+    if frame not in (MOUNT_FRAME, robot.flange_frame):
+        lf.diag(
+            "error",
+            "unknown-frame",
+            f"the camera is mounted on the flange: write its mount in {MOUNT_FRAME!r} (the "
+            f"{robot.name}'s {robot.flange_frame!r}), found {frame!r}",
+            "/camera/mount/frame",
+        )
+
+
+def _load(lf: LoadedFile, cell: CellFile):
+    """The cell's robot model, or None with the reason reported where it lies."""
+    spec = cell.robot
+    names = builtin_names()
+    if spec.model in names:
+        robot = load_robot(spec.model, lf.path.parent)
+        if spec.tcp_frame is not None and spec.tcp_frame != robot.tcp_frame:
+            lf.diag(
+                "error",
+                "robot-frame",
+                f"the built-in {spec.model}'s TCP frame is {robot.tcp_frame!r}, found "
+                f"{spec.tcp_frame!r} (tcp_frame is for URDF models)",
+                "/robot/tcp_frame",
+            )
+        if spec.joints is not None and spec.joints != robot.joint_names:
+            lf.diag(
+                "error",
+                "robot-joints",
+                f"the built-in {spec.model}'s arm joints are {robot.joint_names} (joints is "
+                "for URDF models)",
+                "/robot/joints",
+            )
+        return robot
+    urdf = lf.path.parent / spec.model
+    if not urdf.is_file():
+        close = difflib.get_close_matches(spec.model, names, n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        lf.diag(
+            "error",
+            "robot-model",
+            f"robot model {spec.model!r} is neither a built-in robot ({', '.join(names)}) nor "
+            f"a URDF file next to the cell file{hint}",
+            "/robot/model",
+        )
+        return None
+    if spec.tcp_frame is None:
+        lf.diag("error", "robot-frame", "a URDF model needs 'tcp_frame'", "/robot/tcp_frame")
+        return None
+    try:
+        return load_robot(spec.model, lf.path.parent, tcp_frame=spec.tcp_frame, joints=spec.joints)
+    except Exception as exc:  # a user's URDF reaches Pinocchio's parser: report any failure
+        message = str(exc)
+        field, code = _URDF_FIELDS.get(message.split(" ", 1)[0], ("model", "robot-model"))
+        if "kinematic order" in message:
+            field, code = "joints", "robot-joints"
+        lf.diag("error", code, f"cannot load the URDF: {message}", pointer_join("/robot", field))
+        return None
+
+
+# The first word of RobotModel.from_urdf's messages -> the field they are about.
+_URDF_FIELDS = {"frame": ("tcp_frame", "robot-frame"), "unknown": ("joints", "robot-joints")}
