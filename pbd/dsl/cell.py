@@ -23,6 +23,7 @@ from pbd.dsl.objects import NAME_PATTERN
 
 WorldPose = Annotated[Pose, AfterValidator(lim.placed(lim.CELL_EXTENT_M, "the world origin"))]
 WorldPoint = Annotated[Vector3, AfterValidator(lim.within(lim.CELL_EXTENT_M, "the world origin"))]
+TrackedPoint = Annotated[Vector3, AfterValidator(lim.within(lim.CELL_EXTENT_M, "its origin"))]
 
 
 def _problem(check):
@@ -81,8 +82,9 @@ class CameraSpec(Strict):
         ge=64,
         le=8192,
         description=(
-            "pixels: the tag detector needs 64 (it crashes on a few), 8192 is wider than any "
-            "in-hand sensor; width x height at most 2^24 (16.8 MP)"
+            "pixels: the tag detector crashes on images a few pixels across, 64 is the "
+            "smallest useful; 8192 is wider than any in-hand sensor; width x height at most "
+            "2^24 (16.8 MP)"
         ),
     )
     height: int = Field(480, ge=64, le=8192, description="pixels, as width")
@@ -234,8 +236,11 @@ class SimSpec(Strict):
     control_rate_hz: float = Field(
         500.0,
         ge=50.0,
-        le=5000.0,
-        description="control steps per simulated second: arms run 125 Hz to 1 kHz; 5 kHz at most",
+        le=2000.0,
+        description=(
+            "control steps per simulated second: arm interfaces run 125 Hz to 1 kHz; at "
+            "2 kHz the sim still runs several times faster than real time"
+        ),
     )
     tick_rate_hz: float = Field(
         50.0,
@@ -287,18 +292,21 @@ class InputRegistration(Strict):
         description="the device's tracking frame in the world, within ±10 m of the origin"
     )
     residual_rms_m: float = Field(
-        ge=0.0, le=1.0, description="RMS miss of the touched points, m (at most the largest)"
+        ge=0.0,
+        le=1.0,
+        description="RMS miss of the touched points, m, at most the largest (a miss of 1 m is "
+        "no registration)",
     )
     residual_max_m: float = Field(ge=0.0, le=1.0, description="largest miss of a touched point, m")
-    measured: list[WorldPoint] = Field(
+    measured: list[TrackedPoint] = Field(
         min_length=3,
         max_length=3,
-        description="touches, input frame: 50 mm apart or more, not on one line",
+        description="touches, input frame: within ±10 m, 50 mm apart or more, not on one line",
     )
     marks: list[WorldPoint] = Field(
         min_length=3,
         max_length=3,
-        description="marks, world frame: 50 mm apart or more, not on one line",
+        description="marks, world frame: within ±10 m, 50 mm apart or more, not on one line",
     )
     taught_at: Annotated[str | None, _problem(lim.iso_time_problem)] = Field(
         None, description="ISO 8601 time of the registration"
