@@ -300,3 +300,27 @@ def test_cell_check_of_a_task_with_a_broken_library_does_not_crash(examples):
     assert result.exit_code == 1
     codes = {m["code"] for m in _lines(result.stdout)}
     assert codes == {"include-invalid", "missing-field"}
+
+
+def test_cell_option_with_an_unknown_robot_is_a_located_error_not_a_traceback(examples):
+    """Regression: reachability loaded the robot 'pandaa' and raised ValueError."""
+    cell = _edit(examples / "cells" / "sim_panda.json", lambda d: d["robot"].update(model="pandaa"))
+    proc = _subprocess("validate", examples / "wafer_tray_stacking.json", "--cell", cell)
+    assert proc.returncode == 1
+    assert "Traceback" not in proc.stderr
+    errors = [m for m in _lines(proc.stdout) if m["severity"] == "error"]
+    assert [(m["code"], m["pointer"], Path(m["file"])) for m in errors] == [
+        ("robot-model", "/robot/model", cell)
+    ]
+
+
+def test_a_cell_file_alone_gets_the_robot_checks(examples):
+    home = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571]
+    cell = _edit(examples / "cells" / "sim_panda.json", lambda d: d["robot"].update(home=home))
+    result = _run("validate", "--format", "json", cell)
+    assert result.exit_code == 1
+    reports = {Path(f["file"]): f for f in json.loads(result.stdout)["files"]}
+    assert [d["code"] for d in reports[cell]["diagnostics"]] == ["robot-home"]
+    assert reports[cell]["diagnostics"][0]["message"] == (
+        "expected 7 joint positions for panda, found 6"
+    )

@@ -107,8 +107,7 @@ def _load(lf: LoadedFile, cell: CellFile):
                 "/robot/joints",
             )
         return robot
-    urdf = lf.path.parent / spec.model
-    if not urdf.is_file():
+    if not _is_file(lf.path.parent / spec.model):
         close = difflib.get_close_matches(spec.model, names, n=1)
         hint = f" (did you mean {close[0]!r}?)" if close else ""
         lf.diag(
@@ -131,6 +130,13 @@ def _load(lf: LoadedFile, cell: CellFile):
             field, code = "joints", "robot-joints"
         lf.diag("error", code, f"cannot load the URDF: {message}", pointer_join("/robot", field))
         return None
+
+
+def _is_file(path: Path) -> bool:
+    try:
+        return path.is_file()
+    except (OSError, ValueError):  # a name too long for the file system, a NUL byte
+        return False
 
 
 # The first word of RobotModel.from_urdf's messages -> the field they are about.

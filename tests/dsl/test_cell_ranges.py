@@ -104,6 +104,9 @@ DAMAGES: dict[str, tuple[dict[str, Any], str, str]] = {
     # the robot
     "model-pandaa": ({"/robot/model": "pandaa"}, "/robot/model", "robot-model"),
     "model-missing-urdf": ({"/robot/model": "nowhere/arm.urdf"}, "/robot/model", "robot-model"),
+    "model-name-too-long": ({"/robot/model": "a" * 5000}, "/robot/model", "robot-model"),
+    "model-nul-byte": ({"/robot/model": "arm\u0000.urdf"}, "/robot/model", "robot-model"),
+    "model-a-directory": ({"/robot/model": "."}, "/robot/model", "robot-model"),
     "model-urdf-not-xml": ({"/robot/model": lambda r: _urdf(r, "<robot"),
                             "/robot/tcp_frame": "tool"}, "/robot/model", "robot-model"),
     "urdf-without-tcp-frame": ({"/robot/model": lambda r: _urdf(r)}, "/robot/tcp_frame",
