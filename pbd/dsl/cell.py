@@ -11,7 +11,7 @@ it is): a cell that validates builds and runs, never crashes or stalls.
 
 from __future__ import annotations
 
-import math
+from collections.abc import Callable
 from typing import Annotated, Literal
 
 from pydantic import AfterValidator, Field, ValidationInfo, field_validator, model_validator
@@ -26,10 +26,10 @@ WorldPoint = Annotated[Vector3, AfterValidator(lim.within(lim.CELL_EXTENT_M, "th
 TrackedPoint = Annotated[Vector3, AfterValidator(lim.within(lim.CELL_EXTENT_M, "its origin"))]
 
 
-def _problem(check):
-    """A pydantic after-validator from a ``value -> problem or None`` check."""
+def _problem(check: Callable[[str], str | None]) -> AfterValidator:
+    """A pydantic after-validator of an optional string from a ``value -> problem`` check."""
 
-    def validate(value):
+    def validate(value: str | None) -> str | None:
         problem = None if value is None else check(value)
         if problem is not None:
             raise ValueError(f"{problem}; found {value!r}")
@@ -162,13 +162,9 @@ class CameraSpec(Strict):
     @classmethod
     def _lens(cls, coeffs: list[float], info: ValidationInfo) -> list[float]:
         problem = lim.distortion_problem(coeffs)
-        d = info.data
-        if problem is None and all(k in d for k in ("width", "height", "fx", "fy", "cx", "cy")):
-            corners = [(u, v) for u in (-0.5, d["width"] - 0.5) for v in (-0.5, d["height"] - 0.5)]
-            radius = max(
-                math.hypot((u - d["cx"]) / d["fx"], (v - d["cy"]) / d["fy"]) for u, v in corners
-            )
-            problem = lim.lens_cover_problem(coeffs, radius)
+        intrinsics = [info.data.get(k) for k in ("width", "height", "fx", "fy", "cx", "cy")]
+        if problem is None and None not in intrinsics:  # else they have their own errors
+            problem = lim.lens_cover_problem(coeffs, lim.corner_radius(*intrinsics))
         if problem is not None:
             raise ValueError(problem)
         return coeffs

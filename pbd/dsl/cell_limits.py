@@ -128,6 +128,12 @@ def _term(i: int) -> tuple[str, float]:
     return names[i], TILT_MAX_RAD if names[i].startswith("t") else TANGENTIAL_MAX
 
 
+def corner_radius(width: int, height: int, fx: float, fy: float, cx: float, cy: float) -> float:
+    """The farthest image corner's normalised distance from the principal point."""
+    corners = [(u, v) for u in (-0.5, width - 0.5) for v in (-0.5, height - 0.5)]
+    return max(math.hypot((u - cx) / fx, (v - cy) / fy) for u, v in corners)
+
+
 def lens_cover_problem(coeffs: Sequence[float], corner_radius: float) -> str | None:
     """Why the radial model does not map rays one-to-one onto the whole image, or None.
 
