@@ -128,13 +128,16 @@ def test_missing_file_exits_2(examples: Path, tmp_path: Path, which: str) -> Non
     assert "absent.json: no such file" in result.output
 
 
-def test_cell_whose_robot_cannot_be_built_exits_2(examples: Path) -> None:
+def test_cell_whose_robot_urdf_is_missing_is_a_located_error(examples: Path) -> None:
+    """The cell checks find it before the cell is built (it used to be exit 2, unlocated)."""
     cell = examples / "cells" / "no_urdf.json"
     cell.write_text((examples / CELL).read_text())
     _edit(cell, lambda d: d["robot"].update(model="robots/absent.urdf", tcp_frame="tcp"))
     result = _run(examples / TENDING, "--cell", cell)
-    assert result.exit_code == 2
-    assert result.output.startswith(f"error: cannot build the cell from {cell}: URDF not found")
+    assert result.exit_code == 1
+    assert result.output.startswith(f"{cell}:")
+    assert "error[robot-model]: robot model 'robots/absent.urdf'" in result.output
+    assert result.output.rstrip().endswith("(at /robot/model)")
     assert "Traceback" not in result.output
 
 

@@ -114,7 +114,7 @@ def _load(lf: LoadedFile, cell: CellFile):
             "error",
             "robot-model",
             f"robot model {spec.model!r} is neither a built-in robot ({', '.join(names)}) nor "
-            f"a URDF file next to the cell file{hint}",
+            f"a URDF file (a path relative to the cell file){hint}",
             "/robot/model",
         )
         return None

@@ -226,8 +226,8 @@ def test_validate_task_with_the_cell_and_load_cell_report_the_robot_too(examples
     line, column = position_of(cell.read_text(), '"model"')
     assert (
         f"{cell}:{line}:{column}: error[robot-model]: robot model 'pandaa' is neither a "
-        "built-in robot (panda, ur5e) nor a URDF file next to the cell file (did you mean "
-        "'panda'?) (at /robot/model)"
+        "built-in robot (panda, ur5e) nor a URDF file (a path relative to the cell file) "
+        "(did you mean 'panda'?) (at /robot/model)"
     ) in result.stdout.splitlines()
     with pytest.raises(InvalidFiles) as caught:
         load_cell(cell)
