@@ -87,7 +87,7 @@ class CameraSpec(Strict):
             "2^24 (16.8 MP)"
         ),
     )
-    height: int = Field(480, ge=64, le=8192, description="pixels, as width")
+    height: int = Field(480, ge=64, le=8192, description="pixels: 64 to 8192, as the width")
     fx: float = Field(
         600.0,
         ge=1.0,
@@ -109,6 +109,7 @@ class CameraSpec(Strict):
     cy: float = Field(239.5, ge=-0.5, le=8191.5, description="principal point y, inside the image")
     distortion: list[float] = Field(
         default_factory=list,
+        max_length=14,
         description=(
             "OpenCV k1 k2 p1 p2 [k3 [k4 k5 k6 [s1 s2 s3 s4 [tx ty]]]] (0, 4, 5, 8, 12 or 14 "
             "terms): |k| <= 1000, |p|, |s| <= 0.1, |t| <= 0.5 rad, and the radial part must "
