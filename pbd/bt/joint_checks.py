@@ -124,15 +124,20 @@ def _checker(ws: Workspace, cell_path: Path) -> _Checker | None:
     return _Checker(cell_lf, robot)
 
 
-def configuration_check(task_paths: Iterable[Path], cell_path: Path) -> ExtraCheck:
-    """An extra check for :func:`pbd.dsl.validate.validate_paths` (the cell once, then tasks)."""
+def configuration_check(
+    task_paths: Iterable[Path], cell_path: Path, *, include_cell: bool = True
+) -> ExtraCheck:
+    """An extra check for :func:`pbd.dsl.validate.validate_paths`: the cell's own
+    configurations (unless ``include_cell`` is False: :func:`pbd.bt.cell_checks.cell_checks`
+    covers them), then the tasks'."""
     tasks = list(task_paths)
 
     def check(ws: Workspace) -> None:
         checker = _checker(ws, cell_path)
         if checker is None:
             return
-        checker.check_cell()
+        if include_cell:
+            checker.check_cell()
         for path in tasks:
             lf = ws.load(path)
             if has_errors(lf.diagnostics):

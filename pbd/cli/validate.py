@@ -9,6 +9,7 @@ from typing import Annotated
 
 import typer
 
+from pbd.bt.cell_checks import cell_checks
 from pbd.bt.clearance_check import clearance_check
 from pbd.bt.joint_checks import configuration_check
 from pbd.bt.reachability import reachability_check
@@ -34,6 +35,7 @@ def validate(
 ) -> None:
     """Check files against the language and its semantic rules.
 
+    A cell file's robot block is checked against the robot (model, frames, joints).
     With --cell, every grasp and place frame of the tasks must also be reachable
     at the cell's object poses, keep the gripper and what it holds clear of the
     table and the other objects, and every joint vector and named configuration
@@ -43,21 +45,14 @@ def validate(
     for path in [*files, *([cell] if cell else [])]:
         if not path.is_file():
             fail_usage(f"{path}: no such file")
-    checks = (
-        [*(reachability_check(path, cell) for path in files),
-         *(clearance_check(path, cell) for path in files)]
-        if cell
-        else []
-    )  # fmt: skip
-    # a cell's own configurations are checked against its robot with or without a task
-    checks += (
-        [configuration_check(files, cell)]
-        if cell
-        else [configuration_check([], path) for path in files]
-    )
-    reports = validate_paths(
-        [*files, *([cell] if cell else [])], strict=strict, extra_checks=checks
-    )
+    given = [*files, *([cell] if cell else [])]
+    # the robot checks first: reachability and clearance skip a cell that has errors
+    checks = [cell_checks(path) for path in given]
+    if cell:
+        checks += [reachability_check(path, cell) for path in files]
+        checks += [clearance_check(path, cell) for path in files]
+        checks += [configuration_check(files, cell, include_cell=False)]
+    reports = validate_paths(given, strict=strict, extra_checks=checks)
     if output is OutputFormat.json:
         typer.echo(json.dumps({"files": [r.as_json() for r in reports]}, indent=2))
     else:
