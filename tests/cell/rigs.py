@@ -1,0 +1,135 @@
+"""One rig per backend: a cell and what the conformance suite must know of its set-up.
+
+A new backend joins the suite by adding a builder to :data:`RIGS`: its cell,
+the TCP pose where a known object sits between the open fingers (and that
+object's width across them), a TCP pose with nothing between the fingers, and a
+reachable target far enough from it for a long move. On real hardware those
+poses are measured on the cell; here they come from the cell files.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pbd import geometry
+from pbd.bt.engine import load_cell
+from pbd.cell.interfaces import CameraMount, Cell, GripperLimits, Table
+from pbd.cell.registry import open_cell
+from pbd.control.robot import RobotModel
+from pbd.control.safety import SafetyLimits
+from pbd.geometry import Matrix
+from pbd.perception.camera import CameraModel
+
+from .minimal_backend import Box, MinimalCell
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+SIM_CELL = EXAMPLES / "cells" / "sim_panda.json"
+GRASPED_INSTANCE = "wafer_tray#1"
+
+TOOL_DOWN = geometry.axis_angle((1, 0, 0), np.pi)
+"""TCP z pointing at the table (a top grasp)."""
+
+
+@dataclass
+class Rig:
+    """A cell under test and the set-up facts the suite needs."""
+
+    backend: str
+    cell: Cell
+    control_period: float
+    """The cell's control period, s: the resolution of its clock and of its stops."""
+    home_q: np.ndarray
+    grasp_tcp: Matrix
+    """world_T_tcp with the object between the open fingers."""
+    approach_tcp: Matrix
+    """world_T_tcp straight above ``grasp_tcp``, clear of the object."""
+    object_width: float
+    """The object's width across the fingers at ``grasp_tcp``, m."""
+    squeeze_force: float
+    """A force the object takes without harm, N (well inside the gripper's limit)."""
+    free_tcp: Matrix
+    """world_T_tcp with nothing between the fingers."""
+    target_tcp: Matrix
+    """A reachable world_T_tcp at least 0.3 m from ``free_tcp`` (a long move)."""
+
+
+def width_across_fingers(size: tuple[float, float, float], object_T_tcp: Matrix) -> float:
+    """A box's extent along the TCP's closing (y) axis."""
+    return float(2.0 * np.abs(object_T_tcp[:3, 1]) @ (np.array(size) / 2))
+
+
+def sim_rig() -> Rig:
+    """The example Panda cell; the grasp is a tray's taught grasp at its instance pose."""
+    cell_file, objects, _ = load_cell(SIM_CELL)
+    cell = open_cell(cell_file, objects, SIM_CELL.parent)
+    instance = next(
+        i for i in cell_file.scene.instances if f"{i.type}#{i.tag_id}" == GRASPED_INSTANCE
+    )
+    tray = objects[instance.type]
+    world_T_tray = instance.pose.matrix()
+    tray_T_grasp = tray.grasp.grasp.matrix()
+    d = tray.dimensions
+    return Rig(
+        backend="sim",
+        cell=cell,
+        control_period=1.0 / cell_file.sim.control_rate_hz,
+        home_q=cell.robot.home.copy(),
+        grasp_tcp=world_T_tray @ tray_T_grasp,
+        approach_tcp=world_T_tray @ tray.grasp.pre_grasp.matrix(),
+        object_width=width_across_fingers((d.x, d.y, d.z), tray_T_grasp),
+        squeeze_force=20.0,
+        free_tcp=geometry.transform(TOOL_DOWN, (0.45, 0.0, 0.45)),
+        target_tcp=geometry.transform(
+            geometry.axis_angle((0, 0, 1), 0.5) @ TOOL_DOWN, (0.62, 0.28, 0.22)
+        ),
+    )
+
+
+MINIMAL_BOX = Box(
+    (0.05, 0.04, 0.03), geometry.transform(geometry.axis_angle((0, 0, 1), 0.4), (0.45, 0.2, 0.0))
+)
+
+
+def minimal_cell(box: Box) -> MinimalCell:
+    """The in-test backend: a Panda at a table, one box on it, a small camera on the flange."""
+    robot = RobotModel.builtin("panda")
+    return MinimalCell(
+        "minimal",
+        robot,
+        np.eye(4),
+        robot.home,
+        table=Table(1.2, 1.0, 0.45, 0.0),
+        safety=SafetyLimits((-0.15, -0.5, 0.0), (1.05, 0.5, 0.8), max_linear_speed=0.4),
+        gripper=GripperLimits(max_width=0.08, max_speed=0.1, max_force=60.0),
+        box=box,
+        camera=CameraModel(320, 240, 300.0, 300.0, 159.5, 119.5),
+        camera_mount=CameraMount(robot.flange_frame, geometry.transform(None, (0.06, 0.0, 0.03))),
+    )
+
+
+def minimal_rig() -> Rig:
+    box = Box(MINIMAL_BOX.size, MINIMAL_BOX.pose.copy())
+    cell = minimal_cell(box)
+    box_T_grasp = geometry.transform(TOOL_DOWN, (0.0, 0.0, box.size[2] / 2))
+    return Rig(
+        backend="minimal",
+        cell=cell,
+        control_period=cell.clock.period,
+        home_q=cell.robot.home.copy(),
+        grasp_tcp=box.pose @ box_T_grasp,
+        approach_tcp=box.pose @ geometry.transform(TOOL_DOWN, (0.0, 0.0, 0.1)),
+        object_width=width_across_fingers(box.size, box_T_grasp),
+        squeeze_force=20.0,
+        free_tcp=geometry.transform(TOOL_DOWN, (0.45, -0.1, 0.45)),
+        target_tcp=geometry.transform(
+            geometry.axis_angle((0, 0, 1), -0.5) @ TOOL_DOWN, (0.6, -0.3, 0.2)
+        ),
+    )
+
+
+RIGS: dict[str, Callable[[], Rig]] = {"sim": sim_rig, "minimal": minimal_rig}
+"""Backend name -> rig builder: every entry runs the whole conformance suite."""

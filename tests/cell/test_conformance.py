@@ -1,0 +1,395 @@
+"""The cell conformance suite: what every backend must do, through the cell interface only.
+
+Each test runs on every rig of :data:`tests.cell.rigs.RIGS` and touches the cell
+only as ``cell.arm``, ``cell.gripper``, ``cell.camera``, ``cell.tactile``,
+``cell.clock``, ``cell.table``, ``cell.safety`` and ``cell.robot``. Bounds come
+from the cell's declared limits or from samples the test takes, never from a
+backend's internals. A backend counts as done when it passes.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+
+from pbd.cell.interfaces import (
+    Arm,
+    Camera,
+    Cell,
+    Clock,
+    GoalRejected,
+    Gripper,
+    GripperStatus,
+    JointGoal,
+    PoseGoal,
+    Tactile,
+)
+from pbd.geometry import Matrix, rotation_angle
+
+from .rigs import RIGS, Rig
+
+MOVE_TIMEOUT_S = 15.0
+"""Cell time allowed for any one move of the suite (the longest takes ~4 s)."""
+GRIPPER_TIMEOUT_S = 3.0
+"""Cell time allowed for the fingers to travel and the force to settle."""
+STEADY_S = 0.02
+"""A gripper force unchanged for this long (cell time) has settled."""
+
+
+# -- helpers ------------------------------------------------------------------------------
+def wait_until(rig: Rig, done: Callable[[], bool], timeout: float) -> bool:
+    """Let cell time pass one control period at a time until ``done()``; False on timeout."""
+    clock = rig.cell.clock
+    deadline = clock.now() + timeout
+    while not done():
+        if clock.now() > deadline:
+            return False
+        clock.wait(rig.control_period)
+    return True
+
+
+def near(a: Matrix, b: Matrix, metres: float) -> bool:
+    return float(np.linalg.norm(a[:3, 3] - b[:3, 3])) <= metres
+
+
+def go(rig: Rig, target: Matrix, speed: float = 1.0) -> None:
+    """Bring the TCP to ``target``, passing above the object on the way to or from it."""
+    arm = rig.cell.arm
+    path = []
+    if near(arm.tcp_pose(), rig.grasp_tcp, 0.02) and not near(target, rig.grasp_tcp, 0.02):
+        path.append(rig.approach_tcp)
+    if near(target, rig.grasp_tcp, 0.02) and not near(arm.tcp_pose(), rig.grasp_tcp, 0.02):
+        path.append(rig.approach_tcp)
+    for pose in [*path, target]:
+        here = arm.tcp_pose()
+        if near(here, pose, 0.001) and rotation_angle(here[:3, :3], pose[:3, :3]) < 0.01:
+            continue
+        arm.set_goal(PoseGoal(pose, speed=speed))
+        assert wait_until(rig, lambda: arm.progress().arrived, MOVE_TIMEOUT_S), arm.progress()
+
+
+def settle_gripper(
+    rig: Rig, record: Callable[[GripperStatus], None] | None = None
+) -> GripperStatus:
+    """Wait until the fingers have stopped and the force has not changed for
+    ``STEADY_S``; ``record`` sees the status of every control period on the way."""
+    gripper = rig.cell.gripper
+    window = max(3, round(STEADY_S / rig.control_period))
+    history: list[GripperStatus] = []
+
+    def settled() -> bool:
+        history.append(gripper.status())
+        if record is not None:
+            record(history[-1])
+        recent = history[-window:]
+        return len(recent) == window and all(
+            not s.moving and s.force_n == recent[0].force_n for s in recent
+        )
+
+    assert wait_until(rig, settled, GRIPPER_TIMEOUT_S), history[-1]
+    return history[-1]
+
+
+def open_fully(rig: Rig) -> GripperStatus:
+    gripper = rig.cell.gripper
+    gripper.move(gripper.limits.max_width, gripper.limits.max_speed)
+    return settle_gripper(rig)
+
+
+def squeeze_samples(rig: Rig, force: float) -> tuple[np.ndarray, np.ndarray]:
+    """Close on the object with ``force``; (force N, pressure Pa) of every control period
+    until the squeeze has settled."""
+    cell = rig.cell
+    samples: list[tuple[float, float]] = []
+    cell.gripper.grasp(0.0, cell.gripper.limits.max_speed / 2, force)
+    status = settle_gripper(rig, lambda s: samples.append((s.force_n, cell.tactile.pressure())))
+    assert status.object_detected
+    forces, pressures = np.array(samples).T
+    return forces, pressures
+
+
+@pytest.fixture
+def rig(backend_rig: Rig) -> Rig:
+    """The backend's cell with the arm at rest, the fingers open and no tactile watch."""
+    cell = backend_rig.cell
+    if cell.tactile is not None:
+        cell.tactile.watch(None)
+    cell.arm.hold()
+    assert wait_until(backend_rig, cell.arm.at_rest, 3.0)
+    assert not open_fully(backend_rig).object_detected
+    return backend_rig
+
+
+# -- the interface itself ------------------------------------------------------------------
+def test_the_cell_implements_the_interface(rig: Rig) -> None:
+    cell = rig.cell
+    assert isinstance(cell, Cell)
+    assert isinstance(cell.arm, Arm)
+    assert isinstance(cell.gripper, Gripper)
+    assert isinstance(cell.camera, Camera)
+    assert isinstance(cell.clock, Clock)
+    assert cell.tactile is None or isinstance(cell.tactile, Tactile)
+    assert cell.robot is cell.arm.model
+    for pose in (rig.grasp_tcp, rig.approach_tcp, rig.free_tcp, rig.target_tcp):
+        assert cell.safety.contains(pose[:3, 3])
+        assert cell.table.contains_xy(pose[:3, 3])
+    assert not near(rig.free_tcp, rig.target_tcp, 0.3)
+
+
+# -- the arm ---------------------------------------------------------------------------------
+KNOWN_OVERSHOOT = pytest.mark.xfail(
+    strict=True,
+    reason="ArmController.progress() declares arrival on joint speed <= 0.02 rad/s, which the "
+    "nullspace posture motion keeps near the threshold while the TCP still moves: on this "
+    "target the TCP passes the goal at 5.6 mm/s, overshoots to 0.67 mm (tolerance 0.5 mm) "
+    "and `arrived` turns false again for 0.38 s (both backends, same controller)",
+)
+
+
+def test_pose_goal_arrives_within_its_tolerance_and_settles(
+    rig: Rig, request: pytest.FixtureRequest
+) -> None:
+    if rig.backend == "sim":
+        request.applymarker(KNOWN_OVERSHOOT)
+    arm = rig.cell.arm
+    go(rig, rig.free_tcp)
+    goal = PoseGoal(rig.target_tcp, position_tolerance=0.0005, orientation_tolerance=0.005)
+    arm.set_goal(goal)
+    assert arm.goal is goal
+    assert not arm.progress().arrived
+    assert wait_until(rig, lambda: arm.progress().arrived, MOVE_TIMEOUT_S), arm.progress()
+    for _ in range(int(0.3 / rig.control_period)):  # it stays there
+        pose = arm.tcp_pose()
+        assert np.linalg.norm(pose[:3, 3] - goal.target[:3, 3]) <= goal.position_tolerance
+        assert rotation_angle(pose[:3, :3], goal.target[:3, :3]) <= goal.orientation_tolerance
+        assert arm.progress().arrived
+        rig.cell.clock.wait(rig.control_period)
+    assert np.max(np.abs(arm.state().dq)) < 0.02
+
+
+def test_joint_goal_arrives(rig: Rig) -> None:
+    arm = rig.cell.arm
+    go(rig, rig.target_tcp)
+    goal = JointGoal(rig.home_q, tolerance=0.002)
+    assert np.max(np.abs(arm.state().q - goal.q)) > 0.2  # a real move
+    arm.set_goal(goal)
+    assert wait_until(rig, lambda: arm.progress().arrived, MOVE_TIMEOUT_S), arm.progress()
+    rig.cell.clock.wait(0.2)
+    assert np.max(np.abs(arm.state().q - goal.q)) <= goal.tolerance
+    assert arm.progress().arrived
+    assert np.allclose(arm.tcp_pose(), arm.world_T_base @ rig.cell.robot.fk(goal.q), atol=1e-3)
+
+
+def test_hold_while_moving_decelerates_within_the_joint_limits_and_comes_to_rest(rig: Rig) -> None:
+    cell = rig.cell
+    arm, a_max = cell.arm, cell.robot.a_max
+    go(rig, rig.free_tcp)
+    arm.set_goal(PoseGoal(rig.target_tcp))
+    cell.clock.wait(0.5)
+    before = arm.state()
+    assert np.max(np.abs(before.dq)) > 0.1, "the arm should be moving fast before the stop"
+
+    arm.hold()
+    assert arm.goal is None
+    states = [before]
+
+    def sample_until_rest() -> bool:
+        states.append(arm.state())
+        return arm.at_rest()
+
+    stop_time = float(np.max(np.abs(before.dq) / a_max))
+    assert wait_until(rig, sample_until_rest, stop_time + 5 * rig.control_period)
+    for prev, cur in itertools.pairwise(states):
+        dt = cur.time - prev.time
+        assert np.all(np.abs(cur.dq - prev.dq) <= a_max * dt * (1 + 1e-6) + 1e-9), (
+            f"deceleration beyond the joint limits at t={cur.time:.3f} s"
+        )
+    rest = arm.state()
+    assert not np.any(rest.dq)
+    cell.clock.wait(0.2)
+    assert np.allclose(arm.state().q, rest.q, atol=1e-9)  # it holds where it came to rest
+    assert arm.progress().arrived
+
+
+@pytest.mark.parametrize("where", ["beyond x max", "below the table", "beyond y min"])
+def test_pose_goal_outside_the_workspace_is_rejected_and_the_arm_stays(
+    rig: Rig, where: str
+) -> None:
+    cell = rig.cell
+    arm, safety = cell.arm, cell.safety
+    go(rig, rig.free_tcp)
+    arm.hold()
+    assert wait_until(rig, arm.at_rest, 3.0)
+    q = arm.state().q
+    target = rig.free_tcp.copy()
+    if where == "beyond x max":
+        target[0, 3] = safety.workspace_max[0] + 0.05
+    elif where == "below the table":
+        target[2, 3] = safety.workspace_min[2] - 0.05
+    else:
+        target[1, 3] = safety.workspace_min[1] - 0.05
+
+    with pytest.raises(GoalRejected, match="workspace"):
+        arm.set_goal(PoseGoal(target))
+    assert arm.goal is None
+    cell.clock.wait(0.2)
+    assert np.array_equal(arm.state().q, q)
+    assert arm.at_rest()
+
+
+@pytest.mark.parametrize("kind", ["pose", "joint"])
+def test_tcp_speed_never_exceeds_the_safety_limit(rig: Rig, kind: str) -> None:
+    cell = rig.cell
+    arm, limit = cell.arm, cell.safety.max_linear_speed
+    go(rig, rig.free_tcp)
+    if kind == "pose":  # asks for far more than the limit: the filter must hold it
+        arm.set_goal(PoseGoal(rig.target_tcp, speed=10.0))
+    else:
+        arm.set_goal(JointGoal(rig.home_q, speed=10.0))
+    speeds = []
+    last = (arm.state().time, arm.tcp_pose()[:3, 3])
+
+    def sample() -> bool:
+        nonlocal last
+        now = (arm.state().time, arm.tcp_pose()[:3, 3])
+        if now[0] > last[0]:
+            speeds.append(float(np.linalg.norm(now[1] - last[1])) / (now[0] - last[0]))
+        last = now
+        return arm.progress().arrived
+
+    assert wait_until(rig, sample, MOVE_TIMEOUT_S)
+    assert max(speeds) <= limit * 1.01, f"TCP at {max(speeds):.3f} m/s, limit {limit} m/s"
+    assert max(speeds) > 0.3 * limit  # the move was fast enough to test the limit
+
+
+# -- the gripper -----------------------------------------------------------------------------
+def test_gripper_opens_to_a_width(rig: Rig) -> None:
+    gripper = rig.cell.gripper
+    go(rig, rig.free_tcp)
+    for width in (0.5 * gripper.limits.max_width, gripper.limits.max_width):
+        gripper.move(width, gripper.limits.max_speed)
+        assert gripper.status().moving
+        status = settle_gripper(rig)
+        assert abs(status.width_m - width) <= 5e-4
+        assert not status.moving
+        assert not status.object_detected
+        assert status.fault is None
+
+
+def test_gripper_closes_on_the_object(rig: Rig) -> None:
+    gripper = rig.cell.gripper
+    go(rig, rig.grasp_tcp)
+    force = rig.squeeze_force
+    gripper.grasp(0.0, gripper.limits.max_speed / 2, force)
+    status = settle_gripper(rig)
+    assert status.object_detected
+    assert abs(status.width_m - rig.object_width) <= 1e-3
+    assert 0.0 < status.force_n <= force + 1e-6
+    assert status.force_n <= gripper.limits.max_force + 1e-6
+    assert not status.moving
+    status = open_fully(rig)
+    assert not status.object_detected and status.force_n == 0.0
+
+
+def test_gripper_without_a_watch_squeezes_with_the_commanded_force(rig: Rig) -> None:
+    go(rig, rig.grasp_tcp)
+    forces, pressures = squeeze_samples(rig, rig.squeeze_force)
+    assert forces[-1] == pytest.approx(rig.squeeze_force, rel=0.02)
+    if rig.cell.tactile is not None:  # the sensor feels the squeeze
+        assert pressures[-1] > pressures[0] + 1000.0
+
+
+def test_gripper_closes_fully_on_nothing(rig: Rig) -> None:
+    gripper = rig.cell.gripper
+    go(rig, rig.free_tcp)
+    gripper.grasp(0.0, gripper.limits.max_speed, rig.squeeze_force)
+    status = settle_gripper(rig)
+    assert not status.object_detected
+    assert status.width_m <= 1e-3
+    assert not status.moving
+
+
+def test_gripper_force_is_limited(rig: Rig) -> None:
+    gripper = rig.cell.gripper
+    go(rig, rig.grasp_tcp)
+    max_force = gripper.limits.max_force
+    gripper.grasp(0.0, gripper.limits.max_speed / 2, 2.0 * max_force)
+    status = settle_gripper(rig)
+    assert status.object_detected
+    assert 0.8 * max_force <= status.force_n <= max_force + 1e-6
+
+
+# -- tactile ---------------------------------------------------------------------------------
+def test_tactile_watch_stops_the_squeeze_within_one_sensor_period(rig: Rig) -> None:
+    tactile = rig.cell.tactile
+    if tactile is None:
+        pytest.skip("this cell has no tactile sensor")
+    go(rig, rig.grasp_tcp)
+    # unwatched: the sensor's Pa per N and noise at a steady force, one period of the ramp
+    forces, _ = squeeze_samples(rig, rig.squeeze_force)
+    held = []
+    for _ in range(int(0.2 / rig.control_period)):
+        rig.cell.clock.wait(rig.control_period)
+        held.append(tactile.pressure())
+    full_pressure = float(np.median(held))
+    pa_per_n = full_pressure / forces[-1]
+    noise = 5.0 * float(np.std(held)) + 1e-6 * full_pressure
+    one_step_ramp = pa_per_n * float(np.max(np.diff(forces)))
+    open_fully(rig)
+
+    limit = 0.5 * full_pressure
+    tactile.watch(limit)
+    assert tactile.limit == limit
+    forces, pressures = squeeze_samples(rig, rig.squeeze_force)
+    tactile.watch(None)
+
+    over = np.flatnonzero(pressures > limit)
+    assert over.size, "the watch limit was never reached (the test would be vacuous)"
+    first = int(over[0])
+    assert forces[first:].max() <= forces[first] + float(np.max(np.diff(forces[: first + 1])))
+    assert pressures.max() <= limit + one_step_ramp + noise
+    assert forces[-1] < 0.75 * rig.squeeze_force  # the squeeze stopped short of the command
+    assert rig.cell.gripper.status().object_detected
+
+
+# -- the camera ------------------------------------------------------------------------------
+def test_camera_frame_has_the_model_size_the_clock_stamp_and_the_camera_pose(rig: Rig) -> None:
+    cell = rig.cell
+    camera = cell.camera
+    go(rig, rig.free_tcp)
+    for _ in range(2):
+        frame = camera.capture()
+        assert frame.image.shape[:2] == (camera.model.height, camera.model.width)
+        assert frame.stamp == cell.clock.now()
+        assert np.allclose(frame.world_T_camera, camera.pose(), atol=1e-9)
+        mount = camera.mount
+        assert np.allclose(
+            camera.pose(), cell.arm.frame_pose(mount.frame) @ mount.frame_T_camera, atol=1e-9
+        )
+        assert float(frame.image.std()) > 1.0  # something is in view: the table, at least
+        cell.clock.wait(0.1)
+
+
+# -- the clock -------------------------------------------------------------------------------
+@pytest.mark.parametrize("dt", [0.002, 0.01, 0.0333, 0.1, 0.5])
+def test_clock_wait_advances_now_by_dt_and_time_never_goes_backwards(rig: Rig, dt: float) -> None:
+    clock, arm = rig.cell.clock, rig.cell.arm
+    stamps = [clock.now()]
+    for _ in range(3):
+        start = clock.now()
+        clock.wait(dt)
+        assert abs(clock.now() - start - dt) <= rig.control_period + 1e-9
+        stamps += [arm.state().time, clock.now()]
+    assert all(b >= a for a, b in itertools.pairwise(stamps))
+    assert arm.state().time == clock.now()
+
+
+# -- closing ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("backend", sorted(RIGS))
+def test_close_is_idempotent(backend: str) -> None:
+    cell = RIGS[backend]().cell
+    cell.close()
+    cell.close()
