@@ -137,6 +137,8 @@ def test_the_cell_implements_the_interface(rig: Rig) -> None:
         assert cell.safety.contains(pose[:3, 3])
         assert cell.table.contains_xy(pose[:3, 3])
     assert not near(rig.free_tcp, rig.target_tcp, 0.3)
+    assert 0.0 < rig.squeeze_force <= 0.5 * cell.gripper.limits.max_force
+    assert 0.0 < rig.object_width < cell.gripper.limits.max_width
 
 
 # -- the arm ---------------------------------------------------------------------------------
@@ -240,15 +242,11 @@ def test_pose_goal_outside_the_workspace_is_rejected_and_the_arm_stays(
     assert arm.at_rest()
 
 
-@pytest.mark.parametrize("kind", ["pose", "joint"])
-def test_tcp_speed_never_exceeds_the_safety_limit(rig: Rig, kind: str) -> None:
-    cell = rig.cell
-    arm, limit = cell.arm, cell.safety.max_linear_speed
+def tcp_speeds_of_move(rig: Rig, goal: PoseGoal | JointGoal) -> np.ndarray:
+    """Follow ``goal`` to arrival from the free pose; the TCP speed of every control period."""
+    arm = rig.cell.arm
     go(rig, rig.free_tcp)
-    if kind == "pose":  # asks for far more than the limit: the filter must hold it
-        arm.set_goal(PoseGoal(rig.target_tcp, speed=10.0))
-    else:
-        arm.set_goal(JointGoal(rig.home_q, speed=10.0))
+    arm.set_goal(goal)
     speeds = []
     last = (arm.state().time, arm.tcp_pose()[:3, 3])
 
@@ -260,9 +258,44 @@ def test_tcp_speed_never_exceeds_the_safety_limit(rig: Rig, kind: str) -> None:
         last = now
         return arm.progress().arrived
 
-    assert wait_until(rig, sample, MOVE_TIMEOUT_S)
-    assert max(speeds) <= limit * 1.01, f"TCP at {max(speeds):.3f} m/s, limit {limit} m/s"
-    assert max(speeds) > 0.3 * limit  # the move was fast enough to test the limit
+    assert wait_until(rig, sample, MOVE_TIMEOUT_S), arm.progress()
+    return np.array(speeds)
+
+
+@pytest.mark.parametrize("kind", ["pose", "joint"])
+def test_tcp_speed_never_exceeds_the_safety_limit(rig: Rig, kind: str) -> None:
+    limit = rig.cell.safety.max_linear_speed
+    # a goal asking for far more than the limit: the safety filter must hold it
+    fast = (
+        PoseGoal(rig.target_tcp, speed=10.0)
+        if kind == "pose"
+        else JointGoal(rig.home_q, speed=10.0)
+    )
+    speeds = tcp_speeds_of_move(rig, fast)
+    assert speeds.max() <= limit * 1.01, f"TCP at {speeds.max():.3f} m/s, limit {limit} m/s"
+    assert speeds.max() > 0.3 * limit  # the move was fast enough to test the limit
+
+
+IGNORED_JOINT_SPEED = pytest.mark.xfail(
+    strict=True,
+    reason="ArmController.set_goal ignores JointGoal.speed (only PoseGoal.speed scales the "
+    "PID), so a Move to a configuration at speed 0.25 runs at full speed",
+)
+
+
+@pytest.mark.parametrize("kind", ["pose", pytest.param("joint", marks=IGNORED_JOINT_SPEED)])
+def test_goal_speed_is_a_fraction_of_the_maximum_tcp_speed(rig: Rig, kind: str) -> None:
+    """The task language's Move ``speed``: a fraction of the maximum TCP speed."""
+    fraction, limit = 0.25, rig.cell.safety.max_linear_speed
+    slow = (
+        PoseGoal(rig.target_tcp, speed=fraction)
+        if kind == "pose"
+        else JointGoal(rig.home_q, speed=fraction)
+    )
+    speeds = tcp_speeds_of_move(rig, slow)
+    assert speeds.max() <= fraction * limit * 1.01, (
+        f"TCP at {speeds.max():.3f} m/s at speed {fraction}, limit {limit} m/s"
+    )
 
 
 # -- the gripper -----------------------------------------------------------------------------
