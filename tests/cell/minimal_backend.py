@@ -36,7 +36,7 @@ from pbd.control.robot import RobotModel
 from pbd.control.safety import SafetyLimits
 from pbd.geometry import Matrix
 from pbd.perception.camera import CameraModel
-from pbd.perception.sim_camera import SimCamera, SimObject, SimScene, SimTable
+from pbd.perception.sim_camera import SimCamera, SimObject, SimScene, SimTable, TagFace
 
 CONTACT_MARGIN = 0.002
 """How far outside the box the TCP may be and still have the box between the fingers, m."""
@@ -44,10 +44,12 @@ CONTACT_MARGIN = 0.002
 
 @dataclass
 class Box:
-    """The one object of the cell: a box of ``size`` with its bottom-face centre at ``pose``."""
+    """The one object of the cell: a box of ``size`` with its bottom-face centre at ``pose``,
+    and the tags printed on it (what the camera can recognise it by)."""
 
     size: tuple[float, float, float]
     pose: Matrix
+    tags: tuple[TagFace, ...] = ()
 
     def between_fingers(self, world_T_tcp: Matrix) -> bool:
         local = geometry.invert(self.pose) @ np.append(world_T_tcp[:3, 3], 1.0)
@@ -218,7 +220,7 @@ class MinimalCamera:
 
     def capture(self) -> Frame:
         world_T_camera = self.pose()
-        scene = SimScene(self._table, [SimObject(self._box.size, self._box.pose)])
+        scene = SimScene(self._table, [SimObject(self._box.size, self._box.pose, self._box.tags)])
         return Frame(self._renderer.render(scene, world_T_camera), self._now(), world_T_camera)
 
 
