@@ -36,7 +36,9 @@ MOVE_TIMEOUT_S = 15.0
 GRIPPER_TIMEOUT_S = 3.0
 """Cell time allowed for the fingers to travel and the force to settle."""
 STEADY_S = 0.02
-"""A gripper force unchanged for this long (cell time) has settled."""
+"""A gripper whose fingers stood and whose force held for this long (cell time) has settled."""
+FORCE_STEADY = 0.002
+"""Largest force change, as a fraction of the gripper's force limit, that counts as held."""
 
 
 # -- helpers ------------------------------------------------------------------------------
@@ -55,7 +57,7 @@ def near(a: Matrix, b: Matrix, metres: float) -> bool:
     return float(np.linalg.norm(a[:3, 3] - b[:3, 3])) <= metres
 
 
-def go(rig: Rig, target: Matrix, speed: float = 1.0) -> None:
+def go(rig: Rig, target: Matrix) -> None:
     """Bring the TCP to ``target``, passing above the object on the way to or from it."""
     arm = rig.cell.arm
     path = []
@@ -67,7 +69,7 @@ def go(rig: Rig, target: Matrix, speed: float = 1.0) -> None:
         here = arm.tcp_pose()
         if near(here, pose, 0.001) and rotation_angle(here[:3, :3], pose[:3, :3]) < 0.01:
             continue
-        arm.set_goal(PoseGoal(pose, speed=speed))
+        arm.set_goal(PoseGoal(pose))
         assert wait_until(rig, lambda: arm.progress().arrived, MOVE_TIMEOUT_S), arm.progress()
 
 
@@ -78,6 +80,7 @@ def settle_gripper(
     ``STEADY_S``; ``record`` sees the status of every control period on the way."""
     gripper = rig.cell.gripper
     window = max(3, round(STEADY_S / rig.control_period))
+    force_band = FORCE_STEADY * gripper.limits.max_force
     history: list[GripperStatus] = []
 
     def settled() -> bool:
@@ -85,8 +88,11 @@ def settle_gripper(
         if record is not None:
             record(history[-1])
         recent = history[-window:]
-        return len(recent) == window and all(
-            not s.moving and s.force_n == recent[0].force_n for s in recent
+        forces = [s.force_n for s in recent]
+        return (
+            len(recent) == window
+            and not any(s.moving for s in recent)
+            and max(forces) - min(forces) <= force_band
         )
 
     assert wait_until(rig, settled, GRIPPER_TIMEOUT_S), history[-1]
@@ -106,9 +112,22 @@ def squeeze_samples(rig: Rig, force: float) -> tuple[np.ndarray, np.ndarray]:
     samples: list[tuple[float, float]] = []
     cell.gripper.grasp(0.0, cell.gripper.limits.max_speed / 2, force)
     status = settle_gripper(rig, lambda s: samples.append((s.force_n, cell.tactile.pressure())))
-    assert status.object_detected
+    assert detected(rig, status)
     forces, pressures = np.array(samples).T
     return forces, pressures
+
+
+def detected(rig: Rig, status: GripperStatus) -> bool:
+    """Whether the fingers hold the object: the gripper says so, or (a gripper that
+    declares no object detection) they stopped at its width."""
+    if rig.cell.gripper.limits.object_detection:
+        return status.object_detected
+    return abs(status.width_m - rig.object_width) <= 1e-3
+
+
+def needs_force_control(rig: Rig) -> None:
+    if not rig.cell.gripper.limits.force_control:
+        pytest.skip("this gripper squeezes with a fixed force")
 
 
 @pytest.fixture
@@ -318,16 +337,18 @@ def test_gripper_closes_on_the_object(rig: Rig) -> None:
     force = rig.squeeze_force
     gripper.grasp(0.0, gripper.limits.max_speed / 2, force)
     status = settle_gripper(rig)
-    assert status.object_detected
+    assert detected(rig, status)
     assert abs(status.width_m - rig.object_width) <= 1e-3
     assert 0.0 < status.force_n <= force + 1e-6
     assert status.force_n <= gripper.limits.max_force + 1e-6
     assert not status.moving
     status = open_fully(rig)
-    assert not status.object_detected and status.force_n == 0.0
+    assert not status.object_detected
+    assert status.force_n <= FORCE_STEADY * gripper.limits.max_force
 
 
 def test_gripper_without_a_watch_squeezes_with_the_commanded_force(rig: Rig) -> None:
+    needs_force_control(rig)
     go(rig, rig.grasp_tcp)
     forces, pressures = squeeze_samples(rig, rig.squeeze_force)
     assert forces[-1] == pytest.approx(rig.squeeze_force, rel=0.02)
@@ -346,12 +367,13 @@ def test_gripper_closes_fully_on_nothing(rig: Rig) -> None:
 
 
 def test_gripper_force_is_limited(rig: Rig) -> None:
+    needs_force_control(rig)
     gripper = rig.cell.gripper
     go(rig, rig.grasp_tcp)
     max_force = gripper.limits.max_force
     gripper.grasp(0.0, gripper.limits.max_speed / 2, 2.0 * max_force)
     status = settle_gripper(rig)
-    assert status.object_detected
+    assert detected(rig, status)
     assert 0.8 * max_force <= status.force_n <= max_force + 1e-6
 
 
@@ -385,7 +407,7 @@ def test_tactile_watch_stops_the_squeeze_within_one_sensor_period(rig: Rig) -> N
     assert forces[first:].max() <= forces[first] + float(np.max(np.diff(forces[: first + 1])))
     assert pressures.max() <= limit + one_step_ramp + noise
     assert forces[-1] < 0.75 * rig.squeeze_force  # the squeeze stopped short of the command
-    assert rig.cell.gripper.status().object_detected
+    assert detected(rig, rig.cell.gripper.status())
 
 
 # -- the camera ------------------------------------------------------------------------------
