@@ -11,6 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+from pbd.bt.clearance_guard import ClearanceGuard
 from pbd.cell.interfaces import Cell
 from pbd.cell.perception import CellPerception
 from pbd.dsl.objects import ObjectType
@@ -94,6 +95,8 @@ class RunContext:
         """Operator confirmations received and not yet consumed."""
         self.paused_total = 0.0
         """Seconds spent paused; step timeouts do not count them."""
+        self.clearance: ClearanceGuard | None = None
+        """The clearance rule every goal is checked against (None: not checked)."""
         self.configurations: dict[str, Matrix] = {}
         """The cell's named joint configurations (Move looks in its task's own first)."""
 

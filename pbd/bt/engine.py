@@ -19,6 +19,7 @@ import py_trees
 from py_trees.common import Status
 
 from pbd.bt.cell_checks import cell_checks
+from pbd.bt.clearance_guard import ClearanceGuard
 from pbd.bt.compiler import Compiler
 from pbd.bt.context import Event, RunContext
 from pbd.bt.joint_checks import require_fitting_joints
@@ -103,6 +104,7 @@ class Engine:
         self.memory = SceneMemory(on_event=self._scene_event)
         self.ctx = RunContext(self.cell, self.eyes, objects, self.memory, self._emit)
         self.ctx.configurations = cell_configurations(cell_file, self.cell.robot)
+        self.ctx.clearance = ClearanceGuard.from_cell(cell_file, objects)
         if self.cell.truth is not None:
             self.subscribe(TruthReport(self.cell.truth, self.ctx.placements))
         self.compiler = Compiler(self.ctx)

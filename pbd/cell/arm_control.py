@@ -32,6 +32,11 @@ from pbd.geometry import Matrix, rotation_angle
 
 SETTLED_SPEED = 0.02
 """Largest joint speed (rad/s) at which the arm counts as arrived."""
+SETTLED_TCP_SPEED = 0.002
+"""Largest TCP speed (m/s) at which a pose goal counts as arrived: the nullspace posture
+motion can keep the joints near ``SETTLED_SPEED`` while the TCP still drifts."""
+SETTLED_TCP_ROTATION = 0.01
+"""Largest TCP angular speed (rad/s) at which a pose goal counts as arrived."""
 
 StateFn = Callable[[], tuple[np.ndarray, np.ndarray]]
 """Returns the measured (q, dq) now."""
@@ -84,6 +89,7 @@ class ArmController:
             pid.max_angular_speed = self._max_angular * goal.speed
         elif isinstance(goal, JointGoal):
             self.joint_controller.reset(dq)
+            self.joint_controller.v_max = self.model.v_max * min(goal.speed, 1.0)
 
     def track(self, target: Matrix, speed: float = 1.0) -> None:
         """Follow a streamed TCP target: the PID keeps its state between updates."""
@@ -112,6 +118,12 @@ class ArmController:
             pos = float(np.linalg.norm(goal.target[:3, 3] - pose[:3, 3]))
             rot = rotation_angle(pose[:3, :3], goal.target[:3, :3])
             ok = pos <= goal.position_tolerance and rot <= goal.orientation_tolerance
+            if ok and settled:
+                twist = self._tcp_twist(q, dq)
+                settled = (
+                    float(np.linalg.norm(twist[:3])) <= SETTLED_TCP_SPEED
+                    and float(np.linalg.norm(twist[3:])) <= SETTLED_TCP_ROTATION
+                )
             return Progress(ok and settled, pos, rot)
         if isinstance(goal, JointGoal):
             err = float(np.max(np.abs(goal.q - q)))
@@ -128,7 +140,8 @@ class ArmController:
             qdot = self.joint_controller.step(q, goal.q, dt)
             pose, jac = self.model.kinematics(q)
             twist = self._to_world(jac @ qdot)
-            scale = self.filter.scale(twist, (self.world_T_base @ pose)[:3, 3], dt)
+            position = (self.world_T_base @ pose)[:3, 3]
+            scale = self.filter.scale(twist, position, dt, min(goal.speed, 1.0))
             if scale < 1.0:
                 qdot = qdot * scale
                 self.joint_controller.reset(qdot)

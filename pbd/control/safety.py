@@ -105,21 +105,23 @@ class SafetyFilter:
             out[i] = min(max(out[i], -v_lo[i]), v_hi[i])
         return np.array(out)
 
-    def scale(self, twist: Vector, position: Vector, dt: float) -> float:
+    def scale(self, twist: Vector, position: Vector, dt: float, fraction: float = 1.0) -> float:
         """Factor in [0, 1] that brings a twist within the speed and box limits.
 
         For motions computed in joint space (a joint move): scaling every joint
-        velocity by it keeps the path and respects the TCP limits.
+        velocity by it keeps the path and respects the TCP limits, of which a
+        slow move asks only ``fraction``.
         """
         lim = self.limits
         vx, vy, vz, wx, wy, wz = (float(v) for v in twist)
         lin = math.sqrt(vx * vx + vy * vy + vz * vz)
         ang = math.sqrt(wx * wx + wy * wy + wz * wz)
         s = 1.0
-        if lin > lim.max_linear_speed:
-            s = lim.max_linear_speed / lin
-        if ang > lim.max_angular_speed:
-            s = min(s, lim.max_angular_speed / ang)
+        max_lin, max_ang = lim.max_linear_speed * fraction, lim.max_angular_speed * fraction
+        if lin > max_lin:
+            s = max_lin / lin
+        if ang > max_ang:
+            s = min(s, max_ang / ang)
         v_lo, v_hi = self.wall_bounds(position, dt)
         for v, lo, hi in zip((vx, vy, vz), v_lo, v_hi, strict=True):
             bound = hi if v > 0 else lo

@@ -7,13 +7,15 @@ a message that says what the cell saw, and the arm never crosses the table plane
 
 from __future__ import annotations
 
+import json
+import re
 from pathlib import Path
 
 import numpy as np
 
 from pbd.cell.sim.world import FLOOR_Z
 
-from .helpers import PANDA_CELL, STACKING, edit, start
+from .helpers import PANDA_CELL, STACKING, TENDING, edit, instance, start
 
 
 def _variant(examples: Path, name: str, change) -> Path:
@@ -85,7 +87,8 @@ def test_a_move_below_the_table_is_refused_before_the_arm_moves(examples: Path) 
         engine.close()
     assert not report.success
     assert report.failure.startswith("step /steps/1 (rise to the survey pose)")
-    assert "outside the cell's workspace box" in report.failure
+    # the clearance rule sees the fingers in the table before the workspace box does
+    assert "mm inside the table; the arm did not move there" in report.failure
     assert min(lowest) > 0.0
 
 
@@ -103,3 +106,58 @@ def test_run_goals_keep_the_tcp_speed_limit(examples: Path) -> None:
     speeds = np.linalg.norm(np.diff(positions, axis=0), axis=1) / cell.clock.period
     assert speeds.max() > 0.1  # it did move fast somewhere (the test is not vacuous)
     assert speeds.max() <= cell.safety.max_linear_speed * 1.01
+
+
+def _tending_unloading_at(examples: Path, name: str, x: float, y: float, z: float) -> Path:
+    """Machine tending with its output slot moved (validate --cell refuses it; run anyway)."""
+    path = examples / f"{name}.json"
+    path.write_text((examples / TENDING).read_text())
+    return edit(path, lambda t: t["poses"]["output_slot"].update(position={"x": x, "y": y, "z": z}))
+
+
+def _run_watching_contact(task: Path, cell: Path) -> tuple[object, np.ndarray]:
+    """Run to the end; where the held tray's bottom centre was, every control step."""
+    engine, _ = start(task, cell, auto_confirm=True)
+    bottoms: list[np.ndarray] = []
+
+    def watch(c) -> None:
+        held = c.world.held()
+        if held is not None:
+            bottoms.append(held.pose[:3, 3].copy())
+
+    engine.cell.on_step = watch
+    try:
+        report = engine.run()
+    finally:
+        engine.close()
+    return report, np.array(bottoms)
+
+
+def test_a_place_below_the_table_fails_at_run_time_without_contact(examples: Path) -> None:
+    task = _tending_unloading_at(examples, "sunk", 0.34, 0.02, -0.05)
+    report, bottoms = _run_watching_contact(task, examples / PANDA_CELL)
+    assert not report.success
+    assert report.failure.startswith("step /steps/8 ")
+    assert "outside the cell's workspace box" in report.failure or "inside the table" in (
+        report.failure
+    )
+    assert bottoms[:, 2].min() >= -1e-3  # the tray never went into the table
+
+
+def test_a_place_inside_the_plates_footprint_fails_at_run_time_without_contact(
+    examples: Path,
+) -> None:
+    cell = json.loads((examples / PANDA_CELL).read_text())
+    plate = instance(cell, "stack_plate", 20)["pose"]["position"]
+    task = _tending_unloading_at(examples, "on_plate", plate["x"] + 0.03, plate["y"], 0.0)
+    report, bottoms = _run_watching_contact(task, examples / PANDA_CELL)
+    assert not report.success
+    assert report.failure.startswith("step /steps/8 ")
+    # 10 mm deep at the plate's perceived pose (the scene memory's, not the cell file's)
+    assert re.search(r"would be 1\d\.\d mm inside stack_plate#20", report.failure)
+    assert "the arm did not move there" in report.failure
+    over_plate = (np.abs(bottoms[:, 0] - plate["x"]) < 0.11) & (
+        np.abs(bottoms[:, 1] - plate["y"]) < 0.05
+    )
+    plate_top = 0.01
+    assert np.all(bottoms[over_plate, 2] >= plate_top - 1e-3)  # never pushed into the plate

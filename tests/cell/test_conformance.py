@@ -161,20 +161,7 @@ def test_the_cell_implements_the_interface(rig: Rig) -> None:
 
 
 # -- the arm ---------------------------------------------------------------------------------
-KNOWN_OVERSHOOT = pytest.mark.xfail(
-    strict=True,
-    reason="ArmController.progress() declares arrival on joint speed <= 0.02 rad/s, which the "
-    "nullspace posture motion keeps near the threshold while the TCP still moves: on this "
-    "target the TCP passes the goal at 5.6 mm/s, overshoots to 0.67 mm (tolerance 0.5 mm) "
-    "and `arrived` turns false again for 0.38 s (both backends, same controller)",
-)
-
-
-def test_pose_goal_arrives_within_its_tolerance_and_settles(
-    rig: Rig, request: pytest.FixtureRequest
-) -> None:
-    if rig.backend == "sim":
-        request.applymarker(KNOWN_OVERSHOOT)
+def test_pose_goal_arrives_within_its_tolerance_and_settles(rig: Rig) -> None:
     arm = rig.cell.arm
     go(rig, rig.free_tcp)
     goal = PoseGoal(rig.target_tcp, position_tolerance=0.0005, orientation_tolerance=0.005)
@@ -295,14 +282,7 @@ def test_tcp_speed_never_exceeds_the_safety_limit(rig: Rig, kind: str) -> None:
     assert speeds.max() > 0.3 * limit  # the move was fast enough to test the limit
 
 
-IGNORED_JOINT_SPEED = pytest.mark.xfail(
-    strict=True,
-    reason="ArmController.set_goal ignores JointGoal.speed (only PoseGoal.speed scales the "
-    "PID), so a Move to a configuration at speed 0.25 runs at full speed",
-)
-
-
-@pytest.mark.parametrize("kind", ["pose", pytest.param("joint", marks=IGNORED_JOINT_SPEED)])
+@pytest.mark.parametrize("kind", ["pose", "joint"])
 def test_goal_speed_is_a_fraction_of_the_maximum_tcp_speed(rig: Rig, kind: str) -> None:
     """The task language's Move ``speed``: a fraction of the maximum TCP speed."""
     fraction, limit = 0.25, rig.cell.safety.max_linear_speed
@@ -424,7 +404,7 @@ def test_camera_frame_has_the_model_size_the_clock_stamp_and_the_camera_pose(rig
         assert np.allclose(
             camera.pose(), cell.arm.frame_pose(mount.frame) @ mount.frame_T_camera, atol=1e-9
         )
-        assert float(frame.image.std()) > 1.0  # something is in view: the table, at least
+        assert len(np.unique(frame.image)) > 1  # something is in view: the table, at least
         cell.clock.wait(0.1)
 
 

@@ -7,6 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from pbd.bt.primitives.base import Phase, Primitive, StepFailure
+from pbd.bt.primitives.clearance import require_clearance
 from pbd.bt.primitives.frames import pose_to_world
 from pbd.cell.interfaces import JointGoal, PoseGoal
 from pbd.dsl.files import TaskFile
@@ -35,6 +36,7 @@ class MoveBehaviour(Primitive):
             return [self.motion("moving joints", lambda: goal)]
         pose = step.pose if step.pose is not None else self.task.poses[step.to]
         target = pose_to_world(self.ctx, pose)
+        require_clearance(self.ctx, "moving the TCP", target)
         tol = step.tolerance
         return [
             self.motion(

@@ -19,8 +19,10 @@ import numpy as np
 from pbd import geometry
 from pbd.bt.context import Placement
 from pbd.bt.primitives.base import Phase, Primitive, StepFailure
+from pbd.bt.primitives.clearance import require_clearance
 from pbd.bt.primitives.frames import pose_to_world
 from pbd.bt.primitives.look_at import camera_pose_looking_at
+from pbd.cell.clearance import TABLE
 from pbd.cell.interfaces import PoseGoal
 from pbd.dsl.files import TaskFile
 from pbd.dsl.steps import Place
@@ -76,6 +78,9 @@ class PlaceBehaviour(Primitive):
             for p in (params.pre_place, params.place, params.post_place)
         )
         intended = world_T_target @ params.place.matrix()
+        support = target_instance or TABLE
+        require_clearance(ctx, "moving to pre-place", pre, support=support)
+        require_clearance(ctx, "placing", at, start=pre, support=support)
         grasp = ctx.objects[type_name].grasp
         release_width = params.release_width or grasp.gripper.opening_width
         gripper = ctx.cell.gripper
