@@ -20,15 +20,18 @@ import json
 import logging
 import math
 import socket
+import ssl
 import threading
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
+from urllib.parse import parse_qs, urlsplit
 
 import numpy as np
 
 from pbd import geometry
+from pbd.auth import MAX_MESSAGE_BYTES, AuthError, MessageSigner, MessageVerifier, SessionSecret
 from pbd.geometry import Matrix
 
 log = logging.getLogger(__name__)
@@ -248,13 +251,33 @@ def parse_stream_message(data: bytes) -> TeleopSample:
 
 @dataclass
 class StreamStats:
-    """What a stream source received and why it dropped what it dropped."""
+    """What a stream source received and why it dropped what it dropped.
+
+    ``unauthenticated`` counts datagrams without a valid HMAC and WebSocket
+    connections without the token; ``replayed`` signed datagrams whose sequence
+    number was not fresh; ``out_of_order`` authentic samples whose stamp was not
+    newer than the last accepted one.
+    """
 
     received: int = 0
     malformed: int = 0
+    unauthenticated: int = 0
+    replayed: int = 0
     out_of_order: int = 0
     last_error: str = ""
     senders: set[str] = field(default_factory=set)
+
+    @property
+    def dropped(self) -> int:
+        return self.malformed + self.unauthenticated + self.replayed + self.out_of_order
+
+
+MAX_LOGGED_SOURCES = 256
+"""Sources whose first bad message is logged; a flood from spoofed addresses stays bounded."""
+
+
+def _host_of(sender: str) -> str:
+    return sender.rpartition(":")[0] or sender
 
 
 class StreamInbox:
@@ -263,31 +286,38 @@ class StreamInbox:
     The buttons of every message since the last read are merged into the
     sample returned (a press is never lost to a newer pose). Messages whose
     ``stamp`` is not newer than the last accepted one are dropped (UDP may
-    reorder; a reconnecting client may resend); malformed ones are counted
-    and logged, never raised: a bad packet must not stop the robot's safety
+    reorder; a reconnecting client may resend). With a ``verifier`` every
+    message must be a signed datagram (:mod:`pbd.auth`) first. Malformed,
+    unauthenticated and replayed messages are counted and logged once per
+    source host, never raised: a bad packet must not stop the robot's safety
     logic, which sees it as silence.
     """
 
-    def __init__(self, name: str) -> None:
+    def __init__(self, name: str, verifier: MessageVerifier | None = None) -> None:
         self.name = name
         self.stats = StreamStats()
+        self._verifier = verifier
         self._lock = threading.Lock()
         self._latest: TeleopSample | None = None
         self._buttons: set[str] = set()
         self._last_stamp = -math.inf
+        self._logged: set[str] = set()
 
     def put(self, data: bytes, sender: str) -> None:
-        try:
-            sample = parse_stream_message(data)
-        except InputError as exc:
-            with self._lock:
-                self.stats.received += 1
-                self.stats.malformed += 1
-                self.stats.last_error = str(exc)
-            log.warning("%s teleop from %s: %s", self.name, sender, exc)
-            return
         with self._lock:
             self.stats.received += 1
+            try:
+                payload = data if self._verifier is None else self._verifier.open(data)
+            except AuthError as exc:
+                self._drop(exc.kind, str(exc), sender)
+                return
+        try:
+            sample = parse_stream_message(payload)
+        except InputError as exc:
+            with self._lock:
+                self._drop("malformed", str(exc), sender)
+            return
+        with self._lock:
             if sample.stamp <= self._last_stamp:
                 self.stats.out_of_order += 1
                 return
@@ -295,6 +325,27 @@ class StreamInbox:
             self.stats.senders.add(sender)
             self._buttons |= sample.buttons
             self._latest = sample
+
+    def refuse(self, kind: str, reason: str, sender: str) -> None:
+        """Count and log (once per source) something refused before any message (a connection)."""
+        with self._lock:
+            self.stats.received += 1
+            self._drop(kind, reason, sender)
+
+    def _drop(self, kind: str, reason: str, sender: str) -> None:
+        """Count one dropped message (the lock is held); log the first one of each source."""
+        setattr(self.stats, kind, getattr(self.stats, kind) + 1)
+        self.stats.last_error = f"{kind} from {sender}: {reason}"
+        host = _host_of(sender)
+        if host in self._logged or len(self._logged) > MAX_LOGGED_SOURCES:
+            return
+        self._logged.add(host)
+        if len(self._logged) > MAX_LOGGED_SOURCES:
+            message = "bad messages from more than %d sources; no longer logged"
+            log.warning("%s teleop: " + message, self.name, MAX_LOGGED_SOURCES)
+        else:
+            message = "%s message from %s (%s): ignored; further ones from %s are only counted"
+            log.warning("%s teleop: " + message, self.name, kind, sender, reason, host)
 
     def read(self) -> TeleopSample | None:
         with self._lock:
@@ -315,33 +366,44 @@ def _host_port(url: str, scheme: str) -> tuple[str, int]:
     return host or "127.0.0.1", int(port)
 
 
+MAX_DATAGRAMS_PER_READ = 256
+"""Datagrams taken from the socket per ``read()``: a flood costs each tick a bounded amount
+(the kernel drops what does not fit its buffer); at 100 Hz that is 25 600 datagrams/s."""
+
+
 class UdpPoseSource:
     """Pose stream over UDP (XR headsets, handheld trackers): one JSON sample per datagram.
 
-    Non-blocking: ``read()`` drains the socket into a :class:`StreamInbox`
-    and returns its newest sample.
+    With a ``secret`` every datagram must be signed (:func:`pbd.auth.sign`,
+    :func:`stream_message` with a signer); without one (loopback only, see the
+    CLI) plain JSON is taken. Non-blocking: ``read()`` drains at most
+    :data:`MAX_DATAGRAMS_PER_READ` datagrams into a :class:`StreamInbox` and
+    returns its newest sample.
     """
 
-    def __init__(self, host: str = "127.0.0.1", port: int = 0) -> None:
+    def __init__(
+        self, host: str = "127.0.0.1", port: int = 0, *, secret: SessionSecret | None = None
+    ) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind((host, port))
         self.sock.setblocking(False)
         self.address: tuple[str, int] = self.sock.getsockname()
-        self.inbox = StreamInbox("udp")
+        self.authenticated = secret is not None
+        self.inbox = StreamInbox("udp", MessageVerifier(secret) if secret is not None else None)
 
     @property
     def stats(self) -> StreamStats:
         return self.inbox.stats
 
     @classmethod
-    def from_url(cls, url: str) -> UdpPoseSource:
+    def from_url(cls, url: str, *, secret: SessionSecret | None = None) -> UdpPoseSource:
         """``udp://HOST:PORT`` (the address to listen on)."""
-        return cls(*_host_port(url, "udp"))
+        return cls(*_host_port(url, "udp"), secret=secret)
 
     def read(self) -> TeleopSample | None:
-        while True:
+        for _ in range(MAX_DATAGRAMS_PER_READ):
             try:
-                data, sender = self.sock.recvfrom(65536)
+                data, sender = self.sock.recvfrom(MAX_MESSAGE_BYTES + 1)
             except (BlockingIOError, InterruptedError):
                 break
             self.inbox.put(data, f"{sender[0]}:{sender[1]}")
@@ -351,20 +413,58 @@ class UdpPoseSource:
         self.sock.close()
 
 
+CLOSE_UNAUTHENTICATED = 1008
+"""WebSocket close code "policy violation": sent with :data:`CLOSE_REASON`."""
+CLOSE_REASON = "pbd: pairing token missing or wrong (connect with ?token=CODE)"
+
+
+def presented_token(path: str, headers) -> str | None:
+    """The token a WebSocket client presents: ``?token=`` or ``Authorization: Bearer``."""
+    tokens = parse_qs(urlsplit(path).query).get("token")
+    if tokens:
+        return tokens[0]
+    auth = headers.get("Authorization", "") if headers is not None else ""
+    scheme, _, value = auth.partition(" ")
+    return value.strip() if scheme.lower() == "bearer" else None
+
+
+def tls_context(cert: Path, key: Path) -> ssl.SSLContext:
+    """A server TLS context for ``wss://`` (raises OSError / ssl.SSLError on bad files)."""
+    context = ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER)
+    context.minimum_version = ssl.TLSVersion.TLSv1_2
+    context.load_cert_chain(cert, key)
+    return context
+
+
 class WebSocketPoseSource:
     """Pose stream over WebSocket (browser-based XR, WebXR): one JSON sample per message.
 
-    Serves ``ws://HOST:PORT`` on a background thread (``websockets``' threaded
-    server); every text or binary message of every client goes into one
-    :class:`StreamInbox`.
+    Serves ``ws://HOST:PORT`` (``wss://`` with an ``ssl_context``) on a
+    background thread (``websockets``' threaded server); every text or
+    binary message of every client goes into one :class:`StreamInbox`. With
+    a ``secret`` a client presents the token at connect (``?token=`` or
+    ``Authorization: Bearer``); one that does not is closed at once with
+    :data:`CLOSE_UNAUTHENTICATED` and :data:`CLOSE_REASON`, before any of its
+    messages is read. Messages longer than ``MAX_MESSAGE_BYTES`` close the
+    connection (1009).
     """
 
-    def __init__(self, host: str = "127.0.0.1", port: int = 0) -> None:
+    def __init__(
+        self,
+        host: str = "127.0.0.1",
+        port: int = 0,
+        *,
+        secret: SessionSecret | None = None,
+        ssl_context: ssl.SSLContext | None = None,
+    ) -> None:
         from websockets.sync.server import serve
 
+        self.secret = secret
+        self.authenticated = secret is not None
         self.inbox = StreamInbox("websocket")
-        self.server = serve(self._handle, host, port)
+        self.server = serve(self._handle, host, port, ssl=ssl_context, max_size=MAX_MESSAGE_BYTES)
         self.address: tuple[str, int] = self.server.socket.getsockname()[:2]
+        self.scheme = "wss" if ssl_context is not None else "ws"
         self._thread = threading.Thread(
             target=self.server.serve_forever, name="teleop-websocket", daemon=True
         )
@@ -375,15 +475,39 @@ class WebSocketPoseSource:
         return self.inbox.stats
 
     @classmethod
-    def from_url(cls, url: str) -> WebSocketPoseSource:
-        """``ws://HOST:PORT`` (the address to listen on)."""
-        return cls(*_host_port(url, "ws"))
+    def from_url(
+        cls,
+        url: str,
+        *,
+        secret: SessionSecret | None = None,
+        ssl_context: ssl.SSLContext | None = None,
+    ) -> WebSocketPoseSource:
+        """``ws://HOST:PORT``, or ``wss://HOST:PORT`` with a TLS context (where to listen)."""
+        scheme = "wss" if url.startswith("wss://") else "ws"
+        if (scheme == "wss") != (ssl_context is not None):
+            raise InputError(
+                "wss:// needs a certificate and key" if scheme == "wss"
+                else "a certificate is given: listen on wss://HOST:PORT"
+            )  # fmt: skip
+        return cls(*_host_port(url, scheme), secret=secret, ssl_context=ssl_context)
 
     def _handle(self, connection) -> None:
+        from websockets.exceptions import ConnectionClosed
+
         peer = connection.remote_address
         sender = f"{peer[0]}:{peer[1]}" if peer else "websocket"
-        for message in connection:
-            self.inbox.put(message.encode() if isinstance(message, str) else message, sender)
+        request = connection.request
+        if self.secret is not None and not self.secret.matches(
+            presented_token(request.path, request.headers) if request is not None else None
+        ):
+            self.inbox.refuse("unauthenticated", "connection without the pairing token", sender)
+            connection.close(CLOSE_UNAUTHENTICATED, CLOSE_REASON)
+            return
+        try:
+            for message in connection:
+                self.inbox.put(message.encode() if isinstance(message, str) else message, sender)
+        except ConnectionClosed:  # e.g. a message over the size limit (1009)
+            pass
 
     def read(self) -> TeleopSample | None:
         return self.inbox.read()
@@ -393,8 +517,21 @@ class WebSocketPoseSource:
         self._thread.join(2.0)
 
 
-def stream_message(pose: Matrix, engaged: bool, stamp: float, buttons: Iterable[str] = ()) -> bytes:
-    """Encode one sample as the documented datagram (for senders, bridges and tests)."""
+def stream_message(
+    pose: Matrix,
+    engaged: bool,
+    stamp: float,
+    buttons: Iterable[str] = (),
+    *,
+    signer: MessageSigner | None = None,
+) -> bytes:
+    """Encode one sample as the documented message (for senders, bridges and tests).
+
+    With a ``signer`` (:class:`pbd.auth.MessageSigner` of the session's secret)
+    the message is a signed datagram, as a ``udp://`` source with a secret
+    requires; WebSocket clients send the plain message over an authenticated
+    connection.
+    """
     x, y, z, w = geometry.matrix_to_quat(pose[:3, :3])
     p = pose[:3, 3]
     msg = {
@@ -406,4 +543,5 @@ def stream_message(pose: Matrix, engaged: bool, stamp: float, buttons: Iterable[
         "engaged": bool(engaged),
         "stamp": float(stamp),
     }
-    return json.dumps(msg).encode("utf-8")
+    payload = json.dumps(msg).encode("utf-8")
+    return payload if signer is None else signer.sign(payload)
