@@ -5,7 +5,9 @@ current pose (the object for a grasp frame, the target for a place frame).
 Every drag converts the gizmo's world pose into that reference frame and
 re-runs the compiler's checks; the diagnostics appear under the gizmo's
 controls. Save writes the file only when it stays valid
-(:meth:`FrameEditor.save`).
+(:meth:`FrameEditor.save`). With a :class:`pbd.view.access.ViewerAccess`
+that requires pairing, an unpaired browser's frame choice, drag and save are
+refused (the dropdown and the gizmo snap back).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import viser
 from pbd import geometry
 from pbd.dsl.objects import ObjectType
 from pbd.geometry import Matrix
+from pbd.view.access import ViewerAccess
 from pbd.view.frame_editor import FrameEditor, FrameIssue, FrameRef, SaveResult
 from pbd.view.poses import from_viser, to_viser
 
@@ -44,8 +47,10 @@ class FrameEditorPanel:
         editor: FrameEditor,
         locate: Locate,
         on_saved: Callable[[str, ObjectType], None] | None = None,
+        access: ViewerAccess | None = None,
     ) -> None:
         self.server = server
+        self.access = access or ViewerAccess(None)
         self.editor = editor
         self.locate = locate
         self.on_saved = on_saved
@@ -55,6 +60,8 @@ class FrameEditorPanel:
         self._world_T_ref = geometry.transform()
         self._refs = {ref.label: ref for ref in editor.frames()}
         self.gizmo: viser.TransformControlsHandle | None = None
+        self._gizmo_pose: tuple = ()
+        """The gizmo's last accepted (wxyz, position), restored after a refused drag."""
         with server.gui.add_folder("Frame editor"):
             options = ["(none)", *self._refs]
             self.dropdown = server.gui.add_dropdown(
@@ -63,7 +70,7 @@ class FrameEditorPanel:
             self.dropdown.on_update(self._on_select)
             self.verdict = server.gui.add_markdown("pick a taught frame to edit")
             self.save_button = server.gui.add_button("Save frame", disabled=True)
-            self.save_button.on_click(lambda _e: self.save())
+            self.save_button.on_click(self._on_save)
 
     def refresh_frames(self) -> None:
         """Re-list the editable frames (after the editor's object types changed)."""
@@ -106,9 +113,20 @@ class FrameEditorPanel:
         return result
 
     # -- internals ------------------------------------------------------------------
+    def _on_save(self, event: viser.GuiEvent) -> None:
+        if not self.access.allows(event.client_id):
+            self.access.refuse(event.client_id, "saving a frame")
+            return
+        self.save()
+
     def _on_select(self, event: viser.GuiEvent) -> None:
-        if event.client_id is not None:  # a person picked it (select() opens its own)
-            self._open(self._refs.get(self.dropdown.value))
+        if event.client_id is None:  # select() opens its own
+            return
+        if not self.access.allows(event.client_id):
+            self.dropdown.value = self.ref.label if self.ref is not None else "(none)"
+            self.access.refuse(event.client_id, "choosing a frame to edit")
+            return
+        self._open(self._refs.get(self.dropdown.value))
 
     def _open(self, ref: FrameRef | None) -> None:
         if self.gizmo is not None:
@@ -129,11 +147,18 @@ class FrameEditorPanel:
         self.gizmo = self.server.scene.add_transform_controls(
             EDITOR_GIZMO, scale=0.08, wxyz=wxyz, position=position
         )
+        self._gizmo_pose = (wxyz, position)
         self.gizmo.on_update(self._on_drag)
         self.save_button.disabled = False
         self._recheck()
 
-    async def _on_drag(self, _event: viser.TransformControlsEvent) -> None:
+    async def _on_drag(self, event: viser.TransformControlsEvent) -> None:
+        gizmo = event.target
+        if not self.access.allows(event.client_id):
+            gizmo.wxyz, gizmo.position = self._gizmo_pose
+            self.access.refuse(event.client_id, "dragging a taught frame")
+            return
+        self._gizmo_pose = (gizmo.wxyz, gizmo.position)
         self._recheck()
 
     def _recheck(self) -> None:

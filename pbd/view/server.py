@@ -4,8 +4,9 @@
 behaviour-tree panel (:mod:`pbd.view.status`), the virtual handheld
 controller (:mod:`pbd.view.teleop`) and the frame editor
 (:mod:`pbd.view.editor_panel`). It binds 127.0.0.1 unless told otherwise:
-the page can move frames and save files, so exposing it is a decision
-(logged as a warning, and the CLI prints one).
+the page can move the robot, move frames and save files, so exposing it is a
+decision. Given a ``secret`` (the CLI makes one for any other address), only
+browsers paired with it may act (:mod:`pbd.view.access`); viewing stays open.
 
 Threading: ``update()`` may be called from the engine's loop thread (at
 ~30 Hz of wall time); viser's own threads run the GUI callbacks. Nothing
@@ -16,7 +17,6 @@ from __future__ import annotations
 
 import contextlib
 import io
-import ipaddress
 import logging
 import socket
 import time
@@ -26,10 +26,12 @@ from typing import Any
 
 import viser
 
+from pbd.auth import SessionSecret, is_loopback
 from pbd.cell.interfaces import Cell
 from pbd.dsl.objects import ObjectType
 from pbd.dsl.workspace import ObjectDef, ResolvedTask
 from pbd.geometry import Matrix
+from pbd.view.access import ViewerAccess, pairing_url
 from pbd.view.editor_panel import FrameEditorPanel
 from pbd.view.frame_editor import FrameEditor
 from pbd.view.scene import CellScene, Memory
@@ -38,15 +40,7 @@ from pbd.view.teleop import GizmoTeleopSource
 
 log = logging.getLogger(__name__)
 
-
-def is_loopback(host: str) -> bool:
-    """Whether binding ``host`` keeps the viewer on this machine."""
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
+__all__ = ["ViewerServer", "check_bindable", "is_loopback"]
 
 
 def check_bindable(host: str) -> None:
@@ -71,8 +65,10 @@ class ViewerServer:
         urdf: Path | None = None,
         clock: Callable[[], float] = time.monotonic,
         refresh_hz: float = 30.0,
+        secret: SessionSecret | None = None,
     ) -> None:
         self.cell = cell
+        self.access = ViewerAccess(secret)
         self.host = host
         self.port = port
         self.task = task
@@ -108,6 +104,7 @@ class ViewerServer:
                                        label="pbd")  # fmt: skip
         self.server = server
         self.port = server.get_port()
+        self.access.attach(server)
         table = self.cell.table
         server.initial_camera.position = (table.center_x + 0.95, table.center_y - 0.85, 0.75)
         server.initial_camera.look_at = (table.center_x - 0.15, table.center_y, 0.15)
@@ -115,9 +112,9 @@ class ViewerServer:
         with server.gui.add_folder("Behaviour tree"):
             self._status_md = server.gui.add_markdown(self.status.markdown())
         self.teleop = GizmoTeleopSource(server, initial_pose=self.cell.arm.tcp_pose(),
-                                        clock=self.clock)  # fmt: skip
+                                        clock=self.clock, access=self.access)  # fmt: skip
         self.editor = FrameEditorPanel(server, FrameEditor(self._defs), self._locate,
-                                       on_saved=self._frame_saved)  # fmt: skip
+                                       on_saved=self._frame_saved, access=self.access)  # fmt: skip
         self.update()
         log.info("viewer serving %s", self.url)
 
@@ -132,6 +129,12 @@ class ViewerServer:
     def url(self) -> str:
         host = f"[{self.host}]" if ":" in self.host else self.host
         return f"http://{host}:{self.port}/"
+
+    @property
+    def pairing_url(self) -> str:
+        """The URL that opens the page paired (the plain URL when no pairing is required)."""
+        secret = self.access.secret
+        return self.url if secret is None else pairing_url(self.url, secret)
 
     # -- the run --------------------------------------------------------------------
     def attach_engine(self, engine: Any) -> None:

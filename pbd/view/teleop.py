@@ -9,6 +9,10 @@ physical controller. Buttons (grasp, release, waypoint by default) are
 momentary: a press is reported in the next sample published and in the next
 ``read()``, then cleared, so a poll at any rate sees every press once.
 
+With a :class:`pbd.view.access.ViewerAccess` that requires pairing, a gizmo
+drag, clutch change or button press from an unpaired browser publishes
+nothing: the gizmo and the clutch snap back to the last accepted state.
+
 Every change (gizmo move, clutch, button) publishes a :class:`TeleopSample`
 to the ``on_sample`` callbacks. Those run on viser's event loop, in order:
 keep them short (hand the sample to a queue if the work is long).
@@ -25,6 +29,7 @@ import numpy as np
 import viser
 
 from pbd.geometry import Matrix
+from pbd.view.access import ViewerAccess
 from pbd.view.poses import from_viser, to_viser
 
 DEFAULT_BUTTONS = ("grasp", "release", "waypoint")
@@ -57,8 +62,10 @@ class GizmoTeleopSource:
         buttons: Sequence[str] = DEFAULT_BUTTONS,
         clock: Callable[[], float] = time.monotonic,
         scale: float = 0.15,
+        access: ViewerAccess | None = None,
     ) -> None:
         self._clock = clock
+        self.access = access or ViewerAccess(None)
         self._lock = threading.Lock()
         self._callbacks: list[Callable[[TeleopSample], None]] = []
         self._pose = np.eye(4) if initial_pose is None else np.array(initial_pose, dtype=float)
@@ -123,15 +130,27 @@ class GizmoTeleopSource:
     async def _on_gizmo(self, event: viser.TransformControlsEvent) -> None:
         # async with no await: runs atomically on viser's loop, in message order
         target = event.target
+        if not self.access.allows(event.client_id):
+            with self._lock:
+                target.wxyz, target.position = to_viser(self._pose)  # snap back, for every client
+            self.access.refuse(event.client_id, "moving the controller")
+            return
         self._publish(pose=from_viser(target.wxyz, target.position))
 
     async def _on_clutch(self, event: viser.GuiEvent) -> None:
         if event.client_id is None:  # the echo of set_engaged, already published
             return
+        if not self.access.allows(event.client_id):
+            self.clutch.value = self._engaged
+            self.access.refuse(event.client_id, "the clutch")
+            return
         self._publish(engaged=bool(event.target.value))
 
     def _button_callback(self, name: str):
-        async def clicked(_event: object) -> None:
+        async def clicked(event: viser.GuiEvent) -> None:
+            if not self.access.allows(event.client_id):
+                self.access.refuse(event.client_id, f"the {name} button")
+                return
             self._publish(button=name)
 
         return clicked
