@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import logging
 import threading
+from dataclasses import dataclass
+from typing import Any
 from urllib.parse import parse_qs, quote, urlsplit
 
 import viser
@@ -51,6 +53,16 @@ def _request_token(server: viser.ViserServer, client_id: int) -> str | None:
     return tokens[0] if tokens else None
 
 
+@dataclass(frozen=True)
+class PairingPanel:
+    """The GUI an unpaired browser sees (its own, not shared): a note, the code field, a button."""
+
+    folder: Any
+    note: Any
+    code: Any
+    button: Any
+
+
 class ViewerAccess:
     """Paired browsers (by viser client id); ``secret`` None lets every browser act."""
 
@@ -58,6 +70,8 @@ class ViewerAccess:
         self.secret = secret
         self.refused = 0
         """Actions refused to unpaired browsers (the viewer's share of the session stats)."""
+        self.panels: dict[int, PairingPanel] = {}
+        """The pairing panel of each connected, unpaired browser (by client id)."""
         self._paired: set[int] = set()
         self._logged: set[int] = set()
         self._lock = threading.Lock()
@@ -113,17 +127,23 @@ class ViewerAccess:
             )
             code = client.gui.add_text("Pairing code", initial_value="")
             button = client.gui.add_button("Pair this browser")
+        panel = PairingPanel(folder, note, code, button)
 
         def submit(_event: object) -> None:
             if self.pair(client.client_id, code.value):
+                with self._lock:
+                    self.panels.pop(client.client_id, None)
                 folder.remove()
             else:
                 code.value = ""
                 note.content = "🔒 **Wrong pairing code.** View only."
 
         button.on_click(submit)
+        with self._lock:
+            self.panels[client.client_id] = panel
 
     def _disconnected(self, client: viser.ClientHandle) -> None:
         with self._lock:
             self._paired.discard(client.client_id)
             self._logged.discard(client.client_id)
+            self.panels.pop(client.client_id, None)

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from pbd.auth import SessionSecret
 from pbd.bt.engine import Engine
 from pbd.cli.view import cell_urdf
 from pbd.view.frame_editor import object_defs
@@ -27,7 +28,9 @@ def examples(tmp_path: Path) -> Path:
     return Path(shutil.copytree(REPO / "examples", tmp_path / "examples"))
 
 
-def make_viewer(examples: Path, engine: Engine | None = None) -> ViewerServer:
+def make_viewer(
+    examples: Path, engine: Engine | None = None, secret: SessionSecret | None = None
+) -> ViewerServer:
     cell = examples / CELL
     source = engine.cell if engine is not None else Engine.load(examples / TASK, cell).cell
     viewer = ViewerServer(
@@ -36,6 +39,7 @@ def make_viewer(examples: Path, engine: Engine | None = None) -> ViewerServer:
         objects=object_defs(cell),
         task=engine.task if engine is not None else None,
         urdf=cell_urdf(engine.cell_file if engine is not None else _cell_file(cell), cell.parent),
+        secret=secret,
     )
     viewer.start()
     return viewer

@@ -15,11 +15,11 @@ from websockets.sync.client import ClientConnection, connect
 
 
 class WireClient:
-    """One connected viser client."""
+    """One connected viser client (``path``: e.g. ``/?token=...``, as a paired page opens it)."""
 
-    def __init__(self, port: int) -> None:
+    def __init__(self, port: int, path: str = "") -> None:
         self.ws: ClientConnection = connect(
-            f"ws://127.0.0.1:{port}",
+            f"ws://127.0.0.1:{port}{path}",
             subprotocols=[f"viser-v{viser.__version__}"],  # type: ignore[list-item]
             max_size=None,
             open_timeout=10,
