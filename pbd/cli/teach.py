@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import sys
 import time
+from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Annotated
@@ -22,6 +23,7 @@ from pbd.bt.engine import load_cell
 from pbd.cell.errors import CellError
 from pbd.cell.registry import open_cell
 from pbd.cli.common import EXIT_INVALID, EXIT_OK, EXIT_USAGE, fail_usage, warm_perception
+from pbd.cli.pairing import session_secret, show_pairing, stream_pairing_url
 from pbd.control.loop import single_threaded_blas
 from pbd.devices.errors import DeviceError
 from pbd.dsl.validate import FileReport, InvalidFiles, validate_paths
@@ -30,7 +32,13 @@ from pbd.teach.keyboard import KeyboardSource
 from pbd.teach.recorder import Recorder, read_recording
 from pbd.teach.registration import load_registration, save_registration
 from pbd.teach.session import TeachOptions, TeachSession
-from pbd.teach.sources import InputError, ScriptSource, UdpPoseSource, WebSocketPoseSource
+from pbd.teach.sources import (
+    InputError,
+    ScriptSource,
+    UdpPoseSource,
+    WebSocketPoseSource,
+    tls_context,
+)
 from pbd.teach.task_builder import write_task
 from pbd.teach.tui import TerminalLoop
 
@@ -61,8 +69,51 @@ def load_library(path: Path) -> dict:
     return {name: d.type for name, d in ws.objects_of(lf).items()}
 
 
-def _make_source(spec: str, cell, cell_path: Path, objects: dict):
+@dataclass(frozen=True)
+class NetworkOptions:
+    """How networked inputs authenticate (see docs/teach.md, "Who can drive the robot")."""
+
+    token_file: Path | None = None
+    tls_cert: Path | None = None
+    tls_key: Path | None = None
+
+
+def _listen_host(spec: str) -> str:
+    """The host part of ``udp://HOST:PORT`` / ``ws[s]://HOST:PORT`` (for the pairing decision)."""
+    rest = spec.split("://", 1)[1].rstrip("/")
+    host = rest.rpartition(":")[0] or "127.0.0.1"
+    return host.strip("[]")
+
+
+def _network_source(spec: str, net: NetworkOptions):
+    """A UDP or WebSocket source; paired when it listens beyond loopback or has a token file."""
+    secret = session_secret(_listen_host(spec), net.token_file)
+    tls = None
+    if net.tls_cert is not None:
+        try:
+            tls = tls_context(net.tls_cert, net.tls_key)  # type: ignore[arg-type]
+        except (OSError, ValueError) as exc:  # ssl.SSLError is an OSError
+            fail_usage(f"cannot load --tls-cert/--tls-key: {exc}")
+    try:
+        if spec.startswith("udp://"):
+            src = UdpPoseSource.from_url(spec, secret=secret)
+        else:
+            src = WebSocketPoseSource.from_url(spec, secret=secret, ssl_context=tls)
+    except InputError as exc:
+        fail_usage(f"--input {spec}: {exc}")
+    except OSError as exc:
+        fail_usage(f"cannot listen on {spec}: {exc}")
+    if secret is not None:
+        scheme = spec.split("://", 1)[0]
+        host, port = src.address[0], src.address[1]
+        show_pairing(secret, f"--input {spec}", stream_pairing_url(scheme, host, port, secret))
+    return src, src.close
+
+
+def _make_source(spec: str, cell, cell_path: Path, objects: dict, net: NetworkOptions):
     """(source, closer, viewer-or-None) for ``--input``."""
+    if net.tls_cert is not None and not spec.startswith("wss://"):
+        fail_usage("--tls-cert and --tls-key are for --input wss://HOST:PORT")
     if spec == "keyboard":
         if not sys.stdin.isatty():
             fail_usage("--input keyboard needs a terminal (stdin is not a TTY)")
@@ -76,22 +127,8 @@ def _make_source(spec: str, cell, cell_path: Path, objects: dict):
         except InputError as exc:
             typer.echo(f"error: {exc}", err=True)
             raise typer.Exit(EXIT_INVALID) from None
-    if spec.startswith("udp://"):
-        try:
-            src = UdpPoseSource.from_url(spec)
-        except InputError as exc:
-            fail_usage(str(exc))
-        except OSError as exc:
-            fail_usage(f"cannot listen on {spec}: {exc}")
-        return src, src.close
-    if spec.startswith("ws://"):
-        try:
-            ws = WebSocketPoseSource.from_url(spec)
-        except InputError as exc:
-            fail_usage(str(exc))
-        except OSError as exc:
-            fail_usage(f"cannot listen on {spec}: {exc}")
-        return ws, ws.close
+    if spec.startswith(("udp://", "ws://", "wss://")):
+        return _network_source(spec, net)
     if spec.startswith("spacemouse:"):
         from pbd.teach.spacemouse import SpaceMouseSource
 
@@ -108,18 +145,24 @@ def _make_source(spec: str, cell, cell_path: Path, objects: dict):
         from pbd.view.server import ViewerServer
 
         cell_file, _, _ = load_cell(cell_path)
+        secret = session_secret("127.0.0.1", net.token_file)
         viewer = ViewerServer(
-            cell, objects=object_defs(cell_path), urdf=cell_urdf(cell_file, cell_path.parent)
+            cell,
+            objects=object_defs(cell_path),
+            urdf=cell_urdf(cell_file, cell_path.parent),
+            secret=secret,
         )
         try:
             viewer.start()
         except OSError as exc:
             fail_usage(f"cannot serve the viewer: {exc}")
         typer.echo(f"viewer: {viewer.url}", err=True)
+        if secret is not None:
+            show_pairing(secret, "the viewer", viewer.pairing_url)
         return ViewerInput(viewer.teleop), viewer
     fail_usage(
         f"--input {spec!r}: expected keyboard, viewer, udp://HOST:PORT, ws://HOST:PORT, "
-        "spacemouse:/dev/hidrawN or script:FILE"
+        "wss://HOST:PORT, spacemouse:/dev/hidrawN or script:FILE"
     )
 
 
@@ -134,10 +177,24 @@ def teach(
         str,
         typer.Option(
             "--input",
-            help="keyboard | viewer | udp://HOST:PORT | ws://HOST:PORT | "
+            help="keyboard | viewer | udp://HOST:PORT | ws://HOST:PORT | wss://HOST:PORT | "
             "spacemouse:/dev/hidrawN | script:FILE",
         ),
     ] = "keyboard",
+    token_file: Annotated[
+        Path | None,
+        typer.Option(
+            "--token-file",
+            help="keep the pairing token here (read if present, else created 0600); "
+            "also requires it on loopback",
+        ),
+    ] = None,
+    tls_cert: Annotated[
+        Path | None, typer.Option("--tls-cert", help="PEM certificate for --input wss://")
+    ] = None,
+    tls_key: Annotated[
+        Path | None, typer.Option("--tls-key", help="PEM private key for --tls-cert")
+    ] = None,
     record: Annotated[Path | None, typer.Option("--record", help="MCAP file to record")] = None,
     task_out: Annotated[
         Path | None, typer.Option("--task-out", help="write the demonstrated task here")
@@ -168,6 +225,9 @@ def teach(
             fail_usage(f"{path}: no such file")
     if force is not None and force <= 0:
         fail_usage("--force must be positive")
+    if (tls_cert is None) != (tls_key is None):
+        fail_usage("--tls-cert and --tls-key go together")
+    net = NetworkOptions(token_file, tls_cert, tls_key)
     try:
         cell_file, cell_objects, _ = load_cell(cell)
         library = load_library(objects)
@@ -181,7 +241,7 @@ def teach(
         fail_usage(f"cannot build the cell from {cell}: {exc}")
     closers = [sim.close]
     try:
-        source, extra = _make_source(input_, sim, cell, types)
+        source, extra = _make_source(input_, sim, cell, types, net)
         if extra is not None:
             closers.insert(0, extra if callable(extra) else extra.stop)
         world_T_input = None
@@ -291,10 +351,16 @@ def _summary(session: TeachSession, as_json: bool) -> None:
                 for e in session.events
             ],
         }
+        stats = session.input_stats()
+        if stats is not None:
+            report["input"] = stats.counts()
         typer.echo(json.dumps(report, indent=2))
         return
     for e in session.events:
         typer.echo(f"{e.time:8.2f} {e.kind:13s} {e.message}")
+    stats = session.input_stats()
+    if stats is not None:
+        typer.echo(f"input: {stats.summary()}")
     missing = session.missing()
     typer.echo("missing keyframes: " + (", ".join(missing) if missing else "none"))
 

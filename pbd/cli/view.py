@@ -11,9 +11,11 @@ import typer
 from pbd.bt.engine import load_cell
 from pbd.cell.registry import open_cell
 from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage, print_invalid
+from pbd.cli.pairing import reachable_host, session_secret, show_pairing
 from pbd.control.robot import builtin_names, builtin_urdf_path
 from pbd.dsl.cell import CellFile
 from pbd.dsl.validate import InvalidFiles, load_task
+from pbd.view.access import pairing_url
 from pbd.view.frame_editor import object_defs
 from pbd.view.server import ViewerServer, is_loopback
 
@@ -33,8 +35,8 @@ def exposure_warning(host: str) -> str | None:
     if is_loopback(host):
         return None
     return (
-        f"warning: binding {host}: the viewer can move taught frames and save files; "
-        "anyone who reaches this address can use it"
+        f"warning: binding {host}: anyone who reaches this address can watch the cell; "
+        "driving the robot and editing frames need the pairing code below"
     )
 
 
@@ -47,6 +49,14 @@ def view(
         str, typer.Option("--host", help="address to bind (default loopback only)")
     ] = "127.0.0.1",
     port: Annotated[int, typer.Option("--port", help="port (0: any free port)")] = 8080,
+    token_file: Annotated[
+        Path | None,
+        typer.Option(
+            "--token-file",
+            help="keep the pairing token here (read if present, else created 0600); "
+            "also requires it on loopback",
+        ),
+    ] = None,
 ) -> None:
     """Serve a live 3D view of a cell until Ctrl-C. Exit 0 on Ctrl-C, 1 invalid files, 2 usage."""
     for path in (cell, *((task,) if task else ())):
@@ -65,7 +75,7 @@ def view(
         sim = open_cell(cell_file, objects, cell.parent)
     except (ValueError, OSError) as exc:
         fail_usage(f"cannot build the cell from {cell}: {exc}")
-    viewer = start_viewer(sim, cell, cell_file, host, port, task=resolved)
+    viewer = start_viewer(sim, cell, cell_file, host, port, task=resolved, token_file=token_file)
     typer.echo(f"viewer: {viewer.url} (Ctrl-C to stop)")
     try:
         serve_until_interrupted(viewer)
@@ -75,13 +85,19 @@ def view(
     raise typer.Exit(EXIT_OK)
 
 
-def start_viewer(sim, cell: Path, cell_file: CellFile, host: str, port: int, *, task=None):
-    """Start a viewer of ``sim`` (warning on stderr when not bound to loopback)."""
+def start_viewer(
+    sim, cell: Path, cell_file: CellFile, host: str, port: int, *, task=None, token_file=None
+):
+    """Start a viewer of ``sim``; off loopback (or with a token file) it pairs browsers.
+
+    The warning and the pairing code go to stderr, once.
+    """
     if not 0 <= port <= 65535:
         fail_usage(f"--port {port}: expected 0 to 65535")
     warning = exposure_warning(host)
     if warning is not None:
         typer.echo(warning, err=True)
+    secret = session_secret(host, token_file)
     viewer = ViewerServer(
         sim,
         host=host,
@@ -89,11 +105,16 @@ def start_viewer(sim, cell: Path, cell_file: CellFile, host: str, port: int, *, 
         objects=object_defs(cell),
         task=task,
         urdf=cell_urdf(cell_file, cell.parent),
+        secret=secret,
     )
     try:
         viewer.start()
     except OSError as exc:
         fail_usage(f"cannot serve on {host}:{port}: {exc}")
+    if secret is not None:
+        name = reachable_host(host)
+        page = f"http://{f'[{name}]' if ':' in name else name}:{viewer.port}/"
+        show_pairing(secret, "the viewer", pairing_url(page, secret))
     return viewer
 
 

@@ -37,7 +37,7 @@ from pbd.teach import buttons as B
 from pbd.teach.keyframes import Keyframe, PressureStats, grasp_params, place_params
 from pbd.teach.library import Finding, TeachRejected, save_taught
 from pbd.teach.registration import Registration, RegistrationError, register, table_marks
-from pbd.teach.sources import TeleopSample, TeleopSource
+from pbd.teach.sources import StreamStats, TeleopSample, TeleopSource
 from pbd.teach.teleop import TeleopConfig, Teleoperator, TeleopEvent
 
 log = logging.getLogger(__name__)
@@ -198,6 +198,11 @@ class TeachSession:
         self._watch_grip(now)
         for listener in self.tick_listeners:
             listener(self)
+
+    def input_stats(self) -> StreamStats | None:
+        """What the input source dropped and why (networked sources and the viewer), else None."""
+        stats = getattr(self.source, "stats", None)
+        return stats if isinstance(stats, StreamStats) else None
 
     def run_until(self, done: Callable[[], bool], max_time: float) -> None:
         """Tick until ``done()`` or ``max_time`` seconds of cell time have passed."""

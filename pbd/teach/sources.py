@@ -271,6 +271,18 @@ class StreamStats:
     def dropped(self) -> int:
         return self.malformed + self.unauthenticated + self.replayed + self.out_of_order
 
+    def counts(self) -> dict[str, int]:
+        """The counters by name (for the terminal, the JSON report and the recorder)."""
+        names = ("received", "malformed", "unauthenticated", "replayed", "out_of_order")
+        return {name: getattr(self, name) for name in names}
+
+    def summary(self) -> str:
+        """One line for the terminal: what arrived and what was dropped, by reason."""
+        reasons = [f"{n} {k.replace('_', ' ')}" for k, n in self.counts().items()
+                   if k != "received" and n]  # fmt: skip
+        dropped = f"{self.dropped} dropped ({', '.join(reasons)})" if reasons else "none dropped"
+        return f"{self.received} received, {dropped}"
+
 
 MAX_LOGGED_SOURCES = 256
 """Sources whose first bad message is logged; a flood from spoofed addresses stays bounded."""

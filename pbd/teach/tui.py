@@ -69,6 +69,9 @@ def render(session: TeachSession, input_name: str, width: int = 100) -> list[str
         f"gripper {status.width_m * 1000:5.1f} mm  {status.force_n:4.1f} N  holding {held}"
         f"{pressure}"
     )
+    stats = session.input_stats()
+    if stats is not None:
+        lines.append(f"input: {stats.summary()}"[:width])
     marks = [f"[x] {k}" if k in session.keyframes else f"[ ] {k}" for k in B.KEYFRAMES]
     lines.append("keyframes " + "  ".join(marks))
     missing = session.missing()

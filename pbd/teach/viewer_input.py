@@ -8,7 +8,7 @@ The gizmo is in the world frame and reports its latest state on every read
 from __future__ import annotations
 
 from pbd.teach.buttons import VIEWER_BUTTONS
-from pbd.teach.sources import TeleopSample
+from pbd.teach.sources import StreamStats, TeleopSample
 
 
 class ViewerInput:
@@ -16,6 +16,12 @@ class ViewerInput:
 
     def __init__(self, gizmo) -> None:
         self.gizmo = gizmo
+
+    @property
+    def stats(self) -> StreamStats:
+        """Browser actions refused for want of pairing, counted as unauthenticated messages."""
+        access = getattr(self.gizmo, "access", None)
+        return StreamStats(unauthenticated=access.refused if access is not None else 0)
 
     def read(self) -> TeleopSample | None:
         s = self.gizmo.read()
