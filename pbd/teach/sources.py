@@ -22,6 +22,7 @@ import math
 import socket
 import ssl
 import threading
+import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -378,9 +379,10 @@ def _host_port(url: str, scheme: str) -> tuple[str, int]:
     return host or "127.0.0.1", int(port)
 
 
-MAX_DATAGRAMS_PER_READ = 256
-"""Datagrams taken from the socket per ``read()``: a flood costs each tick a bounded amount
-(the kernel drops what does not fit its buffer); at 100 Hz that is 25 600 datagrams/s."""
+UDP_BUDGET_PER_WINDOW = 200
+UDP_BUDGET_WINDOW_S = 0.01
+"""The receiving thread checks at most 200 datagrams per 10 ms (20 000/s, ~20 % of a core);
+beyond that it sleeps out the window and the kernel drops what its buffer cannot hold."""
 
 
 class UdpPoseSource:
@@ -388,9 +390,14 @@ class UdpPoseSource:
 
     With a ``secret`` every datagram must be signed (:func:`pbd.auth.sign`,
     :func:`stream_message` with a signer); without one (loopback only, see the
-    CLI) plain JSON is taken. Non-blocking: ``read()`` drains at most
-    :data:`MAX_DATAGRAMS_PER_READ` datagrams into a :class:`StreamInbox` and
-    returns its newest sample.
+    CLI) plain JSON is taken. A background thread receives and checks the
+    datagrams into a :class:`StreamInbox`, as the WebSocket server does, so
+    ``read()`` costs the consumer the same few microseconds whatever arrives:
+    a flood of bad datagrams is work for that thread (one size check and at
+    most one HMAC per datagram, at most :data:`UDP_BUDGET_PER_WINDOW` per
+    :data:`UDP_BUDGET_WINDOW_S`; the kernel drops the excess), never for the
+    tick that reads the input. A flood beyond the budget also crowds out the
+    paired sender's datagrams: the robot then holds (deadman), it never moves.
     """
 
     def __init__(
@@ -398,10 +405,13 @@ class UdpPoseSource:
     ) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind((host, port))
-        self.sock.setblocking(False)
+        self.sock.settimeout(0.05)  # how soon close() is noticed
         self.address: tuple[str, int] = self.sock.getsockname()
         self.authenticated = secret is not None
         self.inbox = StreamInbox("udp", MessageVerifier(secret) if secret is not None else None)
+        self._closed = threading.Event()
+        self._thread = threading.Thread(target=self._receive, name="teleop-udp", daemon=True)
+        self._thread.start()
 
     @property
     def stats(self) -> StreamStats:
@@ -412,16 +422,30 @@ class UdpPoseSource:
         """``udp://HOST:PORT`` (the address to listen on)."""
         return cls(*_host_port(url, "udp"), secret=secret)
 
-    def read(self) -> TeleopSample | None:
-        for _ in range(MAX_DATAGRAMS_PER_READ):
+    def _receive(self) -> None:
+        put, recvfrom, size = self.inbox.put, self.sock.recvfrom, MAX_MESSAGE_BYTES + 1
+        window_end, budget = 0.0, 0
+        while not self._closed.is_set():
             try:
-                data, sender = self.sock.recvfrom(MAX_MESSAGE_BYTES + 1)
-            except (BlockingIOError, InterruptedError):
-                break
-            self.inbox.put(data, f"{sender[0]}:{sender[1]}")
+                data, sender = recvfrom(size)
+            except TimeoutError:
+                continue
+            except OSError:  # closed under us
+                return
+            put(data, f"{sender[0]}:{sender[1]}")
+            now = time.monotonic()
+            if now >= window_end:
+                window_end, budget = now + UDP_BUDGET_WINDOW_S, UDP_BUDGET_PER_WINDOW
+            budget -= 1
+            if budget <= 0:
+                time.sleep(max(0.0, window_end - now))
+
+    def read(self) -> TeleopSample | None:
         return self.inbox.read()
 
     def close(self) -> None:
+        self._closed.set()
+        self._thread.join(2.0)
         self.sock.close()
 
 
