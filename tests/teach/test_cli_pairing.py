@@ -130,6 +130,7 @@ def test_view_with_a_token_file_prints_the_pairing_url(tmp_path: Path) -> None:
         secret = SessionSecret.parse(token_file.read_text())
         assert secret.pairing_code in banner
         assert secret.token in match.group(1)
+        assert proc.stdout.readline().startswith("viewer: ")  # serving: Ctrl-C is handled
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=60)
     finally:
