@@ -8,6 +8,7 @@ saved into the object library (:mod:`library`); the demonstrated actions ->
 a task file (:mod:`task_builder`). Around it: the 3-point registration of
 the input device (:mod:`registration`), the MCAP recorder (:mod:`recorder`,
 :mod:`replay`), haptic feedback (:mod:`haptics`) and the terminal view
-(:mod:`tui`). :class:`~pbd.teach.session.TeachSession` ties them together.
+(:mod:`tui`). Networked sources take only paired senders (``pbd.auth``).
+:class:`~pbd.teach.session.TeachSession` ties them together.
 See ``docs/teach.md``.
 """

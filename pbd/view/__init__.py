@@ -1,7 +1,8 @@
 """Live 3D browser view of a cell (viser): robot, objects, taught frames, scene
 memory and the behaviour tree's status; the virtual handheld controller
-(teleoperation source) and the taught-frame editor.
+(teleoperation source) and the taught-frame editor; off loopback only browsers
+paired with the session's secret may act (:mod:`access`).
 
-Imports ``pbd.cell`` and ``pbd.dsl`` only (the engine is passed in and used
+Imports ``pbd.cell``, ``pbd.dsl`` and ``pbd.auth`` only (the engine is passed in and used
 through its public methods; the scene memory through a protocol).
 """
