@@ -241,6 +241,7 @@ def teach(
         fail_usage(f"cannot build the cell from {cell}: {exc}")
     closers = [sim.close]
     try:
+        warm_perception()  # before the input opens: a paired sender is served at once
         source, extra = _make_source(input_, sim, cell, types, net)
         if extra is not None:
             closers.insert(0, extra if callable(extra) else extra.stop)
@@ -254,7 +255,6 @@ def teach(
                     err=True,
                 )
         demo_id = demonstration or "teach-" + datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
-        warm_perception()
         session = TeachSession(
             sim,
             types,
