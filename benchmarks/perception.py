@@ -26,6 +26,7 @@ own quantisation (<0.01 px) stays far below what is measured.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import platform
 import sys
@@ -56,6 +57,7 @@ from pbd.perception import (
 
 # pupil-apriltags' own Detector with only its destructor order fixed (see detector.py).
 from pbd.perception.detector import _SafeDetector as SafeDetector
+from pbd.perception.image_model import CAMERA_LIKE, CAMERA_LIKE_VIDEO, ImageModel
 from pbd.perception.pose import square_points, tag_candidates
 from pbd.perception.refine import refine_corners
 from pbd.perception.sim_camera import tag_corners
@@ -69,7 +71,17 @@ DISTANCES = (0.2, 0.5, 1.0)
 CONDITIONS = {
     "clean": {},
     "degraded": {"blur_sigma_px": 1.0, "noise_sigma": 3.0, "contrast": 0.5},
+    "camera_like": {"image_model": CAMERA_LIKE},
 }
+# First look (no priors, a fresh pipeline per frame): tags of these sides on screen.
+FIRST_LOOK_PX = (12, 16, 20, 30, 50)
+FIRST_LOOK_CONDITIONS: dict[str, ImageModel | None] = {
+    "clean": None, "camera_like": CAMERA_LIKE, "camera_like_video": CAMERA_LIKE_VIDEO}
+FIRST_LOOK_TAGS = 12
+FIRST_LOOK_FRAMES = 8
+FIRST_LOOK_HEIGHT_M = 0.6
+# Camera motion during the exposure: per axis, normal with these deviations (m/s, rad/s).
+SPEED_SIGMA = (0.05, 0.1)
 FLIP_MIN_GAP_DEG = 5.0
 # pupil-apriltags' tag frame is ours turned half a turn about y (its z points into the tag).
 PUPIL_TO_OURS = axis_angle([0.0, 1.0, 0.0], np.pi)
@@ -81,8 +93,9 @@ class PbdMethod:
     name = "pbd"
 
     def __init__(self, camera: CameraModel) -> None:
-        table = TagTable([TagMount(i, TAG, f"box#{i}", "box", TOP) for i in IDS])
-        self.perceiver = Perceiver(camera, table)
+        self.camera = camera
+        self.table = TagTable([TagMount(i, TAG, f"box#{i}", "box", TOP) for i in IDS])
+        self.perceiver = Perceiver(camera, self.table)
         self.memory = SceneMemory()
         self.stage_ms: list[dict[str, float]] = []  # the perceiver's own timing per frame
         # Untimed first frame: a process loads the compiled kernels on first use.
@@ -94,6 +107,13 @@ class PbdMethod:
 
     def reset(self) -> None:
         self.memory = SceneMemory()
+
+    def set_condition(self, degradation: dict) -> None:
+        """Configure the perceiver as a user would for this camera: its response curve."""
+        model = degradation.get("image_model")
+        gamma = model.gamma if model is not None else 1.0
+        if gamma != self.perceiver.response_gamma:
+            self.perceiver = Perceiver(self.camera, self.table, response_gamma=gamma)
 
     def run(self, img: np.ndarray, world_T_camera: np.ndarray, stamp: float
             ) -> dict[int, np.ndarray]:
@@ -129,6 +149,16 @@ class PupilRaw:
         return out
 
 
+class PupilDefaults(PupilRaw):
+    """pupil-apriltags at its shipped defaults (``quad_decimate=2.0``), its own pose."""
+
+    name = "pupil_apriltags_defaults"
+
+    def __init__(self, camera: CameraModel) -> None:
+        self.detector = SafeDetector(families="tag36h11")
+        self.params = (camera.fx, camera.fy, camera.cx, camera.cy)
+
+
 class ArucoRaw:
     """OpenCV aruco (APRILTAG dictionary) + solvePnP IPPE_SQUARE, best-reprojection pose."""
 
@@ -155,6 +185,11 @@ class ArucoRaw:
             if ok:
                 out[int(i)] = transform(cv2.Rodrigues(rvec)[0], tvec.ravel())
         return out
+
+
+def twist(rng: np.random.Generator) -> np.ndarray:
+    """A camera velocity during the exposure (camera frame): an arm moving slowly."""
+    return np.concatenate((rng.normal(0.0, SPEED_SIGMA[0], 3), rng.normal(0.0, SPEED_SIGMA[1], 3)))
 
 
 def mirror_pose(camera: CameraModel, cam_T_tag: np.ndarray) -> np.ndarray:
@@ -199,9 +234,11 @@ def jitter(rng: np.random.Generator, pose: np.ndarray) -> np.ndarray:
     return pose @ delta
 
 
-def corner_offsets(camera: CameraModel, rng: np.random.Generator, n: int) -> dict:
-    """Mean corner offset, radial offset and rms of each backend against rendered truth."""
-    sim = SimCamera(camera, tag_supersample_px=1024)
+def corner_offsets(camera: CameraModel, rng: np.random.Generator, n: int,
+                   image_model: ImageModel | None = None) -> dict:
+    """Mean corner offset, radial offset and rms of each backend against rendered truth
+    (with an ``image_model``: under its camera effects, motion blur included)."""
+    sim = SimCamera(camera, tag_supersample_px=1024, rng=rng, image_model=image_model)
     backends = {
         "pupil_apriltags_raw": SafeDetector(families="tag36h11"),
         "aruco_no_refinement": ArucoRaw(camera, cv2.aruco.CORNER_REFINE_NONE, "").detector,
@@ -211,6 +248,10 @@ def corner_offsets(camera: CameraModel, rng: np.random.Generator, n: int) -> dic
         "pbd_corrected": AprilTagDetector(),
         "pbd_corrected_and_refit": None,
     }
+    gamma = image_model.gamma if image_model is not None else 1.0
+    if gamma != 1.0:  # the refit on pixels read through the camera's inverse curve
+        backends["pbd_corrected_and_refit_linearised"] = None
+        lut = np.clip(np.rint(255.0 * (np.arange(256) / 255.0) ** gamma), 0, 255).astype(np.uint8)
     errs: dict[str, list] = {k: [] for k in backends}
     radial: dict[str, list] = {k: [] for k in backends}
     pbd_det = AprilTagDetector()
@@ -220,7 +261,8 @@ def corner_offsets(camera: CameraModel, rng: np.random.Generator, n: int) -> dic
         pose = transform(rot, [rng.uniform(-0.04, 0.04), rng.uniform(-0.04, 0.04),
                                rng.uniform(0.2, 0.8)]) @ transform(axis_angle([1, 0, 0], np.pi))
         tag = TagFace(3, TAG, pose)
-        img = sim.render(SimScene(tags=[tag]), np.eye(4))
+        img = sim.render(SimScene(tags=[tag]), np.eye(4),
+                         twist(rng) if image_model is not None else None)
         truth = camera.project(tag_corners(tag) @ pose[:3, :3].T + pose[:3, 3])
         found: dict[str, np.ndarray] = {}
         d = backends["pupil_apriltags_raw"].detect(img)
@@ -235,6 +277,9 @@ def corner_offsets(camera: CameraModel, rng: np.random.Generator, n: int) -> dic
         if d:
             found["pbd_corrected"] = d[0].corners
             found["pbd_corrected_and_refit"] = refine_corners(img, [d[0].corners], [8])[0][0]
+            if gamma != 1.0:
+                found["pbd_corrected_and_refit_linearised"] = refine_corners(
+                    cv2.LUT(img, lut), [d[0].corners], [8])[0][0]
         centre = truth.mean(axis=0)
         outward = (truth - centre) / np.linalg.norm(truth - centre, axis=1, keepdims=True)
         for key, corners in found.items():
@@ -254,13 +299,134 @@ def corner_offsets(camera: CameraModel, rng: np.random.Generator, n: int) -> dic
     return out
 
 
+def first_look_scene(rng: np.random.Generator, camera: CameraModel, side_px: float
+                     ) -> tuple[SimScene, np.ndarray, set[int]]:
+    """``FIRST_LOOK_TAGS`` free tags of ``side_px`` (frontal) on a 4 x 3 grid on the table,
+    random ids, yaws and tilts up to 20°, seen from ``FIRST_LOOK_HEIGHT_M`` above; the ids
+    whose whole tag (white ring included) is in the image."""
+    size = side_px * FIRST_LOOK_HEIGHT_M / camera.fx
+    half_w = FIRST_LOOK_HEIGHT_M * (camera.width / 2.0) / camera.fx
+    half_h = FIRST_LOOK_HEIGHT_M * (camera.height / 2.0) / camera.fy
+    ids = rng.choice(587, FIRST_LOOK_TAGS, replace=False)
+    tags = []
+    for k, tag_id in enumerate(ids):
+        x = ((k % 4) - 1.5) / 4.0 * 2.0 * half_w * 0.85 + rng.uniform(-0.01, 0.01)
+        y = ((k // 4) - 1.0) / 3.0 * 2.0 * half_h * 0.85 + rng.uniform(-0.01, 0.01)
+        rot = axis_angle([0, 0, 1], rng.uniform(-np.pi, np.pi)) @ axis_angle(
+            [*rng.normal(size=2), 0.0], rng.uniform(0.0, np.radians(20)))
+        tags.append(TagFace(int(tag_id), size, transform(rot, (x, y, 0.0))))
+    rot = (axis_angle([0, 0, 1], rng.uniform(-np.pi, np.pi))
+           @ axis_angle([*rng.normal(size=2), 0.0], rng.uniform(0.0, np.radians(8)))
+           @ axis_angle([1, 0, 0], np.pi))
+    world_T_camera = transform(rot, (0.0, 0.0, FIRST_LOOK_HEIGHT_M))
+    cam_T_world = invert(world_T_camera)
+    visible = set()
+    for tag in tags:
+        c_T_t = cam_T_world @ tag.object_T_tag
+        ring = tag_corners(tag) * 10.0 / 8.0
+        px = camera.project(ring @ c_T_t[:3, :3].T + c_T_t[:3, 3])
+        if px.min() >= 2.0 and px[:, 0].max() <= camera.width - 3 \
+                and px[:, 1].max() <= camera.height - 3:
+            visible.add(tag.tag_id)
+    return SimScene(table=SimTable(), tags=tags), world_T_camera, visible
+
+
+def first_look_methods(camera: CameraModel) -> dict:
+    """Each method: image → decoded ids, no priors, nothing carried between frames.
+
+    ``pbd`` is the perceiver's detection (fast pass, candidate windows, edge refit:
+    ``Perceiver.find_tags``), the work the peers do; ``pbd_with_poses`` adds the pose of
+    every tag (``perceive``)."""
+    table = TagTable([TagMount(i, TAG, f"tag#{i}", "tag") for i in range(587)])
+    full = Perceiver(camera, table)
+    fast_only = Perceiver(camera, table, candidate_search="never")
+
+    def detect(p: Perceiver):
+        return lambda img: {d.tag_id for d in p.find_tags(img)}
+
+    def perceive(p: Perceiver):
+        return lambda img: {d.tag_id for d in p.perceive(img, np.eye(4)).detections}
+
+    def pupil(detector: SafeDetector):
+        return lambda img: {int(d.tag_id) for d in detector.detect(img)}
+
+    def aruco(refinement: int):
+        params = cv2.aruco.DetectorParameters()
+        params.cornerRefinementMethod = refinement
+        det = cv2.aruco.ArucoDetector(
+            cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36h11), params)
+
+        def run_aruco(img):
+            _, ids, _ = det.detectMarkers(img)
+            return set() if ids is None else {int(i) for i in ids.ravel()}
+        return run_aruco
+
+    return {
+        "pbd": detect(full),
+        "pbd_with_poses": perceive(full),
+        "pbd_fast_pass_only": detect(fast_only),
+        "pupil_apriltags_full_resolution": pupil(SafeDetector(families="tag36h11",
+                                                              quad_decimate=1.0)),
+        "pupil_apriltags_defaults": pupil(SafeDetector(families="tag36h11")),
+        "opencv_aruco_defaults": aruco(cv2.aruco.CORNER_REFINE_NONE),
+        "opencv_aruco_apriltag_refine": aruco(cv2.aruco.CORNER_REFINE_APRILTAG),
+    }
+
+
+def first_look(rng: np.random.Generator, frames: int) -> dict:
+    """Recall, false ids and ms per frame by tag size and condition, no priors (640x480).
+
+    Frames are rendered once and every method reads the same frame in turn, so the
+    times are side by side."""
+    camera = CameraModel.ideal(640, 480, np.radians(60.0))
+    methods = first_look_methods(camera)
+    out: dict = {name: {} for name in methods}
+    for cond_name, model in FIRST_LOOK_CONDITIONS.items():
+        sim = SimCamera(camera, tag_supersample_px=1024, rng=rng, image_model=model)
+        for side in FIRST_LOOK_PX:
+            acc = {name: {"hits": 0, "visible": 0, "false": 0, "ms": []} for name in methods}
+            for _ in range(frames):
+                scene, pose, visible = first_look_scene(rng, camera, side)
+                img = sim.render(scene, pose, twist(rng) if model is not None else None)
+                present = {t.tag_id for t in scene.tags}
+                for name, method in methods.items():
+                    t0 = time.perf_counter()
+                    got = method(img)
+                    a = acc[name]
+                    a["ms"].append((time.perf_counter() - t0) * 1e3)
+                    a["hits"] += len(got & visible)
+                    a["visible"] += len(visible)
+                    a["false"] += len(got - present)
+            for name, a in acc.items():
+                out[name].setdefault(cond_name, {})[f"{side}px"] = {
+                    "recall": round(a["hits"] / max(a["visible"], 1), 4),
+                    "tags_visible": a["visible"], "false_ids": a["false"],
+                    "ms_per_frame": round(float(np.median(a["ms"])), 3),
+                    "ms_total": round(float(np.sum(a["ms"])), 2)}
+    return out
+
+
+def first_look_bar(fl: dict) -> dict:
+    """pbd's first-look recall against full-resolution AprilTag on camera-like frames,
+    every size from 16 px, and the time ratio (total time over the same frames)."""
+    ref, ours = fl["pupil_apriltags_full_resolution"], fl["pbd"]
+    cells = [(c, s) for c in ("camera_like", "camera_like_video") for s in ours[c]
+             if int(s[:-2]) >= 16]
+    recall_ok = all(ours[c][s]["recall"] >= ref[c][s]["recall"] for c, s in cells)
+    ratio = sum(ours[c][s]["ms_total"] for c, s in cells) / sum(
+        ref[c][s]["ms_total"] for c, s in cells)
+    return {"recall_ge_full_resolution_apriltag": bool(recall_ok),
+            "time_ratio_to_full_resolution_apriltag": round(ratio, 3),
+            "time_ratio_le_0.6": bool(ratio <= 0.6)}
+
+
 def run(frames_per_scene: int, scenes: int, seed: int) -> dict:
     rng = np.random.default_rng(seed)
     results: dict = {"methods": {}}
     timing: dict = {}
     for size_name, (w, h, hfov) in SIZES.items():
         camera = CameraModel.ideal(w, h, np.radians(hfov))
-        methods = [PbdMethod(camera), PupilRaw(camera),
+        methods = [PbdMethod(camera), PupilRaw(camera), PupilDefaults(camera),
                    ArucoRaw(camera, cv2.aruco.CORNER_REFINE_NONE, "opencv_aruco"),
                    ArucoRaw(camera, cv2.aruco.CORNER_REFINE_APRILTAG,
                             "opencv_aruco_apriltag_refine")]
@@ -269,6 +435,8 @@ def run(frames_per_scene: int, scenes: int, seed: int) -> dict:
             timing[(m.name, size_name)] = []
         for cond_name, degradation in CONDITIONS.items():
             sim = SimCamera(camera, tag_supersample_px=1024, rng=rng, **degradation)
+            moving = "image_model" in degradation
+            methods[0].set_condition(degradation)
             for distance in DISTANCES:
                 acc = {m.name: {"t": [], "r": [], "hits": 0, "visible": 0, "flips": 0,
                                 "flips_tracking": 0, "tracking": 0, "false": 0}
@@ -280,7 +448,7 @@ def run(frames_per_scene: int, scenes: int, seed: int) -> dict:
                     pose = base
                     for f in range(frames_per_scene):
                         pose = jitter(rng, base)
-                        img = sim.render(scene, pose)
+                        img = sim.render(scene, pose, twist(rng) if moving else None)
                         cam_T_world = invert(pose)
                         truth = {o.tags[0].tag_id: cam_T_world @ o.world_T_object @ TOP
                                  for o in scene.objects}
@@ -288,7 +456,8 @@ def run(frames_per_scene: int, scenes: int, seed: int) -> dict:
                         for m in methods:
                             t0 = time.perf_counter()
                             got = m.run(img, pose, float(f))
-                            timing[(m.name, size_name)].append(time.perf_counter() - t0)
+                            timing[(m.name, size_name)].append(
+                                (cond_name, f, time.perf_counter() - t0))
                             a = acc[m.name]
                             a["false"] += sum(1 for i in got if i not in truth)
                             for tag_id, c_T_tag in truth.items():
@@ -322,10 +491,20 @@ def run(frames_per_scene: int, scenes: int, seed: int) -> dict:
                         "tags": a["hits"],
                     }
         for m in methods:
-            ts = np.array(timing[(m.name, size_name)]) * 1e3
+            rows = timing[(m.name, size_name)]
+
+            def median_ms(keep, rows=rows) -> float:
+                return round(float(np.median([dt for c, f, dt in rows if keep(c, f)])) * 1e3, 3)
+            ts = np.array([dt for c, f, dt in rows if c in ("clean", "degraded")]) * 1e3
             entry = results["methods"][m.name][size_name]
+            # Clean and degraded frames, as before the camera-like condition was added.
             entry["ms_per_frame"] = round(float(np.median(ts)), 3)
             entry["ms_per_frame_p99"] = round(float(np.percentile(ts, 99)), 3)
+            entry["ms_per_frame_by_condition"] = {
+                c: median_ms(lambda cc, f, c=c: cc == c) for c in CONDITIONS}
+            # From a scene's second frame on: the pipeline has its memory's priors.
+            entry["ms_per_frame_with_priors"] = median_ms(lambda c, f: f > 0)
+            entry["ms_per_frame_first_look"] = median_ms(lambda c, f: f == 0)
             if isinstance(m, PbdMethod):
                 entry["first_frame_ms"] = round(m.warmup_ms, 1)
                 entry["stage_ms_median"] = {
@@ -333,6 +512,8 @@ def run(frames_per_scene: int, scenes: int, seed: int) -> dict:
                     for stage in m.stage_ms[0]}
     cam = CameraModel.ideal(640, 480, np.radians(60.0))
     results["corner_offsets_640x480"] = corner_offsets(cam, rng, 40)
+    results["corner_offsets_640x480_camera_like"] = corner_offsets(cam, rng, 40, CAMERA_LIKE)
+    results["first_look_640x480"] = first_look(rng, FIRST_LOOK_FRAMES)
     results["sim_render_ms"] = render_times(rng)
     return results
 
@@ -368,12 +549,14 @@ def bars(results: dict) -> dict:
                      for s in results["methods"]["pbd"].values() for c in CONDITIONS)
     return {
         "ms_per_frame_640x480_le_6": bool(pbd["ms_per_frame"] <= 6.0),
+        "ms_per_frame_with_priors_640x480_le_6": bool(pbd["ms_per_frame_with_priors"] <= 6.0),
         "translation_median_0.5m_le_0.3mm": bool(
             clean["0.5m"]["translation_error_mm_median"] <= 0.3),
         "translation_median_1.0m_le_1mm": bool(clean["1.0m"]["translation_error_mm_median"] <= 1.0),
         "flip_rate_tracking_1.0m_le_1pct": bool(worst_flip <= 0.01),
         "no_false_ids_pbd": _false_ids(results["methods"]["pbd"]) == 0,
         "false_ids_per_method": {k: _false_ids(v) for k, v in results["methods"].items()},
+        "first_look": first_look_bar(results["first_look_640x480"]),
     }
 
 
@@ -396,7 +579,16 @@ def main() -> None:
         "numba": numba.__version__,
         "config": {"scenes": args.scenes, "frames_per_scene": args.frames, "seed": args.seed,
                    "tag_size_m": TAG, "tags_per_frame": len(IDS),
-                   "distances_m": list(DISTANCES), "conditions": CONDITIONS,
+                   "distances_m": list(DISTANCES),
+                   "conditions": {k: {n: dataclasses.asdict(v) if isinstance(v, ImageModel) else v
+                                      for n, v in c.items()} for k, c in CONDITIONS.items()},
+                   "first_look": {"tag_sides_px": list(FIRST_LOOK_PX),
+                                  "tags_per_frame": FIRST_LOOK_TAGS,
+                                  "frames": FIRST_LOOK_FRAMES,
+                                  "height_m": FIRST_LOOK_HEIGHT_M,
+                                  "conditions": {k: dataclasses.asdict(v) if v else {}
+                                                 for k, v in FIRST_LOOK_CONDITIONS.items()}},
+                   "speed_sigma_m_s_rad_s": list(SPEED_SIGMA),
                    "sizes": {k: {"hfov_deg": v[2]} for k, v in SIZES.items()},
                    "flip_min_gap_deg": FLIP_MIN_GAP_DEG},
         **results,

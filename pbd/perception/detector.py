@@ -28,7 +28,7 @@ backend (:class:`ArucoTagDetector`) uses sub-pixel refinement instead.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import ClassVar, Protocol
 
 import cv2
@@ -168,6 +168,80 @@ class ArucoTagDetector:
             for c, i in zip(corners, ids.reshape(-1), strict=True):
                 out.append(TagDetection(family, int(i), np.asarray(c, dtype=float).reshape(4, 2)))
         return out
+
+
+class QuadCandidates:
+    """Every dark quadrilateral in an image that could be a tag: the ones OpenCV aruco
+    decoded, and the ones it could not.
+
+    OpenCV aruco's contour stage (adaptive thresholds, polygon fits), with threshold
+    windows of 3 and 13 px (its default adds 23 px, for large markers, which the
+    perceiver's coarse pass finds anyway): measured on camera-like renders
+    (``benchmarks/perception.py``, ``first_look``), it proposes a quad for every visible
+    tag of 16 px and more that full-resolution AprilTag finds, at 1-2 ms of CPU a 640x480
+    frame, where AprilTag's full-resolution quad search takes 15-30 ms on the same noisy
+    JPEGs. Its decodes are checked again here (:func:`code_distance`, at most
+    ``max_hamming`` bits off, as :class:`AprilTagDetector` accepts); what fails the check
+    and what it could not decode are where the :class:`~pbd.perception.perceive.Perceiver`
+    looks again with AprilTag at full resolution, in a small window each.
+    """
+
+    def __init__(self, family: str = "tag36h11", *, max_hamming: int = 1) -> None:
+        if family not in TAG_DICTIONARIES:
+            raise ValueError(f"unknown tag family {family!r}")
+        self.family = family
+        self.max_hamming = max_hamming
+        self._dictionary = cv2.aruco.getPredefinedDictionary(TAG_DICTIONARIES[family][0])
+        params = cv2.aruco.DetectorParameters()
+        params.adaptiveThreshWinSizeMax = 13  # windows 3 and 13 (step 10)
+        self._detector = cv2.aruco.ArucoDetector(self._dictionary, params)
+
+    def find(self, gray: np.ndarray) -> tuple[list[TagDetection], list[np.ndarray]]:
+        """Aruco's decodes, not yet checked (corners as aruco gives them: about half a
+        pixel inside, for the edge refit to fix), and the (4, 2) corners of every quad it
+        could not decode."""
+        corners, ids, rejected = self._detector.detectMarkers(as_gray(gray))
+        decoded = [TagDetection(self.family, int(i), np.asarray(c, dtype=float).reshape(4, 2))
+                   for c, i in zip(corners, () if ids is None else ids.ravel(), strict=True)]
+        return decoded, [np.asarray(q, dtype=float).reshape(4, 2) for q in rejected]
+
+    def check(self, gray: np.ndarray, detection: TagDetection) -> TagDetection | None:
+        """The decode with its :func:`code_distance` as ``hamming``, or None past
+        ``max_hamming``."""
+        distance = code_distance(as_gray(gray), detection.corners, self._dictionary,
+                                 detection.tag_id)
+        return replace(detection, hamming=distance) if distance <= self.max_hamming else None
+
+
+def code_distance(gray: np.ndarray, corners: np.ndarray, dictionary: cv2.aruco.Dictionary,
+                  tag_id: int) -> int:
+    """Bits by which the tag at ``corners`` (TL, TR, BR, BL of the black square) differs
+    from ``tag_id``'s code: each data cell is read at its centre (bilinear) against the
+    midpoint of the black border and the white ring around it."""
+    n = dictionary.markerSize
+    cells = n + 2  # the black border is one cell wide
+    data = (np.array([(1 + j, 1 + i) for i in range(n) for j in range(n)]) + 0.5) / cells
+    ring_in, ring_out = _ring(0, cells - 1) / cells, _ring(-1, cells) / cells
+    unit = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]], np.float32)
+    hom = cv2.getPerspectiveTransform(unit, np.asarray(corners, np.float32))
+    pts = np.vstack((data, ring_in, ring_out)).astype(np.float32)
+    px = cv2.perspectiveTransform(pts[None], hom)[0]
+    values = cv2.remap(gray, px[:, 0].reshape(1, -1), px[:, 1].reshape(1, -1),
+                       cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).reshape(-1)
+    values = values.astype(float)
+    black = values[n * n:n * n + len(ring_in)].mean()
+    white = values[n * n + len(ring_in):].mean()
+    if white - black < 8.0:
+        return n * n
+    bits = (values[:n * n] > (black + white) / 2.0).astype(np.uint8).reshape(n, n)
+    return int(dictionary.getDistanceToId(bits, tag_id, False))
+
+
+def _ring(lo: int, hi: int) -> np.ndarray:
+    """Centres of the cells on the boundary of the square of cells ``lo..hi`` (cell units)."""
+    ks = np.arange(lo, hi + 1)
+    edge = [(k, e) for k in ks for e in (lo, hi)] + [(e, k) for k in ks[1:-1] for e in (lo, hi)]
+    return np.array(edge, dtype=float) + 0.5
 
 
 def make_detector(backend: str = "apriltag", families: Sequence[str] = ("tag36h11",),

@@ -15,11 +15,18 @@ from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+import cv2
 import numpy as np
 
 from pbd.geometry import Matrix, invert, matrix_to_quat
 from pbd.perception.camera import CameraModel
-from pbd.perception.detector import AprilTagDetector, TagDetection, TagDetector, as_gray
+from pbd.perception.detector import (
+    AprilTagDetector,
+    QuadCandidates,
+    TagDetection,
+    TagDetector,
+    as_gray,
+)
 from pbd.perception.pose import (
     PoseCandidate,
     choose_candidate,
@@ -32,6 +39,12 @@ from pbd.perception.scene_memory import ObjectEstimate, ObjectObservation
 from pbd.perception.sim_camera import TAG_DICTIONARIES
 
 WORLD_UP = np.array([0.0, 0.0, 1.0])
+CANDIDATE_SEARCH = ("always", "without_priors", "never")
+#: Quads at least this wide are left to the fast pass (measured: it finds every tag of
+#: 30 px and more on camera-like renders), so rescue windows stay small.
+RESCUE_MAX_PX = 64.0
+RESCUE_MIN_PX = 8.0
+RESCUE_MARGIN, RESCUE_MARGIN_PX = 0.25, 3.0  # the white ring (span / 8) and a few pixels
 log = logging.getLogger(__name__)
 
 
@@ -153,16 +166,40 @@ class Perceiver:
     recall on clean images to 1 m, and the light blur keeps noisy images as fast as clean ones
     (unblurred, noise makes the quad search 5-10x slower). Neither costs accuracy:
     ``refine`` refits every detected tag's edges on the full-resolution pixels
-    (:mod:`.refine`). What the fast pass can miss (small, blurred, low-contrast
-    tags) is searched again when a prior predicts it: ``redetect`` runs the
-    full-resolution, unblurred ``roi_detector`` on a window around each predicted
-    tag that was not found — cheap, because the window is small.
+    (:mod:`.refine`). What the fast pass misses (small, blurred, low-contrast tags:
+    on camera-like renders it finds under half of the 20 px tags) is searched again at
+    full resolution, unblurred (``roi_detector``), in small windows only:
+
+    * with priors (``redetect``), around each tag a prior predicts that was not found;
+    * without priors, a first look (``candidate_search="without_priors"``, the default;
+      ``"always"`` also on frames with priors, ``"never"`` not at all): the fast pass is
+      then the coarser ``first_look_detector`` (``quad_decimate=3``: it only has to find
+      the large tags), and every quad candidate (:class:`~.detector.QuadCandidates`,
+      OpenCV aruco's contour stage, 1-2 ms a 640x480 frame) that no detected tag covers
+      is either taken as aruco decoded it, once its code checks out at most one bit off,
+      or, up to ``RESCUE_MAX_PX`` wide, searched in a window of its own. Measured
+      (``benchmarks/perception.py``, ``first_look``): the recall of AprilTag at full
+      resolution at every tag size from 16 px, in about half its time on camera-like
+      frames (see ``docs/perception.md`` for the figures and the designs measured).
+
+    ``response_gamma`` is the camera's encoding exponent (1 for a linear sensor and for
+    the sim; about 2.2 for webcams and sRGB video): the edge refit models a linear step,
+    so it reads the pixels through the inverse curve. Measured on camera-like renders
+    (gamma 2.2, blur): left at 1, refitted corners sit 0.25 px inside the true ones (the
+    tag looks 2 % smaller, so 2 % too far); linearised, 0.01 px.
     """
 
     def __init__(self, camera: CameraModel, tag_table: TagTable,
                  detector: TagDetector | None = None, *, refine: bool = True,
                  redetect: bool = True, roi_detector: TagDetector | None = None,
-                 world_up: Sequence[float] = WORLD_UP) -> None:
+                 world_up: Sequence[float] = WORLD_UP,
+                 candidate_search: str = "without_priors",
+                 candidates: QuadCandidates | None = None,
+                 first_look_detector: TagDetector | None = None,
+                 response_gamma: float = 1.0) -> None:
+        if candidate_search not in CANDIDATE_SEARCH:
+            raise ValueError(f"candidate_search must be one of {CANDIDATE_SEARCH}, got "
+                             f"{candidate_search!r}")
         self.camera = camera
         self.tag_table = tag_table
         families = tag_table.families or ("tag36h11",)
@@ -170,6 +207,16 @@ class Perceiver:
             families, quad_decimate=1.5, quad_sigma=0.8)
         self.roi_detector = roi_detector if roi_detector is not None else AprilTagDetector(
             families)
+        if response_gamma <= 0.0:
+            raise ValueError(f"response_gamma must be positive, got {response_gamma}")
+        self.response_gamma = response_gamma
+        self._linearise = None if response_gamma == 1.0 else np.clip(
+            np.rint(255.0 * (np.arange(256) / 255.0) ** response_gamma), 0, 255).astype(np.uint8)
+        self.candidate_search = candidate_search
+        self.candidates = candidates if candidates is not None else QuadCandidates(families[0])
+        self.first_look_detector = (first_look_detector if first_look_detector is not None
+                                    else AprilTagDetector(families, quad_decimate=3.0,
+                                                          quad_sigma=0.8))
         self.refine = refine
         self.redetect = redetect
         self.world_up = np.asarray(world_up, dtype=float) / np.linalg.norm(world_up)
@@ -182,9 +229,7 @@ class Perceiver:
         cam_T_world = invert(world_T_camera)
         up_cam = cam_T_world[:3, :3] @ self.world_up
         clock = [time.perf_counter()]
-        detections = self.detector.detect(image)
-        if self.redetect and priors:
-            detections += self._redetect(image, cam_T_world, priors, detections)
+        detections = self._detect(image, cam_T_world, priors)
         clock.append(time.perf_counter())
         if self.refine and detections:
             detections = self._refine(image, detections)
@@ -223,10 +268,36 @@ class Perceiver:
                    in zip(("detect", "refine", "pose"), clock[:-1], clock[1:], strict=True)}
         return PerceptionResult(detections, tags, observations, unknown, timings)
 
+    def find_tags(self, image: np.ndarray, world_T_camera: np.ndarray | None = None,
+                  priors: Mapping[str, np.ndarray] | None = None) -> list[TagDetection]:
+        """The detection half of :meth:`perceive`: every decoded tag, corners refitted
+        (``world_T_camera`` is needed only with ``priors``)."""
+        if priors and world_T_camera is None:
+            raise ValueError("find_tags with priors needs world_T_camera")
+        image = as_gray(image)
+        cam_T_world = invert(np.asarray(world_T_camera, dtype=float)) if priors else np.eye(4)
+        detections = self._detect(image, cam_T_world, priors)
+        return self._refine(image, detections) if self.refine and detections else detections
+
+    def _detect(self, image: np.ndarray, cam_T_world: Matrix,
+                priors: Mapping[str, np.ndarray] | None) -> list[TagDetection]:
+        """Fast pass, then the full-resolution windows (around priors or candidates)."""
+        search = self.candidate_search == "always" or (
+            self.candidate_search == "without_priors" and not priors)
+        # With candidate windows for every quad up to RESCUE_MAX_PX, the fast pass is
+        # only needed for the large tags: a coarser one (decimated 3x) suffices.
+        detections = (self.first_look_detector if search else self.detector).detect(image)
+        if self.redetect and priors:
+            detections += self._redetect(image, cam_T_world, priors, detections)
+        if search:
+            detections += self._rescue(image, detections)
+        return detections
+
     def _refine(self, image: np.ndarray, detections: list[TagDetection]) -> list[TagDetection]:
         """Refit every tag's edges; a quad its own pixels refuse is detected again at full
         resolution around where it was, and dropped if the pixels refuse that one too."""
-        refined, status = _refit(image, detections)
+        linear = image if self._linearise is None else cv2.LUT(image, self._linearise)
+        refined, status = _refit(linear, detections)
         out = []
         for det, corners, st in zip(detections, refined, status, strict=True):
             if st != REFUSED:
@@ -234,7 +305,7 @@ class Perceiver:
                 continue
             again = self._search(image, det.corners, det.family, det.tag_id)
             if again is not None:
-                [corners2], [st2] = _refit(image, [again])
+                [corners2], [st2] = _refit(linear, [again])
                 if st2 != REFUSED:
                     out.append(replace(again, corners=corners2))
                     continue
@@ -257,6 +328,45 @@ class Perceiver:
             if (d.family, d.tag_id) == (family, tag_id):
                 return replace(d, corners=d.corners + np.array([x0, y0], float))
         return None
+
+    def _rescue(self, image: np.ndarray, found: list[TagDetection]) -> list[TagDetection]:
+        """Full-resolution windows around quad candidates no detected tag covers."""
+        h, w = image.shape[:2]
+        have = {(d.family, d.tag_id) for d in found}
+        boxes = [(d.corners.min(axis=0), d.corners.max(axis=0)) for d in found]
+        out: list[TagDetection] = []
+
+        def covered(centre: np.ndarray) -> bool:
+            return any(np.all(lo <= centre) and np.all(centre <= hi) for lo, hi in boxes)
+
+        decoded, quads = self.candidates.find(image)
+        for det in decoded:
+            if (det.family, det.tag_id) in have or covered(det.corners.mean(axis=0)):
+                continue
+            checked = self.candidates.check(image, det)
+            if checked is None:
+                quads.append(det.corners)  # AprilTag may read it: look again
+                continue
+            out.append(checked)
+            have.add((det.family, det.tag_id))
+            boxes.append((det.corners.min(axis=0), det.corners.max(axis=0)))
+        for quad in quads:
+            span = float(np.ptp(quad, axis=0).max())
+            if not RESCUE_MIN_PX <= span <= RESCUE_MAX_PX or covered(quad.mean(axis=0)):
+                continue
+            margin = span * RESCUE_MARGIN + RESCUE_MARGIN_PX
+            # Window edges on AprilTag's 4-pixel threshold tiles: the window is then
+            # thresholded as the whole image would be.
+            x0, y0 = np.maximum(np.floor((quad.min(axis=0) - margin) / 4).astype(int) * 4, 0)
+            x1, y1 = np.minimum(np.ceil((quad.max(axis=0) + margin) / 4).astype(int) * 4, (w, h))
+            for d in self.roi_detector.detect(image[y0:y1, x0:x1]):
+                if (d.family, d.tag_id) in have:
+                    continue
+                det = replace(d, corners=d.corners + np.array([x0, y0], float))
+                out.append(det)
+                have.add((d.family, d.tag_id))
+                boxes.append((det.corners.min(axis=0), det.corners.max(axis=0)))
+        return out
 
     def _redetect(self, image: np.ndarray, cam_T_world: Matrix,
                   priors: Mapping[str, np.ndarray], found: list[TagDetection]

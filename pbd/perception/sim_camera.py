@@ -37,6 +37,7 @@ import numpy as np
 
 from pbd.geometry import Matrix, invert
 from pbd.perception.camera import CameraModel
+from pbd.perception.image_model import ImageModel, motion_poses
 from pbd.perception.pose import square_points
 
 TAG_DICTIONARIES = {
@@ -140,6 +141,7 @@ class SimCamera:
         white: float = 230.0,
         background: float = 60.0,
         rng: np.random.Generator | None = None,
+        image_model: ImageModel | None = None,
     ) -> None:
         if supersample < 1:
             raise ValueError("supersample must be >= 1")
@@ -153,6 +155,7 @@ class SimCamera:
         self.white = white
         self.background = background
         self.rng = rng if rng is not None else np.random.default_rng(0)
+        self.image_model = image_model
         c = camera
         self._remap = None
         if c.has_distortion:
@@ -172,8 +175,29 @@ class SimCamera:
             ]
         )
 
-    def render(self, scene: SimScene, world_T_camera: np.ndarray) -> np.ndarray:
-        """Image (height, width) uint8 of ``scene`` from the camera at ``world_T_camera``."""
+    def render(self, scene: SimScene, world_T_camera: np.ndarray,
+               twist: np.ndarray | None = None) -> np.ndarray:
+        """Image (height, width) uint8 of ``scene`` from the camera at ``world_T_camera``.
+
+        ``twist`` (camera frame ``vx, vy, vz, wx, wy, wz``, m/s and rad/s) is the camera's
+        velocity during the exposure: with an ``image_model`` whose ``exposure_s`` is set,
+        the image is the mean of renders along it (motion blur that varies across the image
+        as real motion blur does)."""
+        model = self.image_model
+        if model is not None and model.exposure_s > 0.0 and twist is not None \
+                and np.any(np.asarray(twist, dtype=float) != 0.0):
+            poses = motion_poses(world_T_camera, twist, model.exposure_s,
+                                 max(self.camera.fx, self.camera.fy))
+            img = self._radiance(scene, poses[0])
+            for pose in poses[1:]:
+                img += self._radiance(scene, pose)
+            img /= np.float32(len(poses))
+        else:
+            img = self._radiance(scene, world_T_camera)
+        return self._finish(img)
+
+    def _radiance(self, scene: SimScene, world_T_camera: np.ndarray) -> np.ndarray:
+        """The scene's grey levels (float32) before any camera effect."""
         cam_T_world = invert(np.asarray(world_T_camera, dtype=float))
         img = np.full((self.camera.height, self.camera.width), self.background, np.float32)
         if scene.table is not None:
@@ -190,7 +214,7 @@ class SimCamera:
             self._draw_box(img, obj, cam_T_world)
             for tag in obj.tags:
                 self._draw_tag(img, tag, cam_T_world @ obj.world_T_object @ tag.object_T_tag)
-        return self._finish(img)
+        return img
 
     # ----------------------------------------------------------------- drawing
     def _draw_table(self, img: np.ndarray, table: SimTable, cam_T_world: Matrix) -> None:
@@ -321,6 +345,8 @@ class SimCamera:
             out = cv2.GaussianBlur(out, (0, 0), self.blur_sigma_px)
         if self.noise_sigma > 0.0:
             out = out + self.rng.normal(0.0, self.noise_sigma, out.shape).astype(np.float32)
+        if self.image_model is not None:
+            return self.image_model.apply(out, self.rng)
         return np.clip(np.rint(out), 0, 255).astype(np.uint8)
 
 

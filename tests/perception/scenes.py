@@ -25,3 +25,20 @@ def box(tag_id: int, x: float, y: float, yaw: float = 0.0) -> SimObject:
 
 def mount(tag_id: int, instance: str, object_type: str = "tray") -> TagMount:
     return TagMount(tag_id, TAG, instance, object_type, TOP)
+
+
+def tag_grid(rng: np.random.Generator, side_px: float, fx: float, height: float = 0.6,
+             half_extent=(0.25, 0.18), n_x: int = 4, n_y: int = 3) -> list[TagFace]:
+    """Free tags on the table on an ``n_x`` x ``n_y`` grid, each ``side_px`` wide seen
+    frontally from ``height`` by a camera of focal length ``fx``; random ids, spins and
+    tilts up to 20°."""
+    size = side_px * height / fx
+    ids = rng.choice(587, n_x * n_y, replace=False)
+    tags = []
+    for k, tag_id in enumerate(ids):
+        x = ((k % n_x) - (n_x - 1) / 2.0) / n_x * 2.0 * half_extent[0]
+        y = ((k // n_x) - (n_y - 1) / 2.0) / n_y * 2.0 * half_extent[1]
+        rot = axis_angle([0, 0, 1], rng.uniform(-np.pi, np.pi)) @ axis_angle(
+            [*rng.normal(size=2), 0.0], rng.uniform(0.0, np.radians(20)))
+        tags.append(TagFace(int(tag_id), size, transform(rot, (x, y, 0.0))))
+    return tags

@@ -147,8 +147,11 @@ def test_priors_flow_from_the_memory_into_perceive(camera, sim, two_boxes, table
     memory.update(first.observations, 1.0)
     priors = {e.instance_id: e.pose for e in memory.instances()}
     second = perceiver.perceive(sim.render(two_boxes, pose), pose, 2.0, priors=priors)
+    # The first look reads its tags through a coarser pass and candidate windows, so its
+    # refit starts from other quads: the poses agree to the refit's convergence.
     for a, b in zip(first.observations, second.observations, strict=True):
-        assert b.pose == pytest.approx(a.pose, abs=1e-9)
+        assert b.pose[:3, 3] == pytest.approx(a.pose[:3, 3], abs=5e-5)
+        assert np.degrees(rotation_angle(a.pose[:3, :3], b.pose[:3, :3])) < 0.05
 
 
 def test_expected_visible_follows_the_camera(camera, sim, two_boxes, table):
@@ -165,8 +168,9 @@ def test_expected_visible_follows_the_camera(camera, sim, two_boxes, table):
 
 def test_tags_the_fast_pass_misses_are_found_again_around_their_prior(camera, sim, two_boxes,
                                                                      table):
-    # A fast pass that cannot see 36h11 at all stands in for one that missed a faint tag.
-    blind = Perceiver(camera, table, AprilTagDetector(("tag16h5",)))
+    # A fast pass that cannot see 36h11 at all stands in for one that missed a faint tag
+    # (and no candidate search, which would find it without priors).
+    blind = Perceiver(camera, table, AprilTagDetector(("tag16h5",)), candidate_search="never")
     pose = look_down(0.0, 0.0, 0.45)
     image = sim.render(two_boxes, pose)
     assert blind.perceive(image, pose).observations == []
@@ -175,8 +179,14 @@ def test_tags_the_fast_pass_misses_are_found_again_around_their_prior(camera, si
     [o] = result.observations
     assert o.instance_id == "tray#1"
     assert np.linalg.norm(o.pose[:3, 3] - priors["tray#1"][:3, 3]) < 3e-4
-    no_redetect = Perceiver(camera, table, AprilTagDetector(("tag16h5",)), redetect=False)
+    no_redetect = Perceiver(camera, table, AprilTagDetector(("tag16h5",)), redetect=False,
+                            candidate_search="never")
     assert no_redetect.perceive(image, pose, priors=priors).observations == []
+    # Without priors the candidate search finds both, however blind both fast passes are.
+    first_look = Perceiver(camera, table, AprilTagDetector(("tag16h5",)),
+                           first_look_detector=AprilTagDetector(("tag16h5",)))
+    assert [o.instance_id for o in first_look.perceive(image, pose).observations] == [
+        "tray#1", "tray#2"]
 
 
 def test_the_table_plane_steadies_far_noisy_tags(camera):
