@@ -384,16 +384,18 @@ def first_look(rng: np.random.Generator, frames: int) -> dict:
     for cond_name, model in FIRST_LOOK_CONDITIONS.items():
         sim = SimCamera(camera, tag_supersample_px=1024, rng=rng, image_model=model)
         for side in FIRST_LOOK_PX:
-            acc = {name: {"hits": 0, "visible": 0, "false": 0, "ms": []} for name in methods}
+            acc = {name: {"hits": 0, "visible": 0, "false": 0, "ms": [], "cpu_ms": []}
+                   for name in methods}
             for _ in range(frames):
                 scene, pose, visible = first_look_scene(rng, camera, side)
                 img = sim.render(scene, pose, twist(rng) if model is not None else None)
                 present = {t.tag_id for t in scene.tags}
                 for name, method in methods.items():
-                    t0 = time.perf_counter()
+                    t0, c0 = time.perf_counter(), time.process_time()
                     got = method(img)
                     a = acc[name]
                     a["ms"].append((time.perf_counter() - t0) * 1e3)
+                    a["cpu_ms"].append((time.process_time() - c0) * 1e3)
                     a["hits"] += len(got & visible)
                     a["visible"] += len(visible)
                     a["false"] += len(got - present)
@@ -402,22 +404,31 @@ def first_look(rng: np.random.Generator, frames: int) -> dict:
                     "recall": round(a["hits"] / max(a["visible"], 1), 4),
                     "tags_visible": a["visible"], "false_ids": a["false"],
                     "ms_per_frame": round(float(np.median(a["ms"])), 3),
-                    "ms_total": round(float(np.sum(a["ms"])), 2)}
+                    "ms_total": round(float(np.sum(a["ms"])), 2),
+                    "cpu_ms_per_frame": round(float(np.median(a["cpu_ms"])), 3),
+                    "cpu_ms_total": round(float(np.sum(a["cpu_ms"])), 2)}
     return out
 
 
 def first_look_bar(fl: dict) -> dict:
     """pbd's first-look recall against full-resolution AprilTag on camera-like frames,
-    every size from 16 px, and the time ratio (total time over the same frames)."""
+    every size from 16 px, and the time ratios over the same frames: wall time, and the
+    process's CPU time (all its threads: OpenCV's aruco runs on two), which the other
+    loads of a shared machine disturb much less."""
     ref, ours = fl["pupil_apriltags_full_resolution"], fl["pbd"]
     cells = [(c, s) for c in ("camera_like", "camera_like_video") for s in ours[c]
              if int(s[:-2]) >= 16]
     recall_ok = all(ours[c][s]["recall"] >= ref[c][s]["recall"] for c, s in cells)
-    ratio = sum(ours[c][s]["ms_total"] for c, s in cells) / sum(
-        ref[c][s]["ms_total"] for c, s in cells)
+
+    def ratio(key: str) -> float:
+        return sum(ours[c][s][key] for c, s in cells) / sum(ref[c][s][key] for c, s in cells)
+
+    wall, cpu = ratio("ms_total"), ratio("cpu_ms_total")
     return {"recall_ge_full_resolution_apriltag": bool(recall_ok),
-            "time_ratio_to_full_resolution_apriltag": round(ratio, 3),
-            "time_ratio_le_0.6": bool(ratio <= 0.6)}
+            "time_ratio_to_full_resolution_apriltag": round(wall, 3),
+            "cpu_time_ratio_to_full_resolution_apriltag": round(cpu, 3),
+            "time_ratio_le_0.6": bool(wall <= 0.6),
+            "cpu_time_ratio_le_0.6": bool(cpu <= 0.6)}
 
 
 def run(frames_per_scene: int, scenes: int, seed: int) -> dict:

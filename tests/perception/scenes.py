@@ -42,3 +42,21 @@ def tag_grid(rng: np.random.Generator, side_px: float, fx: float, height: float 
             [*rng.normal(size=2), 0.0], rng.uniform(0.0, np.radians(20)))
         tags.append(TagFace(int(tag_id), size, transform(rot, (x, y, 0.0))))
     return tags
+
+
+def board_views(board, camera, n: int, seed: int = 1, spread: float = 1.0):
+    """Camera poses that see ``board`` (:class:`~pbd.perception.board.AprilGrid`, in the
+    world at the identity) from 0.22-0.4 m, tilted up to 40°, the board wandering over the
+    image (``spread`` scales how far off-centre it is aimed)."""
+    rng = np.random.default_rng(seed)
+    w, h = board.extent_m
+    centre = np.array([w / 2.0, h / 2.0, 0.0])
+    poses = []
+    for _ in range(n):
+        tilt = axis_angle([*rng.normal(size=2), 0.0], rng.uniform(0.1, 0.7))
+        look = tilt @ axis_angle([1, 0, 0], np.pi) @ axis_angle([0, 0, 1], rng.uniform(-np.pi,
+                                                                                      np.pi))
+        eye = centre + tilt @ np.array([0.0, 0.0, rng.uniform(0.22, 0.4)])
+        aim = axis_angle([*rng.normal(size=2), 0.0], spread * rng.uniform(0.0, 0.35))
+        poses.append(transform(look, eye) @ transform(aim))
+    return poses
