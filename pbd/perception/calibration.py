@@ -31,6 +31,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from pbd.geometry import Matrix, transform
 from pbd.perception.board import AprilGrid
 from pbd.perception.camera import CameraModel
 from pbd.perception.detector import AprilTagDetector, as_gray
@@ -312,3 +313,20 @@ def write_calibration(
 ) -> None:
     """The calibration as ROS/OpenCV YAML at ``path``, atomically."""
     write_atomically(path, calibration_yaml(cal, camera_name, provenance))
+
+
+def board_pose(view: BoardView, camera: CameraModel) -> tuple[Matrix, float]:
+    """``camera_T_board`` from one view's points and a calibrated camera (IPPE for the
+    plane, refined by Levenberg-Marquardt), and its RMS reprojection error (px)."""
+    if len(view.tag_ids) < 1:
+        raise CalibrationFailed(f"{view.name or 'view'}: no board tag found")
+    obj = view.object_points.astype(np.float64).reshape(-1, 1, 3)
+    pix = view.image_points.astype(np.float64).reshape(-1, 1, 2)
+    ok, rvec, tvec = cv2.solvePnP(obj, pix, camera.matrix, camera.dist_coeffs,
+                                  flags=cv2.SOLVEPNP_IPPE)
+    if not ok:
+        raise CalibrationFailed(f"{view.name or 'view'}: no board pose fits its corners")
+    rvec, tvec = cv2.solvePnPRefineLM(obj, pix, camera.matrix, camera.dist_coeffs, rvec, tvec)
+    proj, _ = cv2.projectPoints(obj, rvec, tvec, camera.matrix, camera.dist_coeffs)
+    rms = float(np.sqrt(((proj - pix) ** 2).sum(axis=2).mean()))
+    return transform(cv2.Rodrigues(rvec)[0], tvec.ravel()), rms
