@@ -56,6 +56,7 @@ from pbd.perception import (
 )
 
 # pupil-apriltags' own Detector with only its destructor order fixed (see detector.py).
+from pbd.perception.detector import QuadCandidates
 from pbd.perception.detector import _SafeDetector as SafeDetector
 from pbd.perception.image_model import CAMERA_LIKE, CAMERA_LIKE_VIDEO, ImageModel
 from pbd.perception.pose import square_points, tag_candidates
@@ -331,6 +332,14 @@ def first_look_scene(rng: np.random.Generator, camera: CameraModel, side_px: flo
     return SimScene(table=SimTable(), tags=tags), world_T_camera, visible
 
 
+class WindowsOnly(QuadCandidates):
+    """Candidates with aruco's decodes turned back into quads to search."""
+
+    def find(self, gray):
+        decoded, quads = super().find(gray)
+        return [], quads + [d.corners for d in decoded]
+
+
 def first_look_methods(camera: CameraModel) -> dict:
     """Each method: image → decoded ids, no priors, nothing carried between frames.
 
@@ -340,6 +349,11 @@ def first_look_methods(camera: CameraModel) -> dict:
     table = TagTable([TagMount(i, TAG, f"tag#{i}", "tag") for i in range(587)])
     full = Perceiver(camera, table)
     fast_only = Perceiver(camera, table, candidate_search="never")
+    # The design measured before this one: the tracking fast pass, and a full-resolution
+    # window around every candidate, aruco's decodes included (nothing taken from aruco).
+    windows_only = Perceiver(camera, table, candidates=WindowsOnly(),
+                             first_look_detector=AprilTagDetector(quad_decimate=1.5,
+                                                                  quad_sigma=0.8))
 
     def detect(p: Perceiver):
         return lambda img: {d.tag_id for d in p.find_tags(img)}
@@ -365,6 +379,7 @@ def first_look_methods(camera: CameraModel) -> dict:
         "pbd": detect(full),
         "pbd_with_poses": perceive(full),
         "pbd_fast_pass_only": detect(fast_only),
+        "pbd_fast_pass_and_windows": detect(windows_only),
         "pupil_apriltags_full_resolution": pupil(SafeDetector(families="tag36h11",
                                                               quad_decimate=1.0)),
         "pupil_apriltags_defaults": pupil(SafeDetector(families="tag36h11")),
@@ -381,6 +396,11 @@ def first_look(rng: np.random.Generator, frames: int) -> dict:
     camera = CameraModel.ideal(640, 480, np.radians(60.0))
     methods = first_look_methods(camera)
     out: dict = {name: {} for name in methods}
+    # Untimed: a process's first call loads the compiled kernels (see ``first_frame_ms``).
+    warm, _, _ = first_look_scene(np.random.default_rng(0), camera, 30)
+    for method in methods.values():
+        method(SimCamera(camera).render(warm, transform(axis_angle([1, 0, 0], np.pi),
+                                                        (0.0, 0.0, FIRST_LOOK_HEIGHT_M))))
     for cond_name, model in FIRST_LOOK_CONDITIONS.items():
         sim = SimCamera(camera, tag_supersample_px=1024, rng=rng, image_model=model)
         for side in FIRST_LOOK_PX:

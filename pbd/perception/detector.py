@@ -176,14 +176,15 @@ class QuadCandidates:
 
     OpenCV aruco's contour stage (adaptive thresholds, polygon fits), with threshold
     windows of 3 and 13 px (its default adds 23 px, for large markers, which the
-    perceiver's coarse pass finds anyway): measured on camera-like renders
-    (``benchmarks/perception.py``, ``first_look``), it proposes a quad for every visible
-    tag of 16 px and more that full-resolution AprilTag finds, at 1-2 ms of CPU a 640x480
-    frame, where AprilTag's full-resolution quad search takes 15-30 ms on the same noisy
-    JPEGs. Its decodes are checked again here (:func:`code_distance`, at most
-    ``max_hamming`` bits off, as :class:`AprilTagDetector` accepts); what fails the check
-    and what it could not decode are where the :class:`~pbd.perception.perceive.Perceiver`
-    looks again with AprilTag at full resolution, in a small window each.
+    perceiver's coarse pass finds anyway) and a looser polygon fit (5 %, see below):
+    measured on camera-like renders (``benchmarks/perception.py``, ``first_look``), it
+    proposes a quad for every visible tag of 16 px and more that full-resolution AprilTag
+    finds, at 2-3 ms of CPU a 640x480 frame, where AprilTag's full-resolution quad search
+    takes 15-30 ms on the same noisy JPEGs. Its decodes are checked again here
+    (:func:`code_distance`, at most ``max_hamming`` bits off, as :class:`AprilTagDetector`
+    accepts); what fails the check and what it could not decode are where the
+    :class:`~pbd.perception.perceive.Perceiver` looks again with AprilTag at full
+    resolution, in a small window each.
     """
 
     def __init__(self, family: str = "tag36h11", *, max_hamming: int = 1) -> None:
@@ -194,6 +195,12 @@ class QuadCandidates:
         self._dictionary = cv2.aruco.getPredefinedDictionary(TAG_DICTIONARIES[family][0])
         params = cv2.aruco.DetectorParameters()
         params.adaptiveThreshWinSizeMax = 13  # windows 3 and 13 (step 10)
+        # A small blurred tag's contour is rounded: fitted at aruco's default 3 % of its
+        # perimeter it keeps more than four vertices and is dropped (measured: 16 px tags
+        # turned 45° on camera-like frames); 5 % keeps it a quad.
+        params.polygonalApproxAccuracyRate = 0.05
+        # AprilTag reads tags whose white ring touches the image border; so must this.
+        params.minDistanceToBorder = 0
         self._detector = cv2.aruco.ArucoDetector(self._dictionary, params)
 
     def find(self, gray: np.ndarray) -> tuple[list[TagDetection], list[np.ndarray]]:

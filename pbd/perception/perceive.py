@@ -333,15 +333,19 @@ class Perceiver:
         """Full-resolution windows around quad candidates no detected tag covers."""
         h, w = image.shape[:2]
         have = {(d.family, d.tag_id) for d in found}
-        boxes = [(d.corners.min(axis=0), d.corners.max(axis=0)) for d in found]
+        # Bounding boxes (x0, y0, x1, y1) of the tags found so far, as plain floats: this
+        # loop runs per candidate, where numpy calls on tiny arrays would cost the most.
+        boxes = [_box(d.corners) for d in found]
         out: list[TagDetection] = []
 
-        def covered(centre: np.ndarray) -> bool:
-            return any(np.all(lo <= centre) and np.all(centre <= hi) for lo, hi in boxes)
+        def covered(box: tuple[float, float, float, float]) -> bool:
+            """Whether the box's centre lies in a found tag's box."""
+            x, y = (box[0] + box[2]) / 2.0, (box[1] + box[3]) / 2.0
+            return any(x0 <= x <= x1 and y0 <= y <= y1 for x0, y0, x1, y1 in boxes)
 
         decoded, quads = self.candidates.find(image)
         for det in decoded:
-            if (det.family, det.tag_id) in have or covered(det.corners.mean(axis=0)):
+            if (det.family, det.tag_id) in have or covered(_box(det.corners)):
                 continue
             checked = self.candidates.check(image, det)
             if checked is None:
@@ -349,10 +353,11 @@ class Perceiver:
                 continue
             out.append(checked)
             have.add((det.family, det.tag_id))
-            boxes.append((det.corners.min(axis=0), det.corners.max(axis=0)))
+            boxes.append(_box(det.corners))
         for quad in quads:
-            span = float(np.ptp(quad, axis=0).max())
-            if not RESCUE_MIN_PX <= span <= RESCUE_MAX_PX or covered(quad.mean(axis=0)):
+            box = _box(quad)
+            span = max(box[2] - box[0], box[3] - box[1])
+            if not RESCUE_MIN_PX <= span <= RESCUE_MAX_PX or covered(box):
                 continue
             margin = span * RESCUE_MARGIN + RESCUE_MARGIN_PX
             # Window edges on AprilTag's 4-pixel threshold tiles: the window is then
@@ -365,7 +370,7 @@ class Perceiver:
                 det = replace(d, corners=d.corners + np.array([x0, y0], float))
                 out.append(det)
                 have.add((d.family, d.tag_id))
-                boxes.append((det.corners.min(axis=0), det.corners.max(axis=0)))
+                boxes.append(_box(det.corners))
         return out
 
     def _redetect(self, image: np.ndarray, cam_T_world: Matrix,
@@ -413,6 +418,11 @@ class Perceiver:
             )
             for tps, (cam_T_object, rms) in zip(groups, refined, strict=True)
         ]
+
+
+def _box(corners: np.ndarray) -> tuple[float, float, float, float]:
+    lo, hi = corners.min(axis=0), corners.max(axis=0)
+    return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
 
 
 def _refit(image: np.ndarray, detections: Sequence[TagDetection]
