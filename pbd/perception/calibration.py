@@ -322,8 +322,9 @@ def board_pose(view: BoardView, camera: CameraModel) -> tuple[Matrix, float]:
         raise CalibrationFailed(f"{view.name or 'view'}: no board tag found")
     obj = view.object_points.astype(np.float64).reshape(-1, 1, 3)
     pix = view.image_points.astype(np.float64).reshape(-1, 1, 2)
-    ok, rvec, tvec = cv2.solvePnP(obj, pix, camera.matrix, camera.dist_coeffs,
-                                  flags=cv2.SOLVEPNP_IPPE)
+    ok, rvec, tvec = cv2.solvePnP(
+        obj, pix, camera.matrix, camera.dist_coeffs, flags=cv2.SOLVEPNP_IPPE
+    )
     if not ok:
         raise CalibrationFailed(f"{view.name or 'view'}: no board pose fits its corners")
     rvec, tvec = cv2.solvePnPRefineLM(obj, pix, camera.matrix, camera.dist_coeffs, rvec, tvec)
