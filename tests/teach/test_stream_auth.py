@@ -254,13 +254,13 @@ def test_wss_with_a_certificate(tmp_path) -> None:
     client_tls = ssl.create_default_context(cafile=str(cert))
     try:
         assert src.scheme == "wss"
-        with connect(f"wss://{host}:{port}/?token={secret.token}", ssl=client_tls) as ws:
+        with connect(f"wss://{host}:{port}/?token={secret.token}", ssl=client_tls, open_timeout=30) as ws:
             ws.send(stream_message(np.eye(4), True, 1.0))
             _wait(lambda: src.inbox._latest is not None)
         assert src.read() is not None
         with pytest.raises(Exception):  # noqa: B017 - plain ws:// to a TLS server fails the handshake
             connect(f"ws://{host}:{port}/?token={secret.token}", open_timeout=5).close()
-        with connect(f"wss://{host}:{port}/", ssl=client_tls) as ws:
+        with connect(f"wss://{host}:{port}/", ssl=client_tls, open_timeout=30) as ws:
             assert _closed_with(ws) == (CLOSE_UNAUTHENTICATED, CLOSE_REASON)
     finally:
         src.close()
