@@ -254,7 +254,9 @@ def test_wss_with_a_certificate(tmp_path) -> None:
     client_tls = ssl.create_default_context(cafile=str(cert))
     try:
         assert src.scheme == "wss"
-        with connect(f"wss://{host}:{port}/?token={secret.token}", ssl=client_tls, open_timeout=30) as ws:
+        with connect(
+            f"wss://{host}:{port}/?token={secret.token}", ssl=client_tls, open_timeout=30
+        ) as ws:
             ws.send(stream_message(np.eye(4), True, 1.0))
             _wait(lambda: src.inbox._latest is not None)
         assert src.read() is not None
