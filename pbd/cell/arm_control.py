@@ -57,6 +57,7 @@ class ArmController:
         self.base_T_world = geometry.invert(world_T_base)
         self._world_R_base = world_T_base[:3, :3].copy()
         self._base_is_world_aligned = bool(np.allclose(self._world_R_base, np.eye(3)))
+        self._base_origin = world_T_base[:3, 3].copy()
         self.safety = safety
         self.filter = SafetyFilter(safety)
         self._state = state
@@ -162,9 +163,9 @@ class ArmController:
 
     def _safe_twist(self, twist: np.ndarray, base_T_tcp: Matrix, dt: float) -> np.ndarray:
         """The PID's twist (base frame) through the safety filter (world frame)."""
-        position = self.world_T_base[:3, :3] @ base_T_tcp[:3, 3] + self.world_T_base[:3, 3]
-        safe = self.filter(self._to_world(twist), position, dt)
         if self._base_is_world_aligned:
-            return safe
+            return self.filter(twist, base_T_tcp[:3, 3] + self._base_origin, dt)
+        position = self._world_R_base @ base_T_tcp[:3, 3] + self._base_origin
+        safe = self.filter(self._to_world(twist), position, dt)
         r = self._world_R_base.T
         return np.concatenate([r @ safe[:3], r @ safe[3:]])

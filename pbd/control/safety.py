@@ -21,8 +21,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from pbd.control.pid import saturate_twist
-
 Vector = NDArray[np.float64]
 
 
@@ -87,20 +85,31 @@ class SafetyFilter:
     def __call__(self, desired: Vector, position: Vector, dt: float) -> Vector:
         """The twist to command: speed limit, box, then the acceleration limit."""
         lim = self.limits
-        want = np.array(desired, dtype=float)
-        saturate_twist(want, lim.max_linear_speed, lim.max_angular_speed)
-        w = want.tolist()
+        vx, vy, vz, wx, wy, wz = desired.tolist()
+        lin = math.sqrt(vx * vx + vy * vy + vz * vz)
+        ang = math.sqrt(wx * wx + wy * wy + wz * wz)
+        k = 1.0  # one factor for both parts: the direction is kept
+        if lin > lim.max_linear_speed:
+            k = lim.max_linear_speed / lin
+        if ang * k > lim.max_angular_speed:
+            k = lim.max_angular_speed / ang
+        w = [vx * k, vy * k, vz * k, wx * k, wy * k, wz * k]
         v_lo, v_hi = self.wall_bounds(position, dt)
         for i in range(3):
             w[i] = min(max(w[i], -v_lo[i]), v_hi[i])
         out = self._output
         for start, acc in ((0, lim.max_linear_accel), (3, lim.max_angular_accel)):
-            d = [w[start + i] - out[start + i] for i in range(3)]
-            norm = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+            d0, d1, d2 = (
+                w[start] - out[start],
+                w[start + 1] - out[start + 1],
+                w[start + 2] - out[start + 2],
+            )
+            norm = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
             step = acc * dt
-            k = step / norm if norm > step else 1.0
-            for i in range(3):
-                out[start + i] += d[i] * k
+            r = step / norm if norm > step else 1.0
+            out[start] += d0 * r
+            out[start + 1] += d1 * r
+            out[start + 2] += d2 * r
         for i in range(3):  # the rate limit may lag a wall constraint; the box wins
             out[i] = min(max(out[i], -v_lo[i]), v_hi[i])
         return np.array(out)
