@@ -26,7 +26,13 @@ def _sim(cell: CellFile, objects: dict[str, ObjectType], base_dir: Path) -> Cell
     return build_sim_cell(cell, objects, base_dir)
 
 
-BACKENDS: dict[str, Builder] = {"sim": _sim}
+def _franka(cell: CellFile, objects: dict[str, ObjectType], base_dir: Path) -> Cell:
+    from pbd.cell.franka.build import build_franka_cell
+
+    return build_franka_cell(cell, objects, base_dir)
+
+
+BACKENDS: dict[str, Builder] = {"sim": _sim, "franka": _franka}
 """Backend name -> builder (imported on use: a backend's drivers load only when chosen)."""
 
 assert set(BACKENDS) == set(get_args(CellFile.model_fields["backend"].annotation)), (

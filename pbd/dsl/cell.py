@@ -1,8 +1,9 @@
 """Cell files: the robot, its camera, gripper and devices, and for the sim the scene.
 
 One cell file describes one work cell. The ``sim`` backend builds a simulated
-cell from it (the scene block says what is on the table); a real backend would
-open the device URLs instead. World frame: on the table surface (z = 0, up).
+cell from it (the scene block says what is on the table); a real backend
+(``franka``) connects to the robot its block names and opens the device URLs.
+World frame: on the table surface (z = 0, up).
 """
 
 from __future__ import annotations
@@ -97,6 +98,60 @@ class SimSpec(Strict):
     seed: int = Field(0, description="random seed of the simulation")
 
 
+class LoadSpec(Strict):
+    """What the arm carries beyond the Hand (libfranka's ``set_load``)."""
+
+    mass: float = Field(ge=0, description="kg")
+    center_of_mass: Vector3 = Field(description="flange frame, m")
+    inertia: list[float] = Field(
+        default_factory=lambda: [0.0] * 9,
+        min_length=9,
+        max_length=9,
+        description="inertia about the centre of mass, column-major 3x3, kg·m²",
+    )
+
+
+class CollisionSpec(Strict):
+    """Collision thresholds (libfranka's ``set_collision_behavior``): above them, a reflex."""
+
+    torque: list[float] = Field(
+        min_length=7, max_length=7, description="joint torque thresholds, N·m (7)"
+    )
+    force: list[float] = Field(
+        min_length=6, max_length=6, description="Cartesian force/torque thresholds, N, N·m (6)"
+    )
+
+
+class FrankaMargins(Strict):
+    """Fractions of Franka's published joint limits the command filter keeps to."""
+
+    velocity: float = Field(0.9, gt=0, le=1)
+    acceleration: float = Field(0.5, gt=0, le=1)
+    jerk: float = Field(0.5, gt=0, le=1)
+
+
+class FrankaSpec(Strict):
+    """The ``franka`` backend: a Franka arm (and Hand) through libfranka."""
+
+    host: str = Field(min_length=1, description="the robot's FCI address (or a simulator's)")
+    robot: Literal["fr3", "panda"] = Field(
+        "fr3", description="robot generation: which published joint limits apply"
+    )
+    gripper: bool = Field(True, description="whether a Franka Hand is mounted")
+    home_gripper: bool = Field(True, description="home the Hand when the cell opens")
+    realtime: Literal["enforce", "ignore"] = Field(
+        "enforce", description="enforce on a real robot (RT kernel); ignore for simulators"
+    )
+    deadline_ms: float = Field(
+        20.0, gt=0, description="robot time without a command before the run fails, ms"
+    )
+    margins: FrankaMargins = Field(default_factory=FrankaMargins)
+    load: LoadSpec | None = Field(None, description="payload beyond the Hand (default: none set)")
+    collision: CollisionSpec | None = Field(
+        None, description="collision thresholds (default: the robot's own)"
+    )
+
+
 class SceneSpec(Strict):
     """What the simulated cell starts with."""
 
@@ -161,7 +216,7 @@ class CellFile(DocumentBase):
 
     kind: Literal["cell"] = "cell"
     name: str = Field(min_length=1)
-    backend: Literal["sim"] = Field(
+    backend: Literal["sim", "franka"] = Field(
         "sim", description="which backend runs the cell; its settings are the block of that name"
     )
     robot: RobotSpec = Field(default_factory=RobotSpec)
@@ -174,10 +229,17 @@ class CellFile(DocumentBase):
     )
     scene: SceneSpec = Field(default_factory=SceneSpec)
     sim: SimSpec = Field(default_factory=SimSpec, description="settings of the sim backend")
+    franka: FrankaSpec | None = Field(None, description="settings of the franka backend")
     safety: SafetySpec = Field(default_factory=SafetySpec)
     registrations: dict[str, InputRegistration] = Field(
         default_factory=dict, description="input devices registered to the world, by name"
     )
+
+    @model_validator(mode="after")
+    def _backend_block(self) -> CellFile:
+        if self.backend == "franka" and self.franka is None:
+            raise ValueError("backend 'franka' needs a 'franka' block (at least its 'host')")
+        return self
 
     @model_validator(mode="after")
     def _distinct_instances(self) -> CellFile:

@@ -1,0 +1,69 @@
+"""A real cell's camera: frames from a source opened by URL, posed by the arm.
+
+The source is the cell file's ``camera.device``: an OpenCV/V4L2 device index
+(``"0"``) or path (``/dev/video0``), a folder of images, or a video file (the
+last two replay recordings, e.g. to check a calibration). Intrinsics are the
+camera block's. A frame is stamped on the cell's clock and carries the
+camera's pose at that stamp (hand-eye mount on the arm's frame).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from pbd.cell.errors import CellError
+from pbd.cell.interfaces import CameraMount, Frame
+from pbd.geometry import Matrix
+from pbd.perception.camera import CameraModel
+from pbd.perception.sources import FrameSource, ImageFolder, OpenCVCamera, SourceError, VideoFile
+
+
+def open_source(device: str, base_dir: Path, width: int, height: int) -> FrameSource:
+    """The frame source a ``camera.device`` names (relative paths from the cell file)."""
+    if device.isdigit():
+        return OpenCVCamera(int(device), width=width, height=height)
+    path = Path(device) if Path(device).is_absolute() else base_dir / device
+    if path.is_dir():
+        return ImageFolder(path)
+    if str(path).startswith("/dev/"):
+        return OpenCVCamera(str(path), width=width, height=height)  # type: ignore[arg-type]
+    if path.is_file():
+        return VideoFile(path)
+    raise SourceError(f"camera device {device!r}: no such device, folder or video file")
+
+
+class SourceCamera:
+    """The cell's :class:`~pbd.cell.interfaces.Camera` over a frame source."""
+
+    def __init__(
+        self,
+        source: FrameSource | None,
+        model: CameraModel,
+        mount: CameraMount,
+        frame_pose: Callable[[str], Matrix],
+        clock: Callable[[], float],
+    ) -> None:
+        self.source = source
+        self.model = model
+        self.mount = mount
+        self._frame_pose = frame_pose
+        self._clock = clock
+
+    def pose(self) -> Matrix:
+        return self._frame_pose(self.mount.frame) @ self.mount.frame_T_camera
+
+    def capture(self) -> Frame:
+        if self.source is None:
+            raise CellError("this cell has no camera source: set camera.device in the cell file")
+        world_T_camera = self.pose()
+        stamp = self._clock()
+        try:
+            image, _ = self.source.read()
+        except SourceError as exc:
+            raise CellError(f"camera: {exc}") from exc
+        return Frame(image, stamp, world_T_camera)
+
+    def close(self) -> None:
+        if self.source is not None:
+            self.source.close()

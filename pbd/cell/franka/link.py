@@ -1,0 +1,294 @@
+"""The robot link: the 1 kHz loop that drives a Franka arm, in a process of its own.
+
+Every robot cycle (libfranka's ``readOnce`` blocks until the robot's next
+state packet, so the robot paces the loop): read q, dq, O_T_EE and the
+external wrench; the shared control law (:class:`~pbd.cell.arm_control.ArmController`:
+PID, QP IK, safety filter) turns the goal into joint velocities; the
+jerk-limited filter makes them a signal libfranka accepts; ``writeOnce``
+sends it; the state is published to shared memory. One libfranka motion
+spans the session: it starts at rest, holds with zero velocity between
+goals, and ends (``motion_finished``) only once the filtered command is back
+at zero velocity and acceleration.
+
+The engine's process talks to this one through a pipe (goals in; faults,
+recordings and recovery results out). A robot error (reflex, lost
+connection) or a missed deadline stops the motion, is reported once, and
+waits for ``recover`` (libfranka's automatic error recovery) or ``close``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from multiprocessing.connection import Connection
+
+import numpy as np
+
+from pbd.cell.arm_control import ArmController
+from pbd.cell.franka.command_filter import JerkLimitedFilter
+from pbd.cell.franka.limits import CYCLE_S, LIMITS
+from pbd.cell.franka.shared import SharedBlock
+from pbd.control.loop import ControlLoop
+from pbd.control.safety import SafetyLimits
+
+# -- the shared state block -------------------------------------------------------
+TIME, Q, DQ, O_T_EE, WRENCH, CMD, CYCLES, MISSED, MAX_GAP, FAULT, MOTION, STEP_US, DQ_RAW = (
+    0, slice(1, 8), slice(8, 15), slice(15, 31), slice(31, 37), slice(37, 44),
+    44, 45, 46, 47, 48, 49, slice(50, 57),
+)  # fmt: skip
+STATE_SIZE = 57
+DQ_WINDOW = 10
+"""Cycles the published joint velocity is averaged over. franky-sim's joint-velocity
+servo rings on the light wrist joint (period 2 ms, ±0.08 rad/s at rest, measured);
+the mean over 10 ms removes it and lags a real robot's clean signal by 5 ms."""
+
+
+@dataclass(frozen=True)
+class LinkConfig:
+    """What the link process needs to connect and control (picklable)."""
+
+    host: str
+    realtime: str = "enforce"
+    robot: str = "fr3"
+    """Which published limits apply (:data:`~pbd.cell.franka.limits.LIMITS`)."""
+    model: str = "panda"
+    tcp_frame: str | None = None
+    model_dir: str = "."
+    world_T_base: tuple[float, ...] = tuple(np.eye(4).ravel())
+    safety: SafetyLimits = field(default_factory=SafetyLimits)
+    margin: tuple[float, float, float] = (0.9, 0.5, 0.5)
+    """Fractions of the published velocity, acceleration and jerk the filter uses."""
+    deadline_s: float = 0.02
+    """Longest robot time between two commands before the link faults (missed deadline)."""
+    load_mass: float | None = None
+    load_com: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    load_inertia: tuple[float, ...] = (0.0,) * 9
+    torque_thresholds: tuple[float, ...] | None = None
+    force_thresholds: tuple[float, ...] | None = None
+
+
+class DeadlineMissed(RuntimeError):
+    """The loop sent no command for longer than the configured deadline."""
+
+
+def describe(exc: BaseException, host: str) -> str:
+    """A robot error as a sentence: what libfranka said, with the reflexes it named."""
+    import pylibfranka as pf
+
+    text = str(exc).strip() or type(exc).__name__
+    if isinstance(exc, DeadlineMissed):
+        return f"missed deadline: {text}"
+    if isinstance(exc, pf.NetworkException):
+        return f"connection to the Franka at {host} lost: {text}"
+    if isinstance(exc, pf.ControlException):
+        return f"robot error (reflex) reported by the Franka at {host}: {text}"
+    return f"{type(exc).__name__} on the Franka at {host}: {text}"
+
+
+class Link:
+    """The child process's side: connection, control loop, command pipe."""
+
+    def __init__(self, config: LinkConfig, conn: Connection, shm_name: str) -> None:
+        import pylibfranka as pf
+
+        from pbd.cell.robots import load_robot
+
+        self.pf = pf
+        self.config = config
+        self.conn = conn
+        self.block = SharedBlock(STATE_SIZE, shm_name)
+        self.state = np.zeros(STATE_SIZE)
+        self.model = load_robot(config.model, _path(config.model_dir), tcp_frame=config.tcp_frame)
+        world_T_base = np.array(config.world_T_base).reshape(4, 4)
+        self.q = np.zeros(self.model.nq)
+        self.dq = np.zeros(self.model.nq)
+        self.dq_raw = np.zeros(self.model.nq)
+        self._window = np.zeros((DQ_WINDOW, self.model.nq))
+        self.controller = ArmController(
+            self.model, world_T_base, config.safety, lambda: (self.q, self.dq)
+        )
+        self.filter = JerkLimitedFilter(LIMITS[config.robot].scaled(*config.margin))
+        realtime = pf.RealtimeConfig.kEnforce
+        if config.realtime == "ignore":
+            realtime = pf.RealtimeConfig.kIgnore
+        self.robot = pf.Robot(config.host, realtime)
+        self._configure()
+        self.closing = False
+        self.faulted = False
+        self.recording = False
+        self.record_t: list[float] = []
+        self.record_dq: list[np.ndarray] = []
+        self.time = 0.0
+        self._ctrl = None
+
+    def _configure(self) -> None:
+        c = self.config
+        if c.torque_thresholds is not None and c.force_thresholds is not None:
+            t, f = list(c.torque_thresholds), list(c.force_thresholds)
+            self.robot.set_collision_behavior(t, t, f, f)
+        if c.load_mass is not None:
+            self.robot.set_load(c.load_mass, list(c.load_com), list(c.load_inertia))
+
+    def info(self) -> dict[str, object]:
+        """The robot's state at connection: mode, errors, joints."""
+        s = self.robot.read_once()
+        self.q, self.dq = np.array(s.q), np.array(s.dq)
+        self.dq_raw = self.dq
+        self._window[:] = self.dq
+        self.time = s.time.to_sec()
+        self._publish(s, np.zeros(self.model.nq))
+        return {
+            "robot_mode": str(s.robot_mode.name),
+            "current_errors": str(s.current_errors),
+            "last_motion_errors": str(s.last_motion_errors),
+            "q": list(s.q),
+            "time": self.time,
+        }
+
+    # -- the loop ---------------------------------------------------------------
+    def run(self) -> None:
+        while not self.closing:
+            if self.faulted:
+                self._serve(block=True)
+                continue
+            try:
+                self._motion()
+            except Exception as exc:
+                self.faulted = True
+                self.state[FAULT] = 1.0
+                self.state[MOTION] = 0.0
+                self.block.write(self.state)
+                self.conn.send(("fault", describe(exc, self.config.host)))
+
+    def _motion(self) -> None:
+        self.filter.reset()
+        self.controller.hold()
+        self._ctrl = self.robot.start_joint_velocity_control(self.pf.ControllerMode.JointImpedance)
+        self._first = True
+        self.state[MOTION] = 1.0
+        loop = ControlLoop(self._cycle, 1.0 / CYCLE_S, _RobotPaced())
+        loop.run(duration=math.inf)
+        self.state[MOTION] = 0.0
+        self.block.write(self.state)
+
+    def _cycle(self, _t: float, _dt: float) -> bool:
+        robot_state, duration = self._ctrl.readOnce()
+        gap = duration.to_sec()
+        t0 = time.perf_counter()
+        self.q, self.dq_raw = np.array(robot_state.q), np.array(robot_state.dq)
+        self._window[self.state[CYCLES].astype(int) % DQ_WINDOW] = self.dq_raw
+        self.dq = self._window.mean(axis=0)
+        self.time = robot_state.time.to_sec()
+        if self._first:
+            self._first, gap = False, CYCLE_S
+        if gap > self.config.deadline_s:
+            raise DeadlineMissed(
+                f"{gap * 1000:.0f} ms of robot time passed without a command "
+                f"(allowed {self.config.deadline_s * 1000:.0f} ms)"
+            )
+        self._serve(block=False)
+        cycles = max(1, round(gap / CYCLE_S))
+        target = (
+            np.zeros(self.model.nq)
+            if self.closing
+            else self.controller.step(self.q, self.dq, cycles * CYCLE_S)
+        )
+        for _ in range(cycles):
+            command = self.filter.step(target)
+        finished = self.closing and self.filter.at_rest()
+        out = self.pf.JointVelocities(command.tolist())
+        if finished:
+            out.motion_finished = True
+        self._ctrl.writeOnce(out)
+        if self.recording:
+            self.record_t.append(self.time)
+            self.record_dq.append(command.copy())
+        self.state[CYCLES] += 1
+        self.state[MISSED] += cycles - 1
+        self.state[MAX_GAP] = max(self.state[MAX_GAP], gap)
+        self.state[STEP_US] = (time.perf_counter() - t0) * 1e6
+        self._publish(robot_state, command)
+        return not finished
+
+    def _publish(self, s, command: np.ndarray) -> None:
+        st = self.state
+        st[TIME] = self.time
+        st[Q], st[DQ], st[DQ_RAW] = self.q, self.dq, self.dq_raw
+        st[O_T_EE] = s.O_T_EE
+        st[WRENCH] = s.O_F_ext_hat_K
+        st[CMD] = command
+        self.block.write(st)
+
+    # -- commands from the engine's process ---------------------------------------
+    def _serve(self, block: bool) -> None:
+        conn = self.conn
+        while conn.poll(0.05 if block else 0.0):
+            message = conn.recv()
+            kind = message[0]
+            if kind == "goal":
+                self.controller.set_goal(message[1])
+            elif kind == "track":
+                self.controller.track(message[1], message[2])
+            elif kind == "hold":
+                self.controller.hold()
+            elif kind == "record":
+                self.recording = bool(message[1])
+                self.record_t, self.record_dq = [], []
+            elif kind == "commands":
+                dq = np.array(self.record_dq).reshape(-1, self.model.nq)
+                conn.send(("commands", np.array(self.record_t), dq))
+            elif kind == "recover":
+                self._recover()
+            elif kind == "close":
+                self.closing = True
+            block = False
+
+    def _recover(self) -> None:
+        if not self.faulted:
+            self.conn.send(("recovered", None))
+            return
+        try:
+            self.robot.automatic_error_recovery()
+        except Exception as exc:
+            self.conn.send(("recovered", describe(exc, self.config.host)))
+            return
+        self.faulted = False
+        self.state[FAULT] = 0.0
+        self.block.write(self.state)
+        self.conn.send(("recovered", None))
+
+    def close(self) -> None:
+        self.block.close()
+
+
+class _RobotPaced:
+    """The loop's clock: wall time, with the robot's packet as the tick (no sleeping)."""
+
+    def now(self) -> float:
+        return time.perf_counter()
+
+    def sleep_until(self, t: float) -> None:
+        """``readOnce`` in the step waits for the robot; nothing to sleep here."""
+
+
+def _path(text: str):
+    from pathlib import Path
+
+    return Path(text)
+
+
+def main(conn: Connection, config: LinkConfig, shm_name: str) -> None:
+    """The link process: connect, report, run until closed."""
+    try:
+        link = Link(config, conn, shm_name)
+        info = link.info()
+    except Exception as exc:
+        conn.send(("fault", f"cannot connect to the Franka at {config.host}: {exc}"))
+        return
+    conn.send(("ready", info))
+    try:
+        link.run()
+    finally:
+        link.close()
+        conn.send(("closed", None))
