@@ -23,6 +23,8 @@ from pbd.geometry import Matrix
 
 REST_SPEED = 0.01
 """Measured joint speed (rad/s) below which a Franka counts as stopped (sensor noise)."""
+REST_COMMAND = 1e-3
+"""Commanded joint speed (rad/s) below which the arm is told to stand still."""
 STALL_S = 5.0
 """Wall time without robot time advancing before the link counts as stalled."""
 
@@ -85,7 +87,8 @@ class FrankaArm:
 
     def at_rest(self) -> bool:
         s = self.link.snapshot()
-        return not np.any(s[link.CMD]) and float(np.max(np.abs(s[link.DQ]))) <= REST_SPEED
+        commanded = float(np.max(np.abs(s[link.CMD])))
+        return commanded <= REST_COMMAND and float(np.max(np.abs(s[link.DQ]))) <= REST_SPEED
 
     def record_commands(self, on: bool = True) -> None:
         """Start (afresh) or stop recording every joint-velocity command sent to the robot."""

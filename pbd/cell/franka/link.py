@@ -29,6 +29,7 @@ from pbd.cell.arm_control import ArmController
 from pbd.cell.franka.command_filter import JerkLimitedFilter
 from pbd.cell.franka.limits import CYCLE_S, LIMITS
 from pbd.cell.franka.shared import SharedBlock
+from pbd.cell.interfaces import JointGoal
 from pbd.control.loop import ControlLoop
 from pbd.control.safety import SafetyLimits
 
@@ -42,6 +43,11 @@ DQ_WINDOW = 10
 """Cycles the published joint velocity is averaged over. franky-sim's joint-velocity
 servo rings on the light wrist joint (period 2 ms, ±0.08 rad/s at rest, measured);
 the mean over 10 ms removes it and lags a real robot's clean signal by 5 ms."""
+JOINT_GAIN = 10.0
+"""Largest position gain (1/s) of a joint goal near its target. The shared joint mover
+ends a move with a deadbeat ``|e| / dt`` (exact on the sim's ideal integrator); the
+jerk-limited filter and the robot's velocity servo add milliseconds of lag, and with it
+that gain rings around the target (measured on franky-sim: ±0.05 rad/s, never settled)."""
 
 
 @dataclass(frozen=True)
@@ -194,6 +200,10 @@ class Link:
             if self.closing
             else self.controller.step(self.q, self.dq, cycles * CYCLE_S)
         )
+        goal = self.controller.goal
+        if isinstance(goal, JointGoal):
+            cap = JOINT_GAIN * np.abs(goal.q - self.q)
+            target = np.clip(target, -cap, cap)
         for _ in range(cycles):
             command = self.filter.step(target)
         finished = self.closing and self.filter.at_rest()

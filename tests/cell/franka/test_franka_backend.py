@@ -156,7 +156,7 @@ def test_every_command_sent_is_within_the_published_limits(cell):
     times, dq = cell.arm.recorded_commands()
     assert len(times) > 3000  # the whole module's motions, one command per robot cycle
     assert np.all(np.diff(times) > 0)
-    assert not np.any(dq[-1])  # at rest again: the check may close the stream with zeros
+    assert np.max(np.abs(dq[-1])) < 1e-3  # at rest again: the check closes the stream at 0
     found = command_violations(times, dq, LIMITS["fr3"])
     assert found == [], found[:5]
     assert np.max(np.abs(dq)) > 0.1  # it did move
