@@ -122,6 +122,8 @@ class Link:
         self._configure()
         self.closing = False
         self.faulted = False
+        self.stopping = False
+        self.recover_requested = False
         self.recording = False
         self.record_t: list[float] = []
         self.record_dq: list[np.ndarray] = []
@@ -156,16 +158,23 @@ class Link:
     def run(self) -> None:
         while not self.closing:
             if self.faulted:
-                self._serve(block=True)
+                if self.recover_requested:
+                    self._recover()
+                else:
+                    self._serve(block=True)
                 continue
             try:
                 self._motion()
             except Exception as exc:
-                self.faulted = True
-                self.state[FAULT] = 1.0
-                self.state[MOTION] = 0.0
-                self.block.write(self.state)
-                self.conn.send(("fault", describe(exc, self.config.host)))
+                self._ctrl = None  # libfranka cancels the aborted motion
+                self._fault(describe(exc, self.config.host))
+
+    def _fault(self, text: str) -> None:
+        """Report a fault once; the robot holds until ``recover``."""
+        self.faulted = True
+        self.state[FAULT] = 1.0
+        self.block.write(self.state)
+        self.conn.send(("fault", text))
 
     def _motion(self) -> None:
         self.filter.reset()
@@ -175,8 +184,10 @@ class Link:
         self.state[MOTION] = 1.0
         loop = ControlLoop(self._cycle, 1.0 / CYCLE_S, _RobotPaced())
         loop.run(duration=math.inf)
+        self._ctrl = None
         self.state[MOTION] = 0.0
         self.block.write(self.state)
+        self.stopping = False
 
     def _cycle(self, _t: float, _dt: float) -> bool:
         robot_state, duration = self._ctrl.readOnce()
@@ -188,16 +199,19 @@ class Link:
         self.time = robot_state.time.to_sec()
         if self._first:
             self._first, gap = False, CYCLE_S
-        if gap > self.config.deadline_s:
-            raise DeadlineMissed(
+        if gap > self.config.deadline_s and not self.faulted:
+            # the robot still runs on the last command: stop it within the limits first
+            self.stopping = True
+            self._fault(describe(DeadlineMissed(
                 f"{gap * 1000:.0f} ms of robot time passed without a command "
-                f"(allowed {self.config.deadline_s * 1000:.0f} ms)"
-            )
+                f"(allowed {self.config.deadline_s * 1000:.0f} ms); the arm was stopped"
+            ), self.config.host))  # fmt: skip
         self._serve(block=False)
         cycles = max(1, round(gap / CYCLE_S))
+        stopping = self.closing or self.stopping
         target = (
             np.zeros(self.model.nq)
-            if self.closing
+            if stopping
             else self.controller.step(self.q, self.dq, cycles * CYCLE_S)
         )
         goal = self.controller.goal
@@ -206,7 +220,7 @@ class Link:
             target = np.clip(target, -cap, cap)
         for _ in range(cycles):
             command = self.filter.step(target)
-        finished = self.closing and self.filter.at_rest()
+        finished = stopping and self.filter.at_rest()
         out = self.pf.JointVelocities(command.tolist())
         if finished:
             out.motion_finished = True
@@ -236,7 +250,9 @@ class Link:
         while conn.poll(0.05 if block else 0.0):
             message = conn.recv()
             kind = message[0]
-            if kind == "goal":
+            if kind in ("goal", "track", "hold") and self.faulted:
+                pass  # a faulted robot takes no goals (the engine's side refuses them too)
+            elif kind == "goal":
                 self.controller.set_goal(message[1])
             elif kind == "track":
                 self.controller.track(message[1], message[2])
@@ -248,13 +264,16 @@ class Link:
             elif kind == "commands":
                 dq = np.array(self.record_dq).reshape(-1, self.model.nq)
                 conn.send(("commands", np.array(self.record_t), dq))
+            elif kind == "recover" and self.faulted:
+                self.recover_requested = True  # runs once the motion has come to rest
             elif kind == "recover":
-                self._recover()
+                conn.send(("recovered", None))
             elif kind == "close":
                 self.closing = True
             block = False
 
     def _recover(self) -> None:
+        self.recover_requested = False
         if not self.faulted:
             self.conn.send(("recovered", None))
             return

@@ -1,0 +1,73 @@
+"""Faults of the franka backend become clear errors, the robot holds, recovery resumes.
+
+franky-sim raises no reflexes, so the faults made here are the ones a test can
+cause for real: nobody listening, the server gone, the client paused past its
+deadline.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+from franky_rig import FrankySim, _free_loopback_host, open_franka_cell
+
+from pbd.cell.errors import CellError
+from pbd.cell.franka.errors import FrankaFault, FrankaUnavailable
+from pbd.cell.interfaces import PoseGoal
+
+
+def test_nobody_listening_is_a_clear_error():
+    host = _free_loopback_host()
+    with pytest.raises(FrankaUnavailable, match=f"cannot connect to the Franka at {host}"):
+        open_franka_cell(host)
+
+
+def test_a_lost_connection_fails_the_wait_and_refuses_goals():
+    with FrankySim() as sim:
+        cell = open_franka_cell(sim.host, gripper=False)
+        try:
+            cell.clock.wait(0.1)
+            sim.stop()
+            with pytest.raises(FrankaFault, match=f"Franka at {sim.host}") as raised:
+                for _ in range(2000):
+                    cell.clock.wait(0.05)
+            assert isinstance(raised.value, CellError)  # the engine fails the step with it
+            with pytest.raises(FrankaFault):
+                cell.arm.set_goal(PoseGoal(cell.arm.tcp_pose()))
+        finally:
+            cell.close()
+
+
+def test_a_missed_deadline_stops_the_arm_and_recovery_resumes():
+    with FrankySim() as sim:
+        cell = open_franka_cell(sim.host, gripper=False, deadline_ms=100.0)
+        try:
+            target = cell.arm.tcp_pose()
+            target[:3, 3] += (0.0, 0.15, 0.0)
+            cell.arm.set_goal(PoseGoal(target))
+            cell.clock.wait(0.2)  # moving
+            pid = cell.link.process.pid
+            os.kill(pid, signal.SIGSTOP)  # the client misses its deadlines while the
+            try:  # server's robot time goes on (>= 0.3x real time: > 300 ms in 1 s)
+                time.sleep(1.0)
+            finally:
+                os.kill(pid, signal.SIGCONT)
+            with pytest.raises(FrankaFault, match="missed deadline: .* without a command"):
+                for _ in range(200):
+                    cell.clock.wait(0.05)
+            time.sleep(0.5)
+            q = cell.arm.state().q
+            time.sleep(0.5)
+            assert np.max(np.abs(cell.arm.state().q - q)) < 2e-3  # stopped and holding
+            cell.recover()  # libfranka's automatic error recovery, a new motion from rest
+            cell.arm.set_goal(PoseGoal(target))
+            deadline = cell.clock.now() + 15.0
+            while not cell.arm.progress().arrived:
+                assert cell.clock.now() < deadline, cell.arm.progress()
+                cell.clock.wait(0.05)
+        finally:
+            cell.close()
