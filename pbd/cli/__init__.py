@@ -10,6 +10,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import typer
 
+from pbd.cli import cell as _cell
 from pbd.cli import devices as _devices
 from pbd.cli import perceive as _perceive
 from pbd.cli import run as _run
@@ -31,6 +32,7 @@ _devices.register(app)
 _perceive.register(app)
 _view.register(app)
 _teach.register(app)
+_cell.register(app)
 
 
 def main() -> None:

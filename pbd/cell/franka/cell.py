@@ -42,6 +42,18 @@ class FrankaCell:
     def robot(self) -> RobotModel:
         return self.arm.model
 
+    def describe(self) -> dict[str, object]:
+        """The robot as it reported itself at connection: mode, errors, versions."""
+        from importlib.metadata import version
+
+        info = dict(self.link.info)
+        info["backend"] = "franka"
+        info["host"] = self.link.config.host
+        info["pylibfranka"] = version("pylibfranka")
+        hand = getattr(self.gripper, "info", None)
+        info["hand_server_version"] = None if hand is None else hand.get("server_version")
+        return info
+
     def recover(self) -> None:
         """After a fault: libfranka's automatic error recovery, then the arm holds."""
         self.arm.recover()

@@ -150,6 +150,7 @@ class Link:
             "robot_mode": str(s.robot_mode.name),
             "current_errors": str(s.current_errors),
             "last_motion_errors": str(s.last_motion_errors),
+            "has_errors": str(s.current_errors).strip() not in ("", "[]"),
             "q": list(s.q),
             "time": self.time,
         }

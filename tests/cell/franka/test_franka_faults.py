@@ -7,6 +7,7 @@ deadline.
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import time
@@ -14,10 +15,12 @@ import time
 import numpy as np
 import pytest
 from franky_rig import FrankySim, _free_loopback_host, open_franka_cell
+from typer.testing import CliRunner
 
 from pbd.cell.errors import CellError
 from pbd.cell.franka.errors import FrankaFault, FrankaUnavailable
 from pbd.cell.interfaces import PoseGoal
+from pbd.cli import app
 
 
 def test_nobody_listening_is_a_clear_error():
@@ -56,7 +59,7 @@ def test_a_missed_deadline_stops_the_arm_and_recovery_resumes():
                 time.sleep(1.0)
             finally:
                 os.kill(pid, signal.SIGCONT)
-            with pytest.raises(FrankaFault, match="missed deadline: .* without a command"):
+            with pytest.raises(FrankaFault, match=r"missed deadline: .* without a command"):
                 for _ in range(200):
                     cell.clock.wait(0.05)
             time.sleep(0.5)
@@ -71,3 +74,28 @@ def test_a_missed_deadline_stops_the_arm_and_recovery_resumes():
                 cell.clock.wait(0.05)
         finally:
             cell.close()
+
+
+def _cell_file(tmp_path, host: str):
+    from franky_rig import franka_cell_file
+
+    path = tmp_path / "cell.json"
+    data = franka_cell_file(host, gripper=False).model_dump(mode="json", exclude_none=True)
+    path.write_text(json.dumps(data), encoding="utf-8")
+    return path
+
+
+def test_cell_check_reports_the_robot_and_exits_0(tmp_path):
+    with FrankySim() as sim:
+        result = CliRunner().invoke(app, ["cell", "check", str(_cell_file(tmp_path, sim.host))])
+    assert result.exit_code == 0, result.output
+    assert "robot_mode" in result.output and "pylibfranka" in result.output
+    assert sim.host in result.output
+
+
+def test_cell_check_without_a_robot_exits_2(tmp_path):
+    host = _free_loopback_host()
+    result = CliRunner().invoke(app, ["cell", "check", str(_cell_file(tmp_path, host))])
+    assert result.exit_code == 2
+    assert f"cannot connect to the Franka at {host}" in result.output
+    assert "Traceback" not in result.output
