@@ -18,7 +18,8 @@ MODELS: dict[str, type[BaseModel]] = {
     for m in (
         cell.CellFile, cell.RobotSpec, cell.CameraSpec, cell.GripperSpec, cell.DeviceSpec,
         cell.SceneSpec, cell.TableSpec, cell.InstanceSpec, cell.SimSpec, cell.SafetySpec,
-        cell.InputRegistration,
+        cell.InputRegistration, cell.FrankaSpec, cell.FrankaMargins, cell.LoadSpec,
+        cell.CollisionSpec,
     )
 }  # fmt: skip
 
