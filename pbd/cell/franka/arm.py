@@ -99,6 +99,11 @@ class FrankaArm:
         times, dq = self.link.request(("commands",), "commands", in_fault=True)
         return times, dq
 
+    def recorded_timing(self) -> np.ndarray:
+        """Per recorded cycle: wall time at the state's arrival, robot gap, pbd's step (s)."""
+        (timing,) = self.link.request(("timing",), "timing", in_fault=True)
+        return timing
+
     def recover(self) -> None:
         """libfranka's automatic error recovery; the arm then holds where it is."""
         self.link.recover()
@@ -106,9 +111,12 @@ class FrankaArm:
 
 
 class FrankaClock:
-    """Robot time: ``now`` is the robot's clock; ``wait`` sleeps while it advances."""
+    """Robot time: ``now`` is the robot's clock; ``wait`` sleeps while it advances.
 
-    def __init__(self, link_: RobotLink, poll_s: float = 0.001) -> None:
+    ``wait`` looks every ``poll_s`` of wall time (5 ms: the engine ticks every 20 ms,
+    and a tighter poll takes CPU the robot loop and a simulator share)."""
+
+    def __init__(self, link_: RobotLink, poll_s: float = 0.005) -> None:
         self.link = link_
         self.poll_s = poll_s
 

@@ -19,6 +19,7 @@ waits for ``recover`` (libfranka's automatic error recovery) or ``close``.
 from __future__ import annotations
 
 import math
+import select
 import time
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
@@ -111,6 +112,10 @@ class Link:
         self.dq = np.zeros(self.model.nq)
         self.dq_raw = np.zeros(self.model.nq)
         self._window = np.zeros((DQ_WINDOW, self.model.nq))
+        self._window_sum = np.zeros(self.model.nq)
+        self._cycles = 0
+        self._poller = select.poll()  # one registered poll: far cheaper per cycle than
+        self._poller.register(conn.fileno(), select.POLLIN)  # Connection.poll's selector
         self.controller = ArmController(
             self.model, world_T_base, config.safety, lambda: (self.q, self.dq)
         )
@@ -127,6 +132,9 @@ class Link:
         self.recording = False
         self.record_t: list[float] = []
         self.record_dq: list[np.ndarray] = []
+        self.timing: list[tuple[float, float, float]] = []
+        """Per cycle while recording: wall time at readOnce's return, robot gap (s),
+        and pbd's own computation in the cycle (s) — what benchmarks/franka.py reads."""
         self.time = 0.0
         self._ctrl = None
 
@@ -144,6 +152,7 @@ class Link:
         self.q, self.dq = np.array(s.q), np.array(s.dq)
         self.dq_raw = self.dq
         self._window[:] = self.dq
+        self._window_sum = self.dq * DQ_WINDOW
         self.time = s.time.to_sec()
         self._publish(s, np.zeros(self.model.nq))
         return {
@@ -195,8 +204,11 @@ class Link:
         gap = duration.to_sec()
         t0 = time.perf_counter()
         self.q, self.dq_raw = np.array(robot_state.q), np.array(robot_state.dq)
-        self._window[self.state[CYCLES].astype(int) % DQ_WINDOW] = self.dq_raw
-        self.dq = self._window.mean(axis=0)
+        slot = self._cycles % DQ_WINDOW
+        self._window_sum += self.dq_raw - self._window[slot]
+        self._window[slot] = self.dq_raw
+        self._cycles += 1
+        self.dq = self._window_sum / DQ_WINDOW
         self.time = robot_state.time.to_sec()
         if self._first:
             self._first, gap = False, CYCLE_S
@@ -229,6 +241,7 @@ class Link:
         if self.recording:
             self.record_t.append(self.time)
             self.record_dq.append(command.copy())
+            self.timing.append((t0, gap, time.perf_counter() - t0))
         self.state[CYCLES] += 1
         self.state[MISSED] += cycles - 1
         self.state[MAX_GAP] = max(self.state[MAX_GAP], gap)
@@ -248,6 +261,8 @@ class Link:
     # -- commands from the engine's process ---------------------------------------
     def _serve(self, block: bool) -> None:
         conn = self.conn
+        if not block and not self._poller.poll(0):
+            return
         while conn.poll(0.05 if block else 0.0):
             message = conn.recv()
             kind = message[0]
@@ -261,10 +276,12 @@ class Link:
                 self.controller.hold()
             elif kind == "record":
                 self.recording = bool(message[1])
-                self.record_t, self.record_dq = [], []
+                self.record_t, self.record_dq, self.timing = [], [], []
             elif kind == "commands":
                 dq = np.array(self.record_dq).reshape(-1, self.model.nq)
                 conn.send(("commands", np.array(self.record_t), dq))
+            elif kind == "timing":
+                conn.send(("timing", np.array(self.timing).reshape(-1, 3)))
             elif kind == "recover" and self.faulted:
                 self.recover_requested = True  # runs once the motion has come to rest
             elif kind == "recover":

@@ -1,0 +1,140 @@
+"""Franka backend benchmark: pbd's 1 kHz loop against the bare pylibfranka loop, one run.
+
+Both loops drive the same franky-sim server (libfranka's protocol, MuJoCo) on
+a free loopback address, one after the other, each in a process of its own:
+
+- ``bare``: ``start_joint_velocity_control``, then ``readOnce`` / ``writeOnce``
+  of a small sinusoidal joint velocity and nothing else (the peer);
+- ``pbd``: the franka backend's link process (shared arm controller: PID + QP
+  IK + safety filter, the jerk-limited filter, the state published to shared
+  memory) following pose goals that alternate between two points 0.2 m apart.
+
+Per loop: the cycle period as the client sees it (wall time between two
+``readOnce`` returns: median, p99, max), the client's own computation in the
+cycle (``step``: pbd's control step, or the bare loop's command), and the
+share of cycles that missed the 1 ms deadline (the robot's time advanced by
+more than one cycle between two commands). The simulator runs slower than
+real time on a shared machine, so the period is the server's; compare the two
+loops, measured side by side. Prints one JSON object (``--json`` accepted);
+results also go to ``benchmarks/results/franka.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+RESULTS = ROOT / "benchmarks" / "results" / "franka.json"
+sys.path.insert(0, str(ROOT / "tests" / "cell" / "franka"))
+
+
+def stats_us(values: np.ndarray) -> dict[str, float]:
+    v = np.asarray(values) * 1e6
+    return {
+        "median_us": round(float(np.median(v)), 1),
+        "p99_us": round(float(np.percentile(v, 99)), 1),
+        "max_us": round(float(np.max(v)), 1),
+    }
+
+
+def summary(wall: np.ndarray, gaps: np.ndarray, step: np.ndarray) -> dict[str, object]:
+    return {
+        "cycles": len(wall),
+        "period": stats_us(np.diff(wall)),
+        "step": stats_us(step),
+        "missed_deadline_share": round(float(np.mean(gaps[1:] > 1.5e-3)), 5),
+    }
+
+
+def bare_loop(host: str, seconds: float) -> dict[str, object]:
+    """The peer: pylibfranka's joint-velocity loop with no pbd computation."""
+    import pylibfranka as pf
+
+    robot = pf.Robot(host, pf.RealtimeConfig.kIgnore)
+    ctrl = robot.start_joint_velocity_control(pf.ControllerMode.JointImpedance)
+    cycles = int(seconds * 1000)
+    wall, gaps, step = np.zeros(cycles), np.zeros(cycles), np.zeros(cycles)
+    for k in range(cycles):
+        _, duration = ctrl.readOnce()
+        t0 = time.perf_counter()
+        v = [0.0] * 7
+        v[0] = 0.1 * np.sin(np.pi * k / cycles) ** 2  # starts and ends at rest
+        out = pf.JointVelocities(v)
+        out.motion_finished = k == cycles - 1
+        ctrl.writeOnce(out)
+        wall[k], gaps[k], step[k] = t0, duration.to_sec(), time.perf_counter() - t0
+    return summary(wall, gaps, step)
+
+
+def pbd_loop(host: str, seconds: float) -> dict[str, object]:
+    from franky_rig import open_franka_cell
+
+    from pbd.cell.interfaces import PoseGoal
+    from pbd.geometry import transform
+
+    cell = open_franka_cell(host, gripper=False)
+    try:
+        down = np.diag([1.0, -1.0, -1.0])
+        start, other = (transform(down, (0.45, y, 0.35)) for y in (-0.1, 0.1))
+        cell.arm.record_commands(True)
+        t_end = cell.clock.now() + seconds
+        k = 0
+        while cell.clock.now() < t_end:
+            cell.arm.set_goal(PoseGoal(other if k % 2 == 0 else start))
+            cell.clock.wait(min(2.0, max(0.01, t_end - cell.clock.now())))
+            k += 1
+        timing = cell.arm.recorded_timing()
+    finally:
+        cell.close()
+    return summary(timing[:, 0], timing[:, 1], timing[:, 2])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=10.0, help="robot time per loop")
+    parser.add_argument("--json", action="store_true", help="(JSON is always printed)")
+    parser.add_argument("--bare", metavar="HOST", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.bare:
+        print(json.dumps(bare_loop(args.bare, args.seconds)))
+        return
+    from franky_rig import FrankySim
+
+    with FrankySim() as sim:
+        bare = json.loads(
+            subprocess.run(
+                [sys.executable, __file__, "--bare", sim.host, "--seconds", str(args.seconds)],
+                check=True, capture_output=True, text=True,
+            ).stdout
+        )  # fmt: skip
+        pbd = pbd_loop(sim.host, args.seconds)
+    result = {
+        "benchmark": "franka",
+        "machine": {"python": platform.python_version(), "cpus": __import__("os").cpu_count()},
+        "robot_seconds": args.seconds,
+        "bare": bare,
+        "pbd": pbd,
+        "pbd_adds_to_median_period_us": round(
+            pbd["period"]["median_us"] - bare["period"]["median_us"], 1
+        ),
+        "bars": {"adds_at_most_us": 100.0, "misses_no_more_than_bare": True},
+    }
+    result["meets_bars"] = bool(
+        result["pbd_adds_to_median_period_us"] <= 100.0
+        and pbd["missed_deadline_share"] <= bare["missed_deadline_share"]
+    )
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    RESULTS.write_text(json.dumps(result, indent=1) + "\n", encoding="utf-8")
+    print(json.dumps(result, indent=1))
+
+
+if __name__ == "__main__":
+    main()
