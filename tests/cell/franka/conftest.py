@@ -1,27 +1,31 @@
-"""Fixtures of the Franka backend's tests: franky-sim started per module on loopback."""
+"""The Franka backend's tests (franky-sim rigs in ``franky_rig``, started by each module).
+
+Without the ``franka`` extra every test here is skipped, saying which package is
+missing (the modules themselves import without it).
+"""
 
 from __future__ import annotations
 
+import importlib.util
+from pathlib import Path
+
 import pytest
 
-for _module in ("pylibfranka", "ruckig", "franky_sim", "mujoco"):
-    pytest.importorskip(
-        _module, reason=f"the franka extra is not installed ({_module}): pip install -e '.[franka]'"
+HERE = Path(__file__).parent
+MISSING = [
+    m
+    for m in ("pylibfranka", "ruckig", "franky_sim", "mujoco")
+    if importlib.util.find_spec(m) is None
+]
+
+
+def pytest_collection_modifyitems(config, items):
+    if not MISSING:
+        return
+    skip = pytest.mark.skip(
+        reason=f"the franka extra is not installed ({', '.join(MISSING)}): "
+        "pip install -e '.[franka]'"
     )
-
-from franky_rig import FrankySim, open_franka_cell  # noqa: E402
-
-
-@pytest.fixture(scope="module")
-def franky_sim():
-    with FrankySim() as sim:
-        yield sim
-
-
-@pytest.fixture(scope="module")
-def franka_cell(franky_sim):
-    cell = open_franka_cell(franky_sim.host)
-    try:
-        yield cell
-    finally:
-        cell.close()
+    for item in items:
+        if HERE in Path(str(item.fspath)).parents:
+            item.add_marker(skip)
