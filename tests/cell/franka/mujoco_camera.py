@@ -1,0 +1,26 @@
+"""The scene server's hand camera as a frame source (``read() -> (image, stamp)``)."""
+
+from __future__ import annotations
+
+import socket
+import time
+
+import numpy as np
+
+
+class MujocoHandCamera:
+    """Frames rendered by MuJoCo from the camera on franky-sim's hand, over loopback."""
+
+    def __init__(self, host: str, port: int = 1400) -> None:
+        self._sock = socket.create_connection((host, port), 10.0)
+        self._file = self._sock.makefile("rb")
+
+    def read(self) -> tuple[np.ndarray, float]:
+        self._sock.sendall(b"frame\n")
+        h, w = map(int, self._file.readline().split())
+        data = self._file.read(h * w)
+        return np.frombuffer(data, np.uint8).reshape(h, w).copy(), time.monotonic()
+
+    def close(self) -> None:
+        self._file.close()
+        self._sock.close()
