@@ -133,3 +133,37 @@ def franka_cell_file(host: str, **franka: Any) -> CellFile:
 
 def open_franka_cell(host: str, **franka: Any) -> Cell:
     return open_cell(franka_cell_file(host, **franka), {}, Path.cwd())
+
+
+SCENE_SERVER = Path(__file__).with_name("scene_server.py")
+
+
+def body_name(instance_id: str) -> str:
+    """The MuJoCo body of a scene instance (``wafer_tray#1`` -> ``wafer_tray_1``)."""
+    return instance_id.replace("#", "_")
+
+
+def scene_command(cell: CellFile, objects: dict[str, Any]) -> list[str]:
+    """The scene server's command line for a cell file's scene: its instances as free
+    boxes carrying their tags (on their top faces), the camera on the hand."""
+    import numpy as np
+
+    args = [sys.executable, str(SCENE_SERVER)]
+    for inst in cell.scene.instances:
+        otype = objects[inst.type]
+        pose = inst.pose.matrix()
+        d = otype.dimensions
+        yaw = float(np.arctan2(pose[1, 0], pose[0, 0]))
+        name = body_name(f"{inst.type}#{inst.tag_id}")
+        args += ["--box", name, *map(str, (*pose[:3, 3], d.x, d.y, d.z, yaw))]
+        k = otype.instance_tag_ids.index(inst.tag_id)
+        for face in otype.tags:
+            at = face.pose.matrix()
+            if k >= len(face.ids) or not np.allclose(at[:3, :3], np.eye(3)):
+                continue  # the scene server prints tags on top faces only
+            args += ["--tag", name, str(face.ids[k]), str(face.size), *map(str, at[:3, 3])]
+    c = cell.camera
+    mount = c.mount.matrix()
+    assert np.allclose(mount[:3, :3], np.eye(3)), "the scene server mounts cameras unrotated"
+    args += ["--camera", *map(str, mount[:3, 3]), str(c.fy), str(c.height)]
+    return args

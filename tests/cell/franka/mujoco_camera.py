@@ -11,7 +11,7 @@ import numpy as np
 class MujocoHandCamera:
     """Frames rendered by MuJoCo from the camera on franky-sim's hand, over loopback."""
 
-    def __init__(self, host: str, port: int = 1400) -> None:
+    def __init__(self, host: str, port: int = 1401) -> None:
         self._sock = socket.create_connection((host, port), 10.0)
         self._file = self._sock.makefile("rb")
 

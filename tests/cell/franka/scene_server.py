@@ -5,9 +5,8 @@ the FR3 of franky-sim (MuJoCo physics, libfranka's protocol on H:1337/1338)
 with free boxes standing on the ground plane (the world's table top, z = 0;
 X Y Z is the box's bottom centre). ``H:1400`` answers one line per request:
 ``poses`` -> a JSON object of body name -> [x, y, z, qw, qx, qy, qz] from
-MuJoCo's state; ``frame`` -> a grey image rendered by MuJoCo from the camera
-mounted on the hand (``--camera``): a line ``H W`` then H*W bytes. The physics
-loop and the requests share one thread, so a reply is one physics instant.
+MuJoCo's state (served between physics steps: one physics instant). With
+``--camera``, ``H:1401`` serves the hand camera's frames (:class:`Frames`).
 
 ``--tag NAME ID SIZE X Y Z`` prints an AprilTag (tag36h11, black square SIZE m)
 as a textured quad on the top of box NAME, centred at X Y Z of the box's
@@ -20,6 +19,7 @@ import argparse
 import json
 import socket
 import tempfile
+import threading
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -28,6 +28,7 @@ import numpy as np
 from franky_sim.mujoco_simulator import MujocoSimulator
 
 TRUTH_PORT = 1400
+FRAME_PORT = 1401
 
 
 def add_box(sim: MujocoSimulator, name: str, pos, size, yaw: float) -> None:
@@ -57,7 +58,6 @@ class Truth:
         self.listener = socket.create_server((host, TRUTH_PORT))
         self.listener.setblocking(False)
         self.clients: list[tuple[socket.socket, bytearray]] = []
-        self.renderer = None
 
     def serve(self) -> None:
         try:
@@ -87,8 +87,6 @@ class Truth:
                 conn.setblocking(False)
 
     def answer(self, request: str) -> str:
-        if request == "frame":
-            return self.frame()
         if request != "poses":
             return json.dumps({"error": f"unknown request {request!r}"})
         import mujoco
@@ -100,19 +98,50 @@ class Truth:
             out[name] = [*map(float, data.xpos[bid]), *map(float, data.xquat[bid])]
         return json.dumps(out)
 
-    def frame(self) -> bytes:
+
+class Frames(threading.Thread):
+    """The hand camera on ``FRAME_PORT``: ``frame`` -> ``H W`` line, then H*W grey bytes.
+
+    Rendering (~0.1-0.5 s on a loaded CPU) runs in this thread on its own MjData
+    posed from a copy of the physics state, so the physics loop and libfranka's
+    1 kHz stream (whose client times out after a second of silence) go on meanwhile.
+    """
+
+    def __init__(self, host: str, sim: MujocoSimulator) -> None:
+        super().__init__(daemon=True)
         import mujoco
 
-        if self.renderer is None:
-            self.renderer = mujoco.Renderer(self.sim.model, 480, 640)
-        self.renderer.update_scene(self.sim.data, camera="hand_camera")
-        rgb = self.renderer.render()
-        grey = (rgb @ np.array([0.299, 0.587, 0.114])).clip(0, 255).astype(np.uint8)
-        return f"{grey.shape[0]} {grey.shape[1]}\n".encode() + grey.tobytes()
+        self.sim = sim
+        self.listener = socket.create_server((host, FRAME_PORT))
+        self.data = mujoco.MjData(sim.model)
+
+    def run(self) -> None:
+        import mujoco
+
+        renderer = mujoco.Renderer(self.sim.model, 480, 640)
+        while True:
+            conn, _ = self.listener.accept()
+            with conn, conn.makefile("rb") as lines:
+                for line in lines:
+                    if line.strip() != b"frame":
+                        break
+                    self.data.qpos[:] = self.sim.data.qpos
+                    mujoco.mj_forward(self.sim.model, self.data)
+                    renderer.update_scene(self.data, camera="hand_camera")
+                    rgb = renderer.render()
+                    grey = (rgb @ np.array([0.299, 0.587, 0.114])).clip(0, 255).astype(np.uint8)
+                    conn.sendall(f"{grey.shape[0]} {grey.shape[1]}\n".encode() + grey.tobytes())
 
 
-def add_tag(sim: MujocoSimulator, box: str, half_z: float, tag_id: int, size: float,
-            at: tuple[float, float, float], folder: Path) -> None:
+def add_tag(
+    sim: MujocoSimulator,
+    box: str,
+    half_z: float,
+    tag_id: int,
+    size: float,
+    at: tuple[float, float, float],
+    folder: Path,
+) -> None:
     """A tag36h11 quad (with its white ring) on a box, as the sim camera would draw it."""
     import cv2
 
@@ -182,6 +211,8 @@ def main() -> None:
                                            [0, 0, 0, 1.0]]), fy, int(h))  # fmt: skip
         with franky_sim.SimulationServer(sim, hostname_candidates=[args.hostname]) as server:
             truth = Truth(args.hostname, sim, names)
+            if args.camera:
+                Frames(args.hostname, sim).start()
             while True:
                 server.run_once()
                 truth.serve()
