@@ -72,7 +72,7 @@ def bottom(truth: dict[str, np.ndarray], objects, instance: str) -> np.ndarray:
     reason="measured: the trays rest 1.5 mm from their targets in MuJoCo, but the tag "
     "poses perceived from MuJoCo's renderer are biased in depth (-1 mm at 0.4 m, -2 mm "
     "at 0.57 m, -4 mm at 0.74 m from the camera), so the Place step's own look sees "
-    "4.4 mm and fails the task",
+    "4.2-4.4 mm and fails the task (faults, limit violations and MuJoCo errors fail the test)",
 )
 def test_wafer_trays_stacked_through_mujocos_camera(tmp_path):
     sim_cell, objects, _ = load_cell(EXAMPLES / "cells" / "sim_panda.json")
@@ -86,6 +86,9 @@ def test_wafer_trays_stacked_through_mujocos_camera(tmp_path):
             times, dq = engine.cell.arm.recorded_commands()
             truth = mujoco_poses(sim.host)
         placements = engine.ctx.placements
+    violations = command_violations(times, dq, LIMITS["fr3"], start_at_rest=False)
+    if violations or len(times) < 10_000:
+        pytest.fail(f"{len(times)} commands recorded, violations: {violations[:5]}")
     errors = {}
     for p in placements:
         target_T_object = geometry.invert(p.world_T_target) @ p.intended
@@ -94,8 +97,7 @@ def test_wafer_trays_stacked_through_mujocos_camera(tmp_path):
     seen = {p.object: p.error_m for p in placements}
     if "the cell failed" in report.failure:
         pytest.fail(report.failure)  # a fault, not the known perception bias
+    if not placements or max(errors.values()) > PLACE_TOLERANCE_M:
+        pytest.fail(f"placement errors in MuJoCo: {errors}")
     assert report.success, f"{report.failure}; in MuJoCo {errors}, seen {seen}"
     assert len(placements) == 3
-    for name, error in errors.items():
-        assert error <= PLACE_TOLERANCE_M, f"{name} rests {error * 1000:.1f} mm from its target"
-    assert command_violations(times, dq, LIMITS["fr3"], start_at_rest=False) == []
