@@ -18,14 +18,17 @@ from pathlib import Path
 import py_trees
 from py_trees.common import Status
 
+from pbd.bt.cell_checks import cell_checks
+from pbd.bt.clearance_guard import ClearanceGuard
 from pbd.bt.compiler import Compiler
 from pbd.bt.context import Event, RunContext
+from pbd.bt.joint_checks import require_fitting_joints
 from pbd.bt.primitives.base import StepRecord
 from pbd.bt.truth import TruthReport
 from pbd.cell.errors import CellError
 from pbd.cell.interfaces import Cell
 from pbd.cell.perception import CellPerception
-from pbd.cell.registry import open_cell, tag_table
+from pbd.cell.registry import cell_configurations, open_cell, tag_table
 from pbd.devices.errors import DeviceError
 from pbd.dsl.cell import CellFile
 from pbd.dsl.validate import FileReport, InvalidFiles, load_task, validate_paths
@@ -64,7 +67,7 @@ class RunReport:
 def load_cell(path: Path) -> tuple[CellFile, dict, list[FileReport]]:
     """Validate a cell file; return it with its object types, or raise InvalidFiles."""
     ws = Workspace()
-    reports = validate_paths([path], workspace=ws)
+    reports = validate_paths([path], workspace=ws, extra_checks=[cell_checks(path)])
     if not all(r.valid for r in reports):
         raise InvalidFiles(reports)
     lf = ws.load(path)
@@ -100,6 +103,8 @@ class Engine:
         self._listeners: list[Callable[[Event], None]] = []
         self.memory = SceneMemory(on_event=self._scene_event)
         self.ctx = RunContext(self.cell, self.eyes, objects, self.memory, self._emit)
+        self.ctx.configurations = cell_configurations(cell_file, self.cell.robot)
+        self.ctx.clearance = ClearanceGuard.from_cell(cell_file, objects)
         if self.cell.truth is not None:
             self.subscribe(TruthReport(self.cell.truth, self.ctx.placements))
         self.compiler = Compiler(self.ctx)
@@ -121,6 +126,7 @@ class Engine:
         """Validate both files (raising :class:`InvalidFiles`) and build the engine."""
         task, _ = load_task(task_path)
         cell_file, cell_objects, _ = load_cell(cell_path)
+        require_fitting_joints(task_path, cell_path)
         return cls(task, cell_file, cell_objects, cell_dir=cell_path.parent, **kwargs)
 
     # -- observing ----------------------------------------------------------------

@@ -12,7 +12,10 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import get_args
 
+import numpy as np
+
 from pbd.cell.interfaces import Cell
+from pbd.cell.robots import RobotModel, load_robot
 from pbd.dsl.cell import CellFile
 from pbd.dsl.objects import ObjectType
 from pbd.perception.perceive import TagMount, TagTable
@@ -48,6 +51,38 @@ def open_cell(cell: CellFile, objects: dict[str, ObjectType], base_dir: Path) ->
         known = ", ".join(sorted(BACKENDS))
         raise ValueError(f"unknown backend {cell.backend!r}; known: {known}") from None
     return builder(cell, objects, base_dir)
+
+
+def cell_robot(cell: CellFile, base_dir: Path) -> RobotModel:
+    """The cell's robot model: its TCP at ``robot.tcp``, its home the cell's ``home``.
+
+    A ``home`` that does not fit the robot is left out here (the model keeps its
+    own); :mod:`pbd.bt.joint_checks` reports it with its location.
+    """
+    spec = cell.robot
+    robot = load_robot(
+        spec.model,
+        base_dir,
+        tcp_frame=spec.tcp_frame,
+        joints=spec.joints,
+        tool_T_tcp=spec.tcp.matrix(),
+    )
+    home = cell.configurations.get("home")
+    if home is not None and fits(robot, home.joints):
+        robot.home = np.asarray(home.joints, dtype=float)
+    return robot
+
+
+def fits(robot: RobotModel, joints) -> bool:
+    """Whether a joint vector has the robot's joint count and lies within its limits."""
+    q = np.asarray(joints, dtype=float)
+    return q.shape == (robot.nq,) and robot.within_limits(q)
+
+
+def cell_configurations(cell: CellFile, robot: RobotModel) -> dict[str, np.ndarray]:
+    """The cell's named joint configurations; ``home`` is always one of them."""
+    named = {name: np.asarray(c.joints, dtype=float) for name, c in cell.configurations.items()}
+    return {"home": robot.home.copy(), **named}
 
 
 def tag_table(objects: Mapping[str, ObjectType]) -> TagTable:

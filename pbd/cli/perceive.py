@@ -17,8 +17,7 @@ import typer
 
 from pbd import geometry
 from pbd.bt.engine import load_cell
-from pbd.cell.registry import open_cell, tag_table
-from pbd.cell.robots import load_robot
+from pbd.cell.registry import cell_robot, open_cell, tag_table
 from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage, print_invalid, warm_perception
 from pbd.dsl.cell import CellFile
 from pbd.dsl.validate import InvalidFiles
@@ -29,13 +28,9 @@ from pbd.perception.sources import OpenCVCamera, SourceError
 
 def home_camera_pose(cell: CellFile, cell_dir: Path) -> np.ndarray:
     """world_T_camera with the robot at its home configuration."""
-    spec = cell.robot
-    robot = load_robot(
-        spec.model, cell_dir, tcp_frame=spec.tcp_frame, joints=spec.joints, home=spec.home
-    )
-    q = robot.home if spec.home is None else np.asarray(spec.home)
-    flange = spec.base.matrix() @ robot.frame_pose(q, robot.flange_frame)
-    return flange @ cell.camera.mount.matrix()
+    robot = cell_robot(cell, cell_dir)
+    tool = cell.robot.base.matrix() @ robot.frame_pose(robot.home, robot.flange_frame)
+    return tool @ cell.camera.mount.matrix()
 
 
 def _text(result: PerceptionResult, camera_T_world: np.ndarray) -> str:

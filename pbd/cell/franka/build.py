@@ -11,7 +11,7 @@ from pbd.cell.franka.cell import FrankaCell
 from pbd.cell.franka.link import LinkConfig
 from pbd.cell.franka.robot_link import RobotLink
 from pbd.cell.interfaces import CameraMount, GripperLimits, GripperStatus
-from pbd.cell.robots import load_robot
+from pbd.cell.registry import cell_robot
 from pbd.cell.sim.build import safety_limits, table_of
 from pbd.dsl.cell import CellFile
 from pbd.dsl.objects import ObjectType
@@ -44,6 +44,8 @@ def link_config(cell: CellFile, base_dir: Path) -> LinkConfig:
         robot=f.robot,
         model=cell.robot.model,
         tcp_frame=cell.robot.tcp_frame,
+        joints=None if cell.robot.joints is None else tuple(cell.robot.joints),
+        tool_T_tcp=tuple(cell.robot.tcp.matrix().ravel()),
         model_dir=str(base_dir),
         world_T_base=tuple(cell.robot.base.matrix().ravel()),
         safety=safety_limits(cell),
@@ -64,7 +66,7 @@ def build_franka_cell(cell: CellFile, objects: dict[str, ObjectType], base_dir: 
     f = cell.franka
     assert f is not None
     spec = cell.robot
-    robot = load_robot(spec.model, base_dir, tcp_frame=spec.tcp_frame, joints=spec.joints)
+    robot = cell_robot(cell, base_dir)
     world_T_base = spec.base.matrix()
     safety = safety_limits(cell)
     c = cell.camera

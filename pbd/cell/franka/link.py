@@ -61,6 +61,9 @@ class LinkConfig:
     """Which published limits apply (:data:`~pbd.cell.franka.limits.LIMITS`)."""
     model: str = "panda"
     tcp_frame: str | None = None
+    joints: tuple[str, ...] | None = None
+    tool_T_tcp: tuple[float, ...] | None = None
+    """The cell's TCP on the tool frame (row-major 4x4), as ``cell_robot`` loads it."""
     model_dir: str = "."
     world_T_base: tuple[float, ...] = tuple(np.eye(4).ravel())
     safety: SafetyLimits = field(default_factory=SafetyLimits)
@@ -106,7 +109,13 @@ class Link:
         self.conn = conn
         self.block = SharedBlock(STATE_SIZE, shm_name)
         self.state = np.zeros(STATE_SIZE)
-        self.model = load_robot(config.model, _path(config.model_dir), tcp_frame=config.tcp_frame)
+        self.model = load_robot(
+            config.model,
+            _path(config.model_dir),
+            tcp_frame=config.tcp_frame,
+            joints=None if config.joints is None else list(config.joints),
+            tool_T_tcp=None if config.tool_T_tcp is None else np.reshape(config.tool_T_tcp, (4, 4)),
+        )
         world_T_base = np.array(config.world_T_base).reshape(4, 4)
         self.q = np.zeros(self.model.nq)
         self.dq = np.zeros(self.model.nq)

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from pbd.cell.interfaces import CameraMount, GripperLimits, Table, TagFaceSpec
-from pbd.cell.robots import load_robot
+from pbd.cell.registry import cell_configurations, cell_robot, fits
 from pbd.cell.sim.cell import SimCell
 from pbd.cell.sim.world import SimObject, SimWorld
 from pbd.control.safety import SafetyLimits
@@ -51,11 +51,13 @@ def safety_limits(cell: CellFile) -> SafetyLimits:
 
 def build_sim_cell(cell: CellFile, objects: dict[str, ObjectType], base_dir: Path) -> SimCell:
     """The simulated cell a cell file describes, at its home configuration."""
-    spec = cell.robot
-    robot = load_robot(
-        spec.model, base_dir, tcp_frame=spec.tcp_frame, joints=spec.joints, home=spec.home
-    )
-    home = robot.home if spec.home is None else spec.home
+    robot = cell_robot(cell, base_dir)
+    for name, q in cell_configurations(cell, robot).items():
+        if not fits(robot, q):
+            raise ValueError(
+                f"cell configuration {name!r} does not fit {robot.name} ({robot.nq} joints "
+                "within their limits); `pbd validate TASK --cell CELL` shows where"
+            )
     world = SimWorld(
         table_of(cell),
         [
@@ -67,8 +69,8 @@ def build_sim_cell(cell: CellFile, objects: dict[str, ObjectType], base_dir: Pat
     return SimCell(
         cell.name,
         robot,
-        spec.base.matrix(),
-        home,
+        cell.robot.base.matrix(),
+        robot.home,
         world,
         gripper=GripperLimits(g.max_width, g.max_speed, g.max_force),
         camera=CameraModel(c.width, c.height, c.fx, c.fy, c.cx, c.cy, tuple(c.distortion)),

@@ -121,7 +121,7 @@ def franka_cell_file(host: str, **franka: Any) -> CellFile:
             "robot": {"model": "panda"},
             "camera": {
                 "mount": {
-                    "frame": "flange",
+                    "frame": "tool",
                     "position": {"x": 0.06, "y": 0.0, "z": 0.03},
                     "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
                 }

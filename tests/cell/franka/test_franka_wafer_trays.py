@@ -66,14 +66,6 @@ def bottom(truth: dict[str, np.ndarray], objects, instance: str) -> np.ndarray:
     return truth[body_name(instance)] @ geometry.transform(np.eye(3), (0.0, 0.0, -half))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="measured: the trays rest 1.5 mm from their targets in MuJoCo, but the tag "
-    "poses perceived from MuJoCo's renderer are biased in depth (-1 mm at 0.4 m, -2 mm "
-    "at 0.57 m, -4 mm at 0.74 m from the camera), so the Place step's own look sees "
-    "4.2-4.4 mm and fails the task (faults, limit violations and MuJoCo errors fail the test)",
-)
 def test_wafer_trays_stacked_through_mujocos_camera(tmp_path):
     sim_cell, objects, _ = load_cell(EXAMPLES / "cells" / "sim_panda.json")
     with FrankySim(scene_command(sim_cell, objects), ready_port=1400) as sim:
@@ -96,7 +88,7 @@ def test_wafer_trays_stacked_through_mujocos_camera(tmp_path):
         errors[p.object] = np.linalg.norm(bottom(truth, objects, p.object)[:3, 3] - meant[:3, 3])
     seen = {p.object: p.error_m for p in placements}
     if "the cell failed" in report.failure:
-        pytest.fail(report.failure)  # a fault, not the known perception bias
+        pytest.fail(report.failure)  # a fault of the cell, not of the task
     if not placements or max(errors.values()) > PLACE_TOLERANCE_M:
         pytest.fail(f"placement errors in MuJoCo: {errors}")
     assert report.success, f"{report.failure}; in MuJoCo {errors}, seen {seen}"
