@@ -11,6 +11,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import typer
 
 from pbd.cli import calibrate as _calibrate
+from pbd.cli import cell as _cell
 from pbd.cli import devices as _devices
 from pbd.cli import perceive as _perceive
 from pbd.cli import run as _run
@@ -33,6 +34,7 @@ _perceive.register(app)
 _view.register(app)
 _teach.register(app)
 _calibrate.register(app)
+_cell.register(app)
 
 
 def main() -> None:
