@@ -136,7 +136,9 @@ def test_renderer_properties(force, scale):
     assert bigger.intensity >= a.intensity - 1e-12
     if a.intensity > 0:
         dirs = default_layout().directions
-        assert a.amplitudes.argmax() == np.argmax(dirs @ np.asarray(force))
+        along = dirs @ np.asarray(force)
+        # the strongest actuator faces the force (ties between equally facing ones allowed)
+        assert along[a.amplitudes.argmax()] >= along.max() - 1e-9 * np.linalg.norm(force)
         assert a.mask == sum(1 << i for i in np.flatnonzero(a.amplitudes))
 
 
