@@ -12,7 +12,7 @@ from collections.abc import Mapping
 
 from pbd.cell.interfaces import Camera
 from pbd.geometry import Matrix
-from pbd.perception.perceive import Perceiver, PerceptionResult, TagTable, expected_visible
+from pbd.perception.perceive import Perceiver, TagTable, expected_visible
 from pbd.perception.scene_memory import ObjectEstimate, ObjectObservation, SceneMemory
 
 
@@ -23,13 +23,12 @@ class CellPerception:
         self.camera = camera
         self.tags = tags
         self.perceiver = Perceiver(camera.model, tags)
-        self.last: PerceptionResult | None = None
 
     def observe(self, priors: Mapping[str, Matrix] | None = None) -> list[ObjectObservation]:
         """Capture a frame and perceive it: world-frame observations of what is in view."""
         frame = self.camera.capture()
-        self.last = self.perceiver.perceive(frame.image, frame.world_T_camera, frame.stamp, priors)
-        return self.last.observations
+        result = self.perceiver.perceive(frame.image, frame.world_T_camera, frame.stamp, priors)
+        return result.observations
 
     def update(self, memory: SceneMemory, now: float) -> list[ObjectObservation]:
         """One frame into a scene memory, the way every caller should look.

@@ -69,7 +69,6 @@ class SimTruth:
     def __init__(self, world: SimWorld) -> None:
         self.world = world
         self.on_release: Callable[[Release], None] | None = None
-        self.releases: list[Release] = []
 
     def objects(self) -> list[TrueObject]:
         return [self.world.truth(o) for o in self.world.objects.values()]
@@ -78,7 +77,6 @@ class SimTruth:
         return self.world.objects[instance_id].pose.copy()
 
     def released(self, release: Release) -> None:
-        self.releases.append(release)
         if self.on_release is not None:
             self.on_release(release)
 
