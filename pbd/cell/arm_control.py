@@ -19,6 +19,7 @@ arm moves (:class:`GoalRejected`).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -68,6 +69,8 @@ class ArmController:
         self._max_angular = self.pose_controller.pid.max_angular_speed
         self.goal: Goal | None = None
         self._tracking = False
+        self._target_in_base: tuple[Goal | None, Matrix] = (None, np.eye(4))
+        """The pose goal's target in the base frame, computed once per goal."""
 
     # -- goals ----------------------------------------------------------------
     def set_goal(self, goal: Goal | None) -> None:
@@ -116,14 +119,14 @@ class ArmController:
         settled = float(np.max(np.abs(dq))) <= SETTLED_SPEED
         if isinstance(goal, PoseGoal):
             pose = self.tcp_pose(q)
-            pos = float(np.linalg.norm(goal.target[:3, 3] - pose[:3, 3]))
+            pos = math.dist(goal.target[:3, 3].tolist(), pose[:3, 3].tolist())
             rot = rotation_angle(pose[:3, :3], goal.target[:3, :3])
             ok = pos <= goal.position_tolerance and rot <= goal.orientation_tolerance
             if ok and settled:
-                twist = self._tcp_twist(q, dq)
+                vx, vy, vz, wx, wy, wz = self._tcp_twist(q, dq).tolist()
                 settled = (
-                    float(np.linalg.norm(twist[:3])) <= SETTLED_TCP_SPEED
-                    and float(np.linalg.norm(twist[3:])) <= SETTLED_TCP_ROTATION
+                    math.hypot(vx, vy, vz) <= SETTLED_TCP_SPEED
+                    and math.hypot(wx, wy, wz) <= SETTLED_TCP_ROTATION
                 )
             return Progress(ok and settled, pos, rot)
         if isinstance(goal, JointGoal):
@@ -136,7 +139,9 @@ class ArmController:
         """The joint velocities to command for the next ``dt`` seconds."""
         goal = self.goal
         if isinstance(goal, PoseGoal):
-            return self.pose_controller.step(q, self.base_T_world @ goal.target, dt)
+            if self._target_in_base[0] is not goal:
+                self._target_in_base = (goal, self.base_T_world @ goal.target)
+            return self.pose_controller.step(q, self._target_in_base[1], dt)
         if isinstance(goal, JointGoal):
             qdot = self.joint_controller.step(q, goal.q, dt)
             pose, jac = self.model.kinematics(q)

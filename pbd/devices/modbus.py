@@ -81,7 +81,7 @@ class ModbusRtuClient:
         link: SerialLink,
         slave_id: int = 9,
         *,
-        timeout_s: float = 0.1,
+        timeout_s: float = 0.3,
         retries: int = 2,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:

@@ -311,7 +311,9 @@ class DeviceSession:
         pending.event.set()
 
     def _supervise(self) -> None:
-        period = 0.1 if self._stall_timeout is None else min(0.01, self._stall_timeout / 4)
+        # A quarter of the stall timeout keeps detection within 25 % of it, at most 10 Hz
+        # of wake-ups on a link whose stalls are long (a simulated idle link: an hour).
+        period = 0.1 if self._stall_timeout is None else min(0.1, self._stall_timeout / 4)
         stalled_since: float | None = None
         while not self._stop.is_set():
             lost = self._lost.wait(period)

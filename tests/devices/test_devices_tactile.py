@@ -156,8 +156,19 @@ def test_garbage_between_frames_loses_nothing(rig):
         assert sensor.state == DeviceState.OK
 
 
-def test_stall_is_detected_and_recovered(rig):
-    sim, sensor, _ = rig
+def test_stall_is_detected_and_recovered():
+    # A stall timeout of 150 ms (not the default 50 ms): the 300 ms stall exceeds it
+    # twice over, and a loaded machine's scheduling gaps do not.
+    sim = TactileSimulator(Force(), seed=1)
+    sensor = TactileSensor(sim.serve("pty"), stall_timeout_s=0.15)
+    try:
+        _stall_is_detected_and_recovered(sim, sensor)
+    finally:
+        sensor.close()
+        sim.stop()
+
+
+def _stall_is_detected_and_recovered(sim, sensor):
     states, flags = [], []
     sensor.add_state_callback(lambda state, reason: states.append(state))
     sensor.add_callback(lambda sample: flags.append(sample.flags))

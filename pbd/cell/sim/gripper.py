@@ -41,12 +41,14 @@ class SimGripper:
         self._force_goal = 0.0
         self.force = 0.0
         self.contact: str | None = None
+        self._contact_width = 0.0
+        """Width across the fingers of the held object: constant while it rides on the TCP."""
 
     # -- the driver interface -----------------------------------------------------
     def move(self, width_m: float, speed_mps: float | None = None) -> None:
         """Open or close to a width without squeezing (releases what it holds)."""
         lim = self.limits
-        self._target = float(np.clip(width_m, 0.0, lim.max_width))
+        self._target = min(max(float(width_m), 0.0), lim.max_width)
         self._speed = min(speed_mps or lim.max_speed, lim.max_speed)
         self._force_goal = 0.0
 
@@ -83,22 +85,26 @@ class SimGripper:
         released = None
         if self.contact is not None:
             obj = self.world.objects[self.contact]
-            grip_width = width_across_fingers(obj, world_T_tcp)
+            held = obj.held
+            grip_width = self._contact_width if held else width_across_fingers(obj, world_T_tcp)
             if self._target > grip_width + 5e-4:
                 released = self.world.release(self.contact)
                 self.contact, self.force = None, 0.0
             else:
-                delta = self._force_goal - self.force
-                self.force += float(np.clip(delta, -self.force_rate * dt, self.force_rate * dt))
+                step = self.force_rate * dt
+                self.force += min(max(self._force_goal - self.force, -step), step)
                 return None
         delta = self._target - self.width
-        self.width += float(np.clip(delta, -self._speed * dt, self._speed * dt))
+        if delta == 0.0:
+            return released
+        step = self._speed * dt
+        self.width += min(max(delta, -step), step)
         if delta < 0.0 and self._force_goal > 0.0:
             obj = self._object_between_fingers(world_T_tcp)
             if obj is not None:
                 grip_width = width_across_fingers(obj, world_T_tcp)
                 if self.width <= grip_width:
-                    self.width = grip_width
+                    self.width = self._contact_width = grip_width
                     self.contact = obj.instance_id
                     self.world.attach(obj.instance_id, world_T_tcp)
         return released
