@@ -199,7 +199,10 @@ class Engine:
             self.ctx.emit("paused")
 
     def resume(self) -> None:
+        """Continue a paused run: the cell's fault recovery first (a real arm that
+        faulted while paused accepts no goal until recovered), then the held goal."""
         if self.status == "paused":
+            self.cell.recover()
             self.cell.arm.set_goal(self._paused_goal)
             self.status = "running"
             self.ctx.emit("resumed")

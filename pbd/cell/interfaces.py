@@ -322,6 +322,12 @@ class Cell(Protocol):
         """The arm's kinematic model."""
         ...
 
+    def recover(self) -> None:
+        """Clear a fault the robot reported (a real arm's automatic error recovery), so
+        a paused run can resume; the arm then holds where it is. Nothing to do on a
+        cell whose robot cannot fault."""
+        ...
+
     def close(self) -> None:
         """Release the devices (idempotent)."""
         ...

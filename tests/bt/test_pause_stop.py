@@ -67,8 +67,14 @@ def pause_and_resume(engine: Engine) -> dict:
     engine.cell.on_step = None
     records_while_paused = [(r.pointer, r.status) for r in engine.records()]
 
+    calls: list[str] = []
+    recover, set_goal = engine.cell.recover, arm.set_goal
+    engine.cell.recover = lambda: (calls.append("recover"), recover())[-1]
+    arm.set_goal = lambda goal: (calls.append("goal"), set_goal(goal))[-1]
     engine.resume()
+    engine.cell.recover, arm.set_goal = recover, set_goal
     return {
+        "resume_calls": calls,
         "report": engine.run(),
         "before": before,
         "step_at_pause": step_at_pause,
@@ -119,6 +125,11 @@ def test_resume_continues_the_same_step(paused_run: dict) -> None:
     assert all(r.status == "success" for r in report.steps)
     started = Counter(e.pointer for e in paused_run["events"] if e.kind == "step_started")
     assert started == counts
+
+
+def test_resume_recovers_the_cell_before_it_restores_the_goal(paused_run: dict) -> None:
+    # a real arm that faulted while paused takes no goal before its error recovery
+    assert paused_run["resume_calls"] == ["recover", "goal"]
 
 
 def test_paused_time_does_not_count_against_the_step(paused_run: dict) -> None:

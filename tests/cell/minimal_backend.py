@@ -265,5 +265,8 @@ class MinimalCell:
         if limit is not None and self.gripper.squeezing() and self.tactile.pressure() > limit:
             self.gripper.stop()
 
+    def recover(self) -> None:
+        """A simulated arm never faults: nothing to recover."""
+
     def close(self) -> None:
         """Nothing to release: no devices, no threads."""

@@ -188,7 +188,10 @@ def test_joint_goal_arrives(rig: Rig) -> None:
     rig.cell.clock.wait(0.2)
     assert np.max(np.abs(arm.state().q - goal.q)) <= goal.tolerance
     assert arm.progress().arrived
-    assert np.allclose(arm.tcp_pose(), arm.world_T_base @ rig.cell.robot.fk(goal.q), atol=1e-3)
+    # the TCP is where the measured joints put it (a real arm holds within the tolerance,
+    # not on the goal itself)
+    tcp = arm.world_T_base @ rig.cell.robot.fk(arm.state().q)
+    assert np.allclose(arm.tcp_pose(), tcp, atol=1e-6)
 
 
 def test_hold_while_moving_decelerates_within_the_joint_limits_and_comes_to_rest(rig: Rig) -> None:

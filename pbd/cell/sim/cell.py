@@ -155,6 +155,9 @@ class SimCell:
         if self.tactile is not None and self.tactile.active:
             self.tactile.pressure_at(self.clock.now())
 
+    def recover(self) -> None:
+        """A simulated arm never faults: nothing to recover."""
+
     def close(self) -> None:
         """Stop the device simulators and close their drivers (idempotent)."""
         if self.tactile is not None:
