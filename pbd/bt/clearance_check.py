@@ -3,7 +3,9 @@
 Run by ``pbd validate TASK --cell CELL`` next to the reachability check, and
 walking the same poses: every Grasp and Place at the poses the cell's scene
 gives its objects (every instance a type reference or a for-each could
-select, every level of a stack) and every Move to a pose. At each pose, and
+select, every level of a stack) and every Move to a pose; a primitive with no
+rule of its own here is checked at every TCP pose it declares for
+reachability (its kind's ``reach``), with the hand as it is. At each pose, and
 along the straight segments between a step's poses, the gripper (and what it
 holds) must stay clear of the table and of every other scene instance, under
 the rules of :mod:`pbd.cell.clearance` (fingers may touch what they grasp, a
@@ -43,6 +45,7 @@ from pbd.dsl.diagnostics import pointer_join
 from pbd.dsl.geometry_types import Pose
 from pbd.dsl.loader import LoadedFile
 from pbd.dsl.objects import ObjectType
+from pbd.dsl.step_registry import StepRegistry, StepWalker, Visit
 from pbd.dsl.workspace import ResolvedTask, Workspace
 
 CELL_CHECK_CODES = frozenset({"unreachable", "collision"})
@@ -123,38 +126,35 @@ def _held(inst: _Instance, otype: ObjectType) -> tuple[Held, float]:
     return Held(inst.name, _size(otype), tcp_T_object), closed_width(_size(otype), tcp_T_object)
 
 
-class _Walk:
-    def __init__(self, scene: _Scene) -> None:
+class _Walk(StepWalker):
+    """One pass over the task's steps, tracking what the hand holds."""
+
+    def __init__(self, scene: _Scene, steps: StepRegistry) -> None:
+        super().__init__(steps)
         self.scene = scene
 
     def query(self, **rules) -> Query:
         return Query(self.scene.obstacles, gripper=self.scene.gripper, **rules)
 
-    def steps(self, rt: ResolvedTask, steps, base: str, scope: dict) -> None:
-        for i, step in enumerate(steps):
-            self.step(rt, step, pointer_join(base, i), scope)
-
-    def step(self, rt: ResolvedTask, step, pointer: str, scope: dict) -> None:
+    def visit(self, v: Visit) -> None:
+        step = v.step
         if isinstance(step, s.Grasp):
-            self.grasp(rt, step, pointer, scope)
+            self.grasp(v.rt, step, v.pointer, v.scope)
         elif isinstance(step, s.Place):
-            self.place(rt, step, pointer, scope)
-        elif isinstance(step, s.Move) and (step.pose is not None or step.to is not None):
-            self.move(rt, step, pointer, scope)
-        elif isinstance(step, s.ForEach):
-            self.steps(rt, step.steps, pointer + "/steps", {**scope, step.as_: step.object})
-        elif isinstance(step, (s.Sequence, s.Retry, s.Repeat)):
-            self.steps(rt, step.steps, pointer + "/steps", scope)
-        elif isinstance(step, s.Fallback):
-            entry, after = self.scene.held, None
-            for j, alternative in enumerate(step.alternatives):
-                self.scene.held = entry  # each alternative starts from the same hand
-                self.step(rt, alternative, pointer_join(pointer, "alternatives", j), scope)
-                after = self.scene.held if j == 0 else after
-            self.scene.held = after
-        elif isinstance(step, s.Include) and pointer in rt.includes:
-            sub = rt.includes[pointer]
-            self.steps(sub, sub.task.steps, "/steps", {})
+            self.place(v.rt, step, v.pointer, v.scope)
+        elif isinstance(step, s.Move):
+            if step.pose is not None or step.to is not None:
+                self.move(v.rt, step, v.pointer, v.scope)
+        elif v.kind.reach is not None:
+            self.frames(v)
+
+    def alternatives(self, rt: ResolvedTask, steps: list, base: str, scope) -> None:
+        entry, after = self.scene.held, None
+        for j, alternative in enumerate(steps):
+            self.scene.held = entry  # each alternative starts from the same hand
+            self.step(rt, alternative, pointer_join(base, j), scope)
+            after = self.scene.held if j == 0 else after
+        self.scene.held = after
 
     # -- the primitives ---------------------------------------------------------------
     def grasp(self, rt: ResolvedTask, step: s.Grasp, pointer: str, scope) -> None:
@@ -270,20 +270,46 @@ class _Walk:
         if pose is None:
             return
         what = f"move to {step.to!r}" if step.to is not None else "move to the pose"
+        for world_T_tcp in self.scene.frame_poses(pose, scope):
+            if self.at_pose(rt, pointer_join(pointer, key), what, world_T_tcp):
+                return
+
+    def frames(self, v: Visit) -> None:
+        """A primitive with no clearance rule here: every TCP pose it declares for
+        reachability, with the hand as it is (open, or holding what it holds)."""
+        for target in v.kind.reach(v.step, _ReachView(self.scene, v.rt), v.scope):
+            self.at_pose(v.rt, v.at(*target.at), target.what, target.world_T_tcp)
+
+    def at_pose(self, rt: ResolvedTask, pointer: str, what: str, world_T_tcp) -> bool:
+        """Report the first collision of the hand as it is at ``world_T_tcp``; True if any."""
         held = self.scene.held
         carried = self.scene.candidates(held.ref, held.scope) if held is not None else [None]
-        for world_T_tcp in self.scene.frame_poses(pose, scope):
-            for inst in carried:
-                if inst is None:
-                    c = self.query().clearance(world_T_tcp, self.scene.open_width)
-                    label = what
-                else:
-                    box, width = _held(inst, held.type)
-                    c = self.query(held=box, ignore={inst.name}).clearance(world_T_tcp, width)
-                    label = f"{what} holding {inst.name}"
-                if c.collides:
-                    _report(rt.file, pointer_join(pointer, key), label, c)
-                    return
+        for inst in carried:
+            if inst is None:
+                c = self.query().clearance(world_T_tcp, self.scene.open_width)
+                label = what
+            else:
+                box, width = _held(inst, held.type)
+                c = self.query(held=box, ignore={inst.name}).clearance(world_T_tcp, width)
+                label = f"{what} holding {inst.name}"
+            if c.collides:
+                _report(rt.file, pointer, label, c)
+                return True
+        return False
+
+
+class _ReachView:
+    """The scene as a step's ``reach`` sees it (instances by reference, the task's types)."""
+
+    def __init__(self, scene: _Scene, rt: ResolvedTask) -> None:
+        self.scene = scene
+        self.rt = rt
+
+    def candidates(self, ref: str, scope) -> list[tuple[str, np.ndarray]]:
+        return [(i.name, i.pose) for i in self.scene.candidates(ref, scope)]
+
+    def object_type(self, ref: str, scope) -> ObjectType:
+        return self.rt.objects[_type_of(ref, scope)].type
 
 
 def _first_collision(checks: list[tuple[str, Clearance]]) -> tuple[str, Clearance] | None:
@@ -314,6 +340,6 @@ def clearance_check(task_path: Path, cell_path: Path):
             d.severity == "error" and d.code not in CELL_CHECK_CODES for d in task_lf.diagnostics
         ):
             return
-        _Walk(_Scene(ws, cell_lf)).steps(rt, rt.task.steps, "/steps", {})
+        _Walk(_Scene(ws, cell_lf), rt.steps).walk(rt)
 
     return check

@@ -1,15 +1,19 @@
-"""Composites py_trees lacks or that the engine must observe: for-each and an
-event-emitting retry."""
+"""Composites py_trees lacks or that the engine must observe (for-each, an
+event-emitting retry), and the builders of the composite step kinds."""
 
 from __future__ import annotations
 
 from collections.abc import Iterator
+from typing import TYPE_CHECKING
 
 import numpy as np
 import py_trees
 from py_trees.common import Status
 
 from pbd.bt.context import RunContext
+
+if TYPE_CHECKING:
+    from pbd.bt.behaviours import NodeSpec
 
 
 class RetryWithEvents(py_trees.decorators.Retry):
@@ -92,3 +96,40 @@ class ForEach(py_trees.decorators.Decorator):
     def terminate(self, new_status: Status) -> None:
         if new_status is not Status.RUNNING:
             self.ctx.bindings.pop(self.var, None)
+
+
+# -- builders of the composite step kinds (named by pbd.dsl.steps) ------------------
+
+
+def build_sequence(node: NodeSpec) -> py_trees.behaviour.Behaviour:
+    return node.sequence(node.label, node.children("steps"))
+
+
+def build_fallback(node: NodeSpec) -> py_trees.behaviour.Behaviour:
+    children = node.children("alternatives")
+    return node.tag(py_trees.composites.Selector(node.label, memory=True, children=children))
+
+
+def build_retry(node: NodeSpec) -> py_trees.behaviour.Behaviour:
+    body = node.sequence(node.label + " body", node.children("steps"))
+    return node.tag(RetryWithEvents(node.ctx, node.label, body, node.step.count, node.shown))
+
+
+def build_repeat(node: NodeSpec) -> py_trees.behaviour.Behaviour:
+    body = node.sequence(node.label + " body", node.children("steps"))
+    return node.tag(py_trees.decorators.Repeat(node.label, body, node.step.count))
+
+
+def build_for_each(node: NodeSpec) -> py_trees.behaviour.Behaviour:
+    step = node.step
+    body = node.sequence(node.label + " body", node.children("steps"))
+    return node.tag(
+        ForEach(node.ctx, node.label, body, step.object, step.as_, step.order, node.shown)
+    )
+
+
+def build_include(node: NodeSpec) -> py_trees.behaviour.Behaviour:
+    """The included task's steps, their pointers prefixed with its file name."""
+    sub = node.rt.includes[node.pointer]
+    children = node.compiler.steps(sub, sub.task.steps, "/steps", f"{node.step.task}#")
+    return node.sequence(node.label, children)

@@ -31,6 +31,7 @@ from pbd.cell.perception import CellPerception
 from pbd.cell.registry import cell_configurations, open_cell, tag_table
 from pbd.devices.errors import DeviceError
 from pbd.dsl.cell import CellFile
+from pbd.dsl.step_registry import StepRegistry
 from pbd.dsl.validate import FileReport, InvalidFiles, load_task, validate_paths
 from pbd.dsl.workspace import ResolvedTask, Workspace
 from pbd.perception.scene_memory import SceneEvent, SceneMemory
@@ -122,11 +123,16 @@ class Engine:
         self._cell_failure = ""
 
     @classmethod
-    def load(cls, task_path: Path, cell_path: Path, **kwargs) -> Engine:
-        """Validate both files (raising :class:`InvalidFiles`) and build the engine."""
-        task, _ = load_task(task_path)
+    def load(
+        cls, task_path: Path, cell_path: Path, *, steps: StepRegistry | None = None, **kwargs
+    ) -> Engine:
+        """Validate both files (raising :class:`InvalidFiles`) and build the engine.
+
+        ``steps``: the step types the task may use (default: the built-in and installed ones).
+        """
+        task, _ = load_task(task_path, steps=steps)
         cell_file, cell_objects, _ = load_cell(cell_path)
-        require_fitting_joints(task_path, cell_path)
+        require_fitting_joints(task_path, cell_path, steps=steps)
         return cls(task, cell_file, cell_objects, cell_dir=cell_path.parent, **kwargs)
 
     # -- observing ----------------------------------------------------------------

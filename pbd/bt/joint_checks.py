@@ -5,10 +5,11 @@ written for one arm (a Panda's 7 values) must not reach another (a 6-joint
 UR5e). Checked, each with its location:
 
 - the cell's ``configurations`` (count and joint limits), in the cell file;
-- the task's ``configurations`` and every Move ``joints``, in the task file
-  (and in the files it includes);
-- every Move ``configuration`` names one of the task's own or one of the
-  cell's (``home`` always exists: it defaults to the robot model's).
+- the task's ``configurations`` and every joint vector a step refers to (Move
+  ``joints``), in the task file (and in the files it includes);
+- every configuration a step names (Move ``configuration``) is one of the
+  task's own or one of the cell's (``home`` always exists: it defaults to the
+  robot model's).
 
 Without a cell nothing here runs: a Move to a configuration the task does not
 define refers to the cell's, which only the cell can answer.
@@ -23,10 +24,10 @@ import numpy as np
 
 from pbd.cell.registry import cell_robot, fits
 from pbd.cell.robots import RobotModel
-from pbd.dsl import steps as s
 from pbd.dsl.cell import CellFile
 from pbd.dsl.diagnostics import has_errors, pointer_join
 from pbd.dsl.loader import LoadedFile
+from pbd.dsl.step_registry import Reference, StepRegistry, references, visits
 from pbd.dsl.validate import ExtraCheck, InvalidFiles, validate_paths
 from pbd.dsl.workspace import ResolvedTask, Workspace
 
@@ -54,16 +55,12 @@ def _report(lf: LoadedFile, pointer: str, what: str, joints: Iterable[float], ro
         lf.diag("error", problem[0], f"{what}: {problem[1]}", pointer)
 
 
-def _moves(rt: ResolvedTask, steps, base: str) -> Iterator[tuple[s.Move, str]]:
-    """Every Move of a task (not of its includes) with its pointer."""
-    for i, step in enumerate(steps):
-        pointer = pointer_join(base, i)
-        if isinstance(step, s.Move):
-            yield step, pointer
-        elif isinstance(step, (s.Sequence, s.Retry, s.Repeat, s.ForEach)):
-            yield from _moves(rt, step.steps, pointer + "/steps")
-        elif isinstance(step, s.Fallback):
-            yield from _moves(rt, step.alternatives, pointer + "/alternatives")
+def _joint_references(rt: ResolvedTask) -> Iterator[tuple[Reference, str, str]]:
+    """Every configuration and joint vector the steps of a task (not of its includes)
+    refer to, with its pointer."""
+    for v in visits(rt.steps, rt, into_includes=False):
+        for ref in references(v.kind, v.step, "configuration", "joints"):
+            yield ref, v.at(*ref.at), v.step.type
 
 
 def _includes(rt: ResolvedTask) -> Iterator[ResolvedTask]:
@@ -93,15 +90,15 @@ class _Checker:
             for name, conf in rt.task.configurations.items():
                 pointer = pointer_join("/configurations", name, "joints")
                 _report(rt.file, pointer, f"configuration {name!r}", conf.joints, self.robot)
-            for move, pointer in _moves(rt, rt.task.steps, "/steps"):
-                self.check_move(rt, move, pointer)
+            for ref, pointer, step_type in _joint_references(rt):
+                self.check_reference(rt, ref, pointer, step_type)
 
-    def check_move(self, rt: ResolvedTask, move: s.Move, pointer: str) -> None:
-        if move.joints is not None:
-            where = pointer_join(pointer, "joints")
-            _report(rt.file, where, "Move joints", move.joints, self.robot)
-        name = move.configuration
-        if name is None or name in rt.task.configurations or name in self.cell_names:
+    def check_reference(self, rt: ResolvedTask, ref: Reference, pointer: str, step_type: str):
+        if ref.kind == "joints":
+            _report(rt.file, pointer, f"{step_type} joints", ref.value, self.robot)
+            return
+        name = ref.value
+        if name in rt.task.configurations or name in self.cell_names:
             return
         task_names = ", ".join(sorted(rt.task.configurations)) or "none"
         rt.file.diag(
@@ -109,7 +106,7 @@ class _Checker:
             "unknown-configuration",
             f"configuration {name!r} is defined neither by the task (its: {task_names}) nor by "
             f"the cell {self.cell.name!r} (its: {', '.join(sorted(self.cell_names))})",
-            pointer_join(pointer, "configuration"),
+            pointer,
         )
 
 
@@ -149,10 +146,14 @@ def configuration_check(
     return check
 
 
-def require_fitting_joints(task_path: Path, cell_path: Path) -> None:
+def require_fitting_joints(
+    task_path: Path, cell_path: Path, *, steps: StepRegistry | None = None
+) -> None:
     """Raise :class:`InvalidFiles` when the task's joint vectors do not fit the cell's robot."""
     reports = validate_paths(
-        [task_path, cell_path], extra_checks=[configuration_check([task_path], cell_path)]
+        [task_path, cell_path],
+        workspace=Workspace(steps=steps),
+        extra_checks=[configuration_check([task_path], cell_path)],
     )
     if not all(r.valid for r in reports):
         raise InvalidFiles(reports)

@@ -1,23 +1,25 @@
 """Reachability on a cell: every taught frame a task will visit has an IK solution.
 
-Run by ``pbd validate TASK --cell CELL``: for every Grasp and Place, at the
-poses the cell's scene gives its objects (every instance a type reference or
-a for-each could select, every level of a stack), each pre/at/post TCP pose
-must be reachable within the joint limits. Misses are reported at the step.
+Run by ``pbd validate TASK --cell CELL``: every step whose kind declares
+``reach`` (Grasp, Place) lists the TCP poses it will visit at the poses the
+cell's scene gives its objects (every instance a type reference or a for-each
+could select, every level of a stack); each must be reachable within the
+joint limits. Misses are reported at the step.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 
 from pbd.cell.registry import cell_robot
 from pbd.cell.robots import reach
-from pbd.dsl import steps as s
 from pbd.dsl.cell import CellFile
-from pbd.dsl.diagnostics import pointer_join
 from pbd.dsl.loader import LoadedFile
+from pbd.dsl.objects import ObjectType
+from pbd.dsl.step_registry import StepWalker, Visit
 from pbd.dsl.workspace import ResolvedTask, Workspace
 
 
@@ -57,54 +59,35 @@ def _report(lf: LoadedFile, pointer: str, what: str, result) -> None:
     )
 
 
-def _check_steps(ctx: _Reach, rt: ResolvedTask, steps, base: str, scope: dict) -> None:
-    for i, step in enumerate(steps):
-        pointer = pointer_join(base, i)
-        if isinstance(step, s.Grasp):
-            _check_grasp(ctx, rt, step, pointer, scope)
-        elif isinstance(step, s.Place) and step.on is not None:
-            _check_place(ctx, rt, step, pointer, scope)
-        elif isinstance(step, s.ForEach):
-            _check_steps(ctx, rt, step.steps, pointer + "/steps", {**scope, step.as_: step.object})
-        elif isinstance(step, (s.Sequence, s.Retry, s.Repeat)):
-            _check_steps(ctx, rt, step.steps, pointer + "/steps", scope)
-        elif isinstance(step, s.Fallback):
-            _check_steps(ctx, rt, step.alternatives, pointer + "/alternatives", scope)
-        elif isinstance(step, s.Include) and pointer in rt.includes:
-            sub = rt.includes[pointer]
-            _check_steps(ctx, sub, sub.task.steps, "/steps", {})
+class _ReachWalk(StepWalker):
+    """Asks every step for the TCP poses it will visit and proves each has an IK solution."""
 
+    def __init__(self, ctx: _Reach, rt: ResolvedTask) -> None:
+        super().__init__(rt.steps)
+        self.ctx = ctx
 
-def _type_of(rt: ResolvedTask, ref: str, scope: dict) -> str:
-    return scope[ref[1:]] if ref.startswith("$") else ref.split("#")[0]
-
-
-def _check_grasp(ctx: _Reach, rt: ResolvedTask, step: s.Grasp, pointer: str, scope) -> None:
-    otype = rt.objects[_type_of(rt, step.object, scope)].type
-    for instance, world_T_obj in ctx.candidates(step.object, scope):
-        for name in ("pre_grasp", "grasp", "post_grasp"):
-            result = ctx.solve(world_T_obj @ getattr(otype.grasp, name).matrix())
+    def visit(self, v: Visit) -> None:
+        if v.kind.reach is None:
+            return
+        for target in v.kind.reach(v.step, _Scene(self.ctx, v.rt), v.scope):
+            result = self.ctx.solve(target.world_T_tcp)
             if not result.success:
-                _report(rt.file, pointer_join(pointer, "object"), f"{name} of {instance}", result)
+                _report(v.rt.file, v.at(*target.at), target.what, result)
 
 
-def _check_place(ctx: _Reach, rt: ResolvedTask, step: s.Place, pointer: str, scope) -> None:
-    held = rt.objects[_type_of(rt, step.object, scope)].type
-    obj_T_tcp = held.grasp.grasp.matrix()
-    levels = len(ctx.candidates(step.object, scope)) if step.stack else 1
-    for target, world_T_target in ctx.candidates(step.on, scope):
-        base, key = world_T_target, target.split("#")[0]
-        for level in range(max(levels, 1)):
-            params = held.place_on.get(key)
-            if params is None:
-                break
-            for name in ("pre_place", "place", "post_place"):
-                tcp = base @ getattr(params, name).matrix() @ obj_T_tcp
-                result = ctx.solve(tcp)
-                if not result.success:
-                    where = f"{name} on {target}" + (f" (stack level {level + 1})" if level else "")
-                    _report(rt.file, pointer_join(pointer, "on"), where, result)
-            base, key = base @ params.place.matrix(), held.name
+class _Scene:
+    """The cell's scene as a step's ``reach`` sees it, for one task."""
+
+    def __init__(self, ctx: _Reach, rt: ResolvedTask) -> None:
+        self.ctx = ctx
+        self.rt = rt
+
+    def candidates(self, ref: str, scope: Mapping[str, str]) -> list[tuple[str, np.ndarray]]:
+        return self.ctx.candidates(ref, scope)
+
+    def object_type(self, ref: str, scope: Mapping[str, str]) -> ObjectType:
+        name = scope[ref[1:]] if ref.startswith("$") else ref.split("#")[0]
+        return self.rt.objects[name].type
 
 
 def reachability_check(task_path: Path, cell_path: Path):
@@ -117,7 +100,6 @@ def reachability_check(task_path: Path, cell_path: Path):
         rt = ws.resolve_task(task_lf)
         if rt is None or any(d.severity == "error" for d in task_lf.diagnostics):
             return
-        ctx = _Reach(ws, cell_lf)
-        _check_steps(ctx, rt, rt.task.steps, "/steps", {})
+        _ReachWalk(_Reach(ws, cell_lf), rt).walk(rt)
 
     return check

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 
 # The control step multiplies 6x7 matrices: BLAS threads only add overhead
 # (measured 3.7x slower sim runs with two threads). Set before numpy loads.
@@ -10,6 +11,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import typer
 
+from pbd.bt.behaviours import BehaviourError
 from pbd.cli import calibrate as _calibrate
 from pbd.cli import cell as _cell
 from pbd.cli import devices as _devices
@@ -18,6 +20,8 @@ from pbd.cli import run as _run
 from pbd.cli import teach as _teach
 from pbd.cli import validate as _validate
 from pbd.cli import view as _view
+from pbd.cli.common import EXIT_USAGE
+from pbd.dsl.step_plugins import StepPluginError
 
 app = typer.Typer(
     name="pbd",
@@ -39,4 +43,8 @@ _cell.register(app)
 
 def main() -> None:
     """Console entry point."""
-    app()
+    try:
+        app()
+    except (StepPluginError, BehaviourError) as exc:  # an installed plugin is broken
+        typer.echo(f"error: {exc}", err=True)
+        sys.exit(EXIT_USAGE)

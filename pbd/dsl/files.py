@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, ClassVar, Literal
 
 from pydantic import Discriminator, Field, Tag
 
 from pbd.dsl.geometry_types import Pose, Strict
 from pbd.dsl.objects import ObjectsInclude, ObjectType
 from pbd.dsl.rules import FrameRules
-from pbd.dsl.steps import Step
+from pbd.dsl.steps import STEP_TYPES, Step
 
 SCHEMA_VERSION = 1
 
@@ -62,3 +62,6 @@ class TaskFile(DocumentBase):
         description="task-specific named joint configurations (they override the cell's)",
     )
     steps: list[Step] = Field(min_length=1)
+
+    step_types: ClassVar[tuple[str, ...]] = STEP_TYPES
+    """The step types this model accepts (a registry's task model lists its own)."""

@@ -18,13 +18,19 @@ from pbd.dsl.cell import CellFile
 from pbd.dsl.diagnostics import Diagnostic, pointer_join
 from pbd.dsl.files import ObjectLibrary, TaskFile
 from pbd.dsl.jsonsource import JsonSyntaxError, SourceMap, parse_json
-from pbd.dsl.steps import STEP_TYPES
+from pbd.dsl.step_registry import StepRegistry
 
 FILE_KINDS: dict[str, type[BaseModel]] = {
     "task": TaskFile,
     "objects": ObjectLibrary,
     "cell": CellFile,
 }
+"""The file kinds with the built-in step types (see :func:`file_kinds` for a registry's)."""
+
+
+def file_kinds(steps: StepRegistry) -> dict[str, type[BaseModel]]:
+    """The file kinds whose task model accepts the step types of ``steps``."""
+    return {**FILE_KINDS, "task": steps.models.task_file}
 
 
 @dataclass(eq=False)
@@ -103,11 +109,11 @@ def read_file(path: Path, display: str | None = None, registry: dict | None = No
         loaded.model = model_cls.model_validate(loaded.raw)
     except ValidationError as exc:
         for error in exc.errors(include_url=False):
-            _report_schema_error(loaded, error)
+            _report_schema_error(loaded, error, getattr(model_cls, "step_types", ()))
     return loaded
 
 
-def _report_schema_error(loaded: LoadedFile, error: dict) -> None:
+def _report_schema_error(loaded: LoadedFile, error: dict, step_types: tuple[str, ...]) -> None:
     etype = error["type"]
     pointer, node, parent = _pointer_of(loaded.raw, error["loc"], etype == "missing")
     found = _describe(error.get("input"))
@@ -124,13 +130,13 @@ def _report_schema_error(loaded: LoadedFile, error: dict) -> None:
         loaded.diag("error", "unknown-field", f"unknown field {name!r}{hint}", pointer)
         return
     if etype in ("union_tag_not_found", "union_tag_invalid"):
-        expected = ", ".join(STEP_TYPES)
+        expected = ", ".join(step_types)
         tag = node.get("type") if isinstance(node, dict) else None
         if tag is None:
             message = f"missing field 'type': expected one of {expected}"
         else:
             message = f"unknown step type {tag!r}: expected one of {expected}"
-            close = difflib.get_close_matches(str(tag), STEP_TYPES, n=1)
+            close = difflib.get_close_matches(str(tag), step_types, n=1)
             if close:
                 message += f" (did you mean {close[0]!r}?)"
             pointer = pointer_join(pointer, "type")

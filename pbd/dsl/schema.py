@@ -9,14 +9,19 @@ from pathlib import Path
 from pydantic import BaseModel
 
 from pbd.dsl.cell import CellFile
-from pbd.dsl.files import ObjectLibrary, TaskFile
+from pbd.dsl.files import ObjectLibrary
+from pbd.dsl.step_plugins import installed_steps
 
 DRAFT = "https://json-schema.org/draft/2020-12/schema"
 
 
 def schema_models() -> dict[str, type[BaseModel]]:
-    """File name stem -> model, for every schema committed in ``schemas/``."""
-    return {"task": TaskFile, "objects": ObjectLibrary, "cell": CellFile}
+    """File name stem -> model, for every schema committed in ``schemas/``.
+
+    The task schema knows the installed plugins' step types too (editor completion
+    for them); pbd's own ``schemas/`` are written without plugins.
+    """
+    return {"task": installed_steps().models.task_file, "objects": ObjectLibrary, "cell": CellFile}
 
 
 def schema_of(model: type[BaseModel], stem: str) -> dict:

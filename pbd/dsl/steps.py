@@ -1,6 +1,10 @@
 """Task steps: the parameterized primitives and the composites that sequence them.
 
-Every step is a JSON object whose ``type`` selects the model. Object
+Every step is a JSON object whose ``type`` selects the model. Each model is
+followed by its :class:`~pbd.dsl.step_registry.StepKind`: its label, the
+references it holds, its own checks and the frames it asks reachability to
+prove; :data:`BUILTIN_STEPS` gathers them and the ``Step`` union derives from
+it. Object
 references (``ObjectRef``) are an object type name (``wafer_tray``: whichever
 instance is selected), an instance (``wafer_tray#3``: the one carrying tag 3)
 or a for-each variable (``$tray``).
@@ -8,11 +12,24 @@ or a for-each variable (``$tray``).
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Mapping
 from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
 from pbd.dsl.geometry_types import FRAME_PATTERN, Point, Pose, Strict
+from pbd.dsl.step_registry import (
+    ChildField,
+    ReachScene,
+    ReachTarget,
+    Reference,
+    StepCheck,
+    StepKind,
+    StepModels,
+    StepRegistry,
+    step_union,
+)
 
 ObjectRef = Annotated[
     str,
@@ -61,6 +78,29 @@ class Move(StepBase):
         return self
 
 
+def _move_references(step: Move) -> list[Reference]:
+    # A configuration the task does not define is the cell's: checked with --cell.
+    refs = []
+    if step.to is not None:
+        refs.append(Reference("named_pose", ("to",), step.to))
+    if step.pose is not None:
+        refs.append(Reference("frame", ("pose", "frame"), step.pose.frame))
+    if step.configuration is not None:
+        refs.append(Reference("configuration", ("configuration",), step.configuration))
+    if step.joints is not None:
+        refs.append(Reference("joints", ("joints",), step.joints))
+    return refs
+
+
+MOVE = StepKind(
+    Move,
+    behaviour="pbd.bt.primitives.move:MoveBehaviour",
+    detail=lambda step: step.configuration or step.to or ("joints" if step.joints else "pose"),
+    references=_move_references,
+    example={"type": "Move", "configuration": "home"},
+)
+
+
 class Grasp(StepBase):
     """Pre-grasp at the perceived object, approach, close, verify, retreat to post-grasp."""
 
@@ -68,6 +108,32 @@ class Grasp(StepBase):
     object: ObjectRef
     force: float | None = Field(None, gt=0, description="override of the taught force, N")
     timeout: float = Field(30.0, gt=0, description="seconds before the step fails")
+
+
+def _check_grasp(c: StepCheck) -> None:
+    otype = c.object("object")
+    if otype is not None and otype.grasp is None:
+        message = f"object type {otype.name!r} has no taught grasp"
+        c.report("error", "no-grasp", message, ("object",))
+
+
+def _reach_grasp(step: Grasp, scene: ReachScene, scope: Mapping[str, str]):
+    grasp = scene.object_type(step.object, scope).grasp
+    for instance, world_T_obj in scene.candidates(step.object, scope):
+        for name in ("pre_grasp", "grasp", "post_grasp"):
+            tcp = world_T_obj @ getattr(grasp, name).matrix()
+            yield ReachTarget(("object",), f"{name} of {instance}", tcp)
+
+
+GRASP = StepKind(
+    Grasp,
+    behaviour="pbd.bt.primitives.grasp:GraspBehaviour",
+    detail=lambda step: step.object,
+    references=lambda step: [Reference("object", ("object",), step.object)],
+    check=_check_grasp,
+    reach=_reach_grasp,
+    example={"type": "Grasp", "object": "wafer_tray#3"},
+)
 
 
 class Place(StepBase):
@@ -91,6 +157,75 @@ class Place(StepBase):
         return self
 
 
+def _place_references(step: Place) -> list[Reference]:
+    refs = [Reference("object", ("object",), step.object)]
+    if step.on is not None:
+        refs.append(Reference("object", ("on",), step.on))
+    if step.at is not None:
+        refs.append(Reference("named_pose", ("at",), step.at))
+    return refs
+
+
+def _check_place(c: StepCheck) -> None:
+    step: Place = c.step
+    held = c.object("object")
+    if step.on is not None:
+        target = c.object("on")
+        if held is None or target is None:
+            return
+        needed = [target.name]
+        if step.stack and held.name not in needed:
+            needed.append(held.name)
+        for kind in needed:
+            if kind not in held.place_on:
+                c.report(
+                    "error",
+                    "no-placement",
+                    f"object type {held.name!r} has no taught placement on "
+                    f"{kind!r} (place_on has: {', '.join(held.place_on) or 'none'})",
+                    ("on",),
+                )
+    elif held is not None and "table" not in held.place_on:
+        c.report(
+            "error",
+            "no-placement",
+            f"object type {held.name!r} has no taught placement on 'table'"
+            " (needed to place at a named pose)",
+            ("at",),
+        )
+
+
+def _reach_place(step: Place, scene: ReachScene, scope: Mapping[str, str]):
+    """Pre/at/post place on every candidate target, at every level of a stack."""
+    if step.on is None:
+        return
+    held = scene.object_type(step.object, scope)
+    obj_T_tcp = held.grasp.grasp.matrix()
+    levels = len(scene.candidates(step.object, scope)) if step.stack else 1
+    for target, world_T_target in scene.candidates(step.on, scope):
+        base, key = world_T_target, target.split("#")[0]
+        for level in range(max(levels, 1)):
+            params = held.place_on.get(key)
+            if params is None:
+                break
+            for name in ("pre_place", "place", "post_place"):
+                tcp = base @ getattr(params, name).matrix() @ obj_T_tcp
+                where = f"{name} on {target}" + (f" (stack level {level + 1})" if level else "")
+                yield ReachTarget(("on",), where, tcp)
+            base, key = base @ params.place.matrix(), held.name
+
+
+PLACE = StepKind(
+    Place,
+    behaviour="pbd.bt.primitives.place:PlaceBehaviour",
+    detail=lambda step: f"{step.object} {'on ' + step.on if step.on else 'at ' + str(step.at)}",
+    references=_place_references,
+    check=_check_place,
+    reach=_reach_place,
+    example={"type": "Place", "object": "$tray", "on": "stack_plate", "stack": True},
+)
+
+
 class LookAt(StepBase):
     """Point the camera's optical axis at a point or an object."""
 
@@ -105,6 +240,21 @@ class LookAt(StepBase):
         if (self.object is None) == (self.point is None):
             raise ValueError("LookAt needs exactly one of 'object' or 'point'")
         return self
+
+
+def _look_at_references(step: LookAt) -> list[Reference]:
+    if step.object is not None:
+        return [Reference("object", ("object",), step.object)]
+    return [Reference("frame", ("point", "frame"), step.point.frame)]
+
+
+LOOK_AT = StepKind(
+    LookAt,
+    behaviour="pbd.bt.primitives.look_at:LookAtBehaviour",
+    detail=lambda step: step.object or "point",
+    references=_look_at_references,
+    example={"type": "LookAt", "object": "wafer_tray"},
+)
 
 
 class Perceive(StepBase):
@@ -122,11 +272,30 @@ class Perceive(StepBase):
     timeout: float = Field(2.0, gt=0, description="seconds of looking before failing")
 
 
+PERCEIVE = StepKind(
+    Perceive,
+    behaviour="pbd.bt.primitives.perceive:PerceiveBehaviour",
+    detail=lambda step: ", ".join(step.objects) or "all",
+    references=lambda step: [
+        Reference("object", ("objects", i), ref) for i, ref in enumerate(step.objects)
+    ],
+    example={"type": "Perceive", "objects": ["wafer_tray", "stack_plate"]},
+)
+
+
 class Wait(StepBase):
     """Wait a fixed time (e.g. for a machine cycle)."""
 
     type: Literal["Wait"]
     duration: float = Field(ge=0, description="seconds")
+
+
+WAIT = StepKind(
+    Wait,
+    behaviour="pbd.bt.primitives.wait:WaitBehaviour",
+    detail=lambda step: f"{step.duration:g} s",
+    example={"type": "Wait", "duration": 2.5},
+)
 
 
 class Confirm(StepBase):
@@ -137,11 +306,27 @@ class Confirm(StepBase):
     timeout: float | None = Field(None, gt=0, description="seconds; null waits forever")
 
 
+CONFIRM = StepKind(
+    Confirm,
+    behaviour="pbd.bt.primitives.wait:ConfirmBehaviour",
+    detail=lambda step: "operator",
+    example={"type": "Confirm", "message": "Is the tray loaded?"},
+)
+
+
 class Sequence(StepBase):
     """Run steps in order; fail at the first failure (finished steps are not redone)."""
 
     type: Literal["Sequence"]
     steps: list[Step] = Field(min_length=1)
+
+
+SEQUENCE = StepKind(
+    Sequence,
+    behaviour="pbd.bt.composites:build_sequence",
+    children=(ChildField("steps"),),
+    example={"type": "Sequence", "steps": [{"type": "Wait", "duration": 1}]},
+)
 
 
 class Retry(StepBase):
@@ -152,11 +337,39 @@ class Retry(StepBase):
     steps: list[Step] = Field(min_length=1)
 
 
+RETRY = StepKind(
+    Retry,
+    behaviour="pbd.bt.composites:build_retry",
+    detail=lambda step: f"x{step.count}",
+    children=(ChildField("steps"),),
+    example={"type": "Retry", "count": 2, "steps": [{"type": "Grasp", "object": "wafer_tray"}]},
+)
+
+
 class Fallback(StepBase):
     """Try alternatives in order until one succeeds."""
 
     type: Literal["Fallback"]
     alternatives: list[Step] = Field(min_length=1)
+
+
+def _check_fallback(c: StepCheck) -> None:
+    if len(c.step.alternatives) == 1:
+        c.report(
+            "warning",
+            "single-alternative",
+            "Fallback with one alternative never falls back",
+            ("alternatives",),
+        )
+
+
+FALLBACK = StepKind(
+    Fallback,
+    behaviour="pbd.bt.composites:build_fallback",
+    children=(ChildField("alternatives", alternatives=True),),
+    check=_check_fallback,
+    example={"type": "Fallback", "alternatives": [{"type": "Wait", "duration": 1}]},
+)
 
 
 class Repeat(StepBase):
@@ -165,6 +378,15 @@ class Repeat(StepBase):
     type: Literal["Repeat"]
     count: int = Field(ge=1)
     steps: list[Step] = Field(min_length=1)
+
+
+REPEAT = StepKind(
+    Repeat,
+    behaviour="pbd.bt.composites:build_repeat",
+    detail=lambda step: f"x{step.count}",
+    children=(ChildField("steps"),),
+    example={"type": "Repeat", "count": 3, "steps": [{"type": "Wait", "duration": 1}]},
+)
 
 
 class ForEach(StepBase):
@@ -181,6 +403,33 @@ class ForEach(StepBase):
     steps: list[Step] = Field(min_length=1)
 
 
+def _check_for_each(c: StepCheck) -> None:
+    if c.step.as_ in c.scope:
+        c.report(
+            "warning",
+            "shadowed-variable",
+            f"${c.step.as_} hides the variable of an enclosing ForEach",
+            ("as",),
+        )
+
+
+FOR_EACH = StepKind(
+    ForEach,
+    behaviour="pbd.bt.composites:build_for_each",
+    detail=lambda step: f"{step.object} as ${step.as_}",
+    references=lambda step: [Reference("object_type", ("object",), step.object)],
+    children=(ChildField("steps"),),
+    binds=lambda step: {step.as_: step.object},
+    check=_check_for_each,
+    example={
+        "type": "ForEach",
+        "object": "wafer_tray",
+        "as": "tray",
+        "steps": [{"type": "Grasp", "object": "$tray"}],
+    },
+)
+
+
 class Include(StepBase):
     """Run the steps of another task file (path relative to this file)."""
 
@@ -188,38 +437,35 @@ class Include(StepBase):
     task: str = Field(min_length=1, description="path of a task file")
 
 
-Step = Annotated[
-    Move
-    | Grasp
-    | Place
-    | LookAt
-    | Perceive
-    | Wait
-    | Confirm
-    | Sequence
-    | Retry
-    | Fallback
-    | Repeat
-    | ForEach
-    | Include,
-    Field(discriminator="type"),
-]
-
-STEP_TYPES = (
-    "Move",
-    "Grasp",
-    "Place",
-    "LookAt",
-    "Perceive",
-    "Wait",
-    "Confirm",
-    "Sequence",
-    "Retry",
-    "Fallback",
-    "Repeat",
-    "ForEach",
-    "Include",
+INCLUDE = StepKind(
+    Include,
+    behaviour="pbd.bt.composites:build_include",
+    detail=lambda step: step.task,
+    references=lambda step: [Reference("task", ("task",), step.task)],
+    example={"type": "Include", "task": "tasks/go_home.json"},
 )
 
-for _model in (Sequence, Retry, Fallback, Repeat, ForEach):
-    _model.model_rebuild()
+
+_BUILTIN = (MOVE, GRASP, PLACE, LOOK_AT, PERCEIVE, WAIT, CONFIRM,
+            SEQUENCE, RETRY, FALLBACK, REPEAT, FOR_EACH, INCLUDE)  # fmt: skip
+
+Step = step_union(kind.model for kind in _BUILTIN)
+"""Any built-in step, selected by its ``type``."""
+
+for _kind in _BUILTIN:
+    if _kind.children:
+        _kind.model.model_rebuild()
+
+STEP_TYPES = tuple(kind.name for kind in _BUILTIN)
+
+
+@functools.cache
+def builtin_steps() -> StepRegistry:
+    """The step types pbd ships (plugins add theirs: :func:`pbd.dsl.step_plugins.installed_steps`).
+
+    A function, not a constant: its task model is :class:`pbd.dsl.files.TaskFile`,
+    which imports this module.
+    """
+    from pbd.dsl.files import TaskFile
+
+    return StepRegistry(_BUILTIN, models=StepModels(Step, TaskFile))

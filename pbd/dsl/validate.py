@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from pbd.dsl.diagnostics import Diagnostic, has_errors
+from pbd.dsl.step_registry import StepRegistry
 from pbd.dsl.workspace import ResolvedTask, Workspace
 
 ExtraCheck = Callable[[Workspace], None]
@@ -60,9 +61,14 @@ def validate_paths(
     return reports
 
 
-def load_task(path: Path, *, strict: bool = False) -> tuple[ResolvedTask, list[FileReport]]:
-    """Load a task for running; raise :class:`InvalidFiles` if anything is invalid."""
-    ws = Workspace()
+def load_task(
+    path: Path, *, strict: bool = False, steps: StepRegistry | None = None
+) -> tuple[ResolvedTask, list[FileReport]]:
+    """Load a task for running; raise :class:`InvalidFiles` if anything is invalid.
+
+    ``steps``: the step types the task may use (default: the built-in and installed ones).
+    """
+    ws = Workspace(steps=steps)
     reports = validate_paths([path], strict=strict, workspace=ws)
     if not all(r.valid for r in reports):
         raise InvalidFiles(reports)

@@ -9,6 +9,7 @@ not once per task that uses it.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -16,21 +17,10 @@ from pbd.dsl.cell import CellFile
 from pbd.dsl.diagnostics import pointer_join
 from pbd.dsl.files import ObjectLibrary, TaskFile
 from pbd.dsl.frame_checks import check_grasp, check_place
-from pbd.dsl.loader import FILE_KINDS, LoadedFile, read_file
+from pbd.dsl.loader import LoadedFile, file_kinds, read_file
 from pbd.dsl.objects import ObjectsInclude, ObjectType
-from pbd.dsl.steps import (
-    Fallback,
-    ForEach,
-    Grasp,
-    Include,
-    LookAt,
-    Move,
-    Perceive,
-    Place,
-    Repeat,
-    Retry,
-    Sequence,
-)
+from pbd.dsl.step_plugins import installed_steps
+from pbd.dsl.step_registry import StepCheck, StepRegistry, StepWalker, Visit
 
 ROBOT_FRAMES = ("world", "base", "tcp", "flange")
 
@@ -51,14 +41,20 @@ class ResolvedTask:
     file: LoadedFile
     task: TaskFile
     objects: dict[str, ObjectDef]
+    steps: StepRegistry
+    """The step types the task was read with (what the compiler and the checks look up)."""
     includes: dict[str, ResolvedTask] = field(default_factory=dict)
+    """Include step pointer -> the included task."""
 
 
 class Workspace:
     """Reads and checks files; one instance per validation run."""
 
-    def __init__(self, registry: dict | None = None) -> None:
-        self.registry = registry or FILE_KINDS
+    def __init__(self, registry: dict | None = None, *, steps: StepRegistry | None = None) -> None:
+        """``steps``: the step types tasks may use (default: the built-in and installed ones);
+        ``registry``: the file models (default: those of ``steps``)."""
+        self.steps = steps if steps is not None else installed_steps()
+        self.registry = registry or file_kinds(self.steps)
         self.files: dict[Path, LoadedFile] = {}
         self._checked: set[Path] = set()
         self._objects: dict[Path, dict[str, ObjectDef]] = {}
@@ -193,7 +189,7 @@ class Workspace:
         if not isinstance(lf.model, TaskFile):
             return None
         self._tasks[key] = None  # guards against re-entry while resolving a cycle
-        resolved = ResolvedTask(lf, lf.model, self.objects_of(lf))
+        resolved = ResolvedTask(lf, lf.model, self.objects_of(lf), self.steps)
         _StepChecker(self, resolved, (*chain, key)).run()
         self._tasks[key] = resolved
         return resolved
@@ -251,10 +247,16 @@ def _reporter(lf: LoadedFile, base: str):
     return report
 
 
-class _StepChecker:
-    """Walks a task's steps with the for-each variables in scope."""
+class _StepChecker(StepWalker):
+    """Checks every reference of a task's steps and runs each step's own check.
+
+    Included tasks are not walked here: each is resolved, and so checked, once.
+    """
+
+    into_includes = False
 
     def __init__(self, ws: Workspace, resolved: ResolvedTask, chain: tuple[Path, ...]) -> None:
+        super().__init__(ws.steps)
         self.ws = ws
         self.rt = resolved
         self.lf = resolved.file
@@ -266,8 +268,7 @@ class _StepChecker:
         task = self.rt.task
         for name, pose in task.poses.items():
             self.frame(pose.frame, {}, pointer_join("/poses", name, "frame"))
-        for i, step in enumerate(task.steps):
-            self.step(step, {}, pointer_join("/steps", i))
+        self.walk(self.rt)
         for name, odef in self.rt.objects.items():
             if name not in self.used and odef.file is self.lf:
                 self.lf.diag(
@@ -278,7 +279,7 @@ class _StepChecker:
                 )
 
     # -- references -------------------------------------------------------------
-    def object_type(self, ref: str, scope: dict[str, str], pointer: str) -> ObjectDef | None:
+    def object_type(self, ref: str, scope: Mapping[str, str], pointer: str) -> ObjectDef | None:
         """The object type a reference denotes, or a located error."""
         if ref.startswith("$"):
             var = ref[1:]
@@ -318,7 +319,7 @@ class _StepChecker:
         self.used.add(type_name)
         return odef
 
-    def frame(self, frame: str, scope: dict[str, str], pointer: str) -> None:
+    def frame(self, frame: str, scope: Mapping[str, str], pointer: str) -> None:
         if frame in ROBOT_FRAMES:
             return
         if frame.startswith("$") or frame.split("#")[0] in self.rt.objects:
@@ -333,7 +334,7 @@ class _StepChecker:
             pointer,
         )
 
-    def named(self, table: dict, name: str, what: str, pointer: str) -> bool:
+    def named(self, table: Mapping, name: str, what: str, pointer: str) -> bool:
         if name in table:
             return True
         known = ", ".join(sorted(table)) or "none defined"
@@ -346,113 +347,47 @@ class _StepChecker:
         return False
 
     # -- steps --------------------------------------------------------------------
-    def step(self, step, scope: dict[str, str], pointer: str) -> None:
-        p = lambda *parts: pointer_join(pointer, *parts)  # noqa: E731
-        task = self.rt.task
-        if isinstance(step, Move):
-            # A configuration the task does not define is the cell's: checked with --cell.
-            if step.to is not None:
-                self.named(task.poses, step.to, "named pose", p("to"))
-            if step.pose is not None:
-                self.frame(step.pose.frame, scope, p("pose", "frame"))
-        elif isinstance(step, Grasp):
-            odef = self.object_type(step.object, scope, p("object"))
-            if odef is not None and odef.type.grasp is None:
-                self.lf.diag(
-                    "error",
-                    "no-grasp",
-                    f"object type {odef.type.name!r} has no taught grasp",
-                    p("object"),
-                )
-        elif isinstance(step, Place):
-            self.place(step, scope, p)
-        elif isinstance(step, LookAt):
-            if step.object is not None:
-                self.object_type(step.object, scope, p("object"))
-            if step.point is not None:
-                self.frame(step.point.frame, scope, p("point", "frame"))
-        elif isinstance(step, Perceive):
-            for i, ref in enumerate(step.objects):
-                self.object_type(ref, scope, p("objects", i))
-        elif isinstance(step, (Sequence, Retry, Repeat)):
-            for i, child in enumerate(step.steps):
-                self.step(child, scope, p("steps", i))
-        elif isinstance(step, Fallback):
-            if len(step.alternatives) == 1:
-                self.lf.diag(
-                    "warning",
-                    "single-alternative",
-                    "Fallback with one alternative never falls back",
-                    p("alternatives"),
-                )
-            for i, child in enumerate(step.alternatives):
-                self.step(child, scope, p("alternatives", i))
-        elif isinstance(step, ForEach):
-            checkable = self.complete or step.object in self.rt.objects
-            if checkable and self.named(self.rt.objects, step.object, "object type", p("object")):
-                self.used.add(step.object)
-            if step.as_ in scope:
-                self.lf.diag(
-                    "warning",
-                    "shadowed-variable",
-                    f"${step.as_} hides the variable of an enclosing ForEach",
-                    p("as"),
-                )
-            inner = {**scope, step.as_: step.object}
-            for i, child in enumerate(step.steps):
-                self.step(child, inner, p("steps", i))
-        elif isinstance(step, Include):
-            self.include(step, p("task"))
+    def visit(self, v: Visit) -> None:
+        objects: dict[tuple[str | int, ...], ObjectType | None] = {}
+        for ref in v.kind.references(v.step):
+            pointer = v.at(*ref.at)
+            if ref.kind == "object":
+                odef = self.object_type(ref.value, v.scope, pointer)
+                objects[ref.at] = odef.type if odef is not None else None
+            elif ref.kind == "object_type":
+                checkable = self.complete or ref.value in self.rt.objects
+                if checkable and self.named(self.rt.objects, ref.value, "object type", pointer):
+                    self.used.add(ref.value)
+            elif ref.kind == "frame":
+                self.frame(ref.value, v.scope, pointer)
+            elif ref.kind == "named_pose":
+                self.named(self.rt.task.poses, ref.value, "named pose", pointer)
+            elif ref.kind == "task":
+                self.include(ref.value, v.pointer, pointer)
+            # configuration, joints: the cell's robot decides (pbd.bt.joint_checks)
+        if v.kind.check is not None:
 
-    def place(self, step: Place, scope: dict[str, str], p) -> None:
-        odef = self.object_type(step.object, scope, p("object"))
-        if step.on is not None:
-            target = self.object_type(step.on, scope, p("on"))
-            if odef is None or target is None:
-                return
-            needed = [target.type.name]
-            if step.stack and odef.type.name not in needed:
-                needed.append(odef.type.name)
-            for kind in needed:
-                if kind not in odef.type.place_on:
-                    self.lf.diag(
-                        "error",
-                        "no-placement",
-                        f"object type {odef.type.name!r} has no taught placement on "
-                        f"{kind!r} (place_on has: {', '.join(odef.type.place_on) or 'none'})",
-                        p("on"),
-                    )
-        else:
-            self.named(self.rt.task.poses, step.at, "named pose", p("at"))
-            if odef is not None and "table" not in odef.type.place_on:
-                self.lf.diag(
-                    "error",
-                    "no-placement",
-                    f"object type {odef.type.name!r} has no taught placement on 'table'"
-                    " (needed to place at a named pose)",
-                    p("at"),
-                )
+            def report(severity: str, code: str, message: str, at: tuple) -> None:
+                self.lf.diag(severity, code, message, v.at(*at))
 
-    def include(self, step: Include, pointer: str) -> None:
-        sub = self.ws._include(self.lf, step.task, pointer)
+            v.kind.check(StepCheck(v.step, v.pointer, v.scope, self.rt.task, objects, report))
+
+    def include(self, rel: str, step_pointer: str, pointer: str) -> None:
+        sub = self.ws._include(self.lf, rel, pointer)
         if sub is None:
             return
         if sub.path.resolve() in self.chain:
-            self.lf.diag(
-                "error", "include-cycle", f"including {step.task!r} makes a cycle", pointer
-            )
+            self.lf.diag("error", "include-cycle", f"including {rel!r} makes a cycle", pointer)
             return
         if sub.model is not None and not isinstance(sub.model, TaskFile):
             self.lf.diag(
-                "error", "include-kind", f"{step.task!r} is a {sub.kind} file, not a task", pointer
+                "error", "include-kind", f"{rel!r} is a {sub.kind} file, not a task", pointer
             )
             return
         self.ws._checked.add(sub.path.resolve())
         self.ws._check_object_frames(sub)
         resolved = self.ws.resolve_task(sub, self.chain)
         if resolved is not None:
-            self.rt.includes[pointer.rsplit("/", 1)[0]] = resolved
+            self.rt.includes[step_pointer] = resolved
         elif sub.model is not None:
-            self.lf.diag(
-                "error", "include-cycle", f"including {step.task!r} makes a cycle", pointer
-            )
+            self.lf.diag("error", "include-cycle", f"including {rel!r} makes a cycle", pointer)

@@ -12,6 +12,9 @@ from pathlib import Path
 
 import pytest
 
+from pbd.bt.behaviours import resolve
+from pbd.dsl.step_plugins import installed_steps
+
 from .helpers import (
     PANDA_CELL,
     PLACEMENT_BAR_M,
@@ -22,6 +25,9 @@ from .helpers import (
     Run,
     run,
 )
+
+PRIMITIVE_TYPES = {k.name for k in installed_steps().kinds if isinstance(resolve(k), type)}
+"""The step types whose behaviour is a primitive (a leaf of the tree)."""
 
 CASES = {
     STACKING: (PANDA_CELL, 3),
@@ -83,9 +89,7 @@ def test_report_json_has_the_documented_fields(done: tuple[str, Run]) -> None:
     for step in data["steps"]:
         assert {"pointer", "primitive", "status", "duration_s"} <= set(step)
         assert step["pointer"].startswith(("/steps/", "tasks/go_home.json#/steps/"))
-        assert step["primitive"] in {
-            "Move", "Grasp", "Place", "LookAt", "Perceive", "Wait", "Confirm"
-        }  # fmt: skip
+        assert step["primitive"] in PRIMITIVE_TYPES
         assert step["duration_s"] >= 0.0
     for placement in data["placements"]:
         assert {"object", "error_m"} <= set(placement)

@@ -17,6 +17,7 @@ from py_trees.common import Status
 
 from pbd.bt.context import RunContext
 from pbd.cell.interfaces import GoalRejected, JointGoal, PoseGoal
+from pbd.dsl.files import TaskFile
 
 
 class StepFailure(Exception):
@@ -51,14 +52,28 @@ class StepRecord:
 
 
 class Primitive(py_trees.behaviour.Behaviour):
-    """Base of Move, Grasp, Place, LookAt, Perceive, Wait and Confirm."""
+    """Base of every primitive (Move, Grasp, Place, LookAt, Perceive, Wait, Confirm...).
+
+    ``kind`` is the step type the primitive runs (checked against the registry).
+    """
 
     kind = "Primitive"
 
-    def __init__(self, ctx: RunContext, step, pointer: str, line: int, label: str) -> None:
+    def __init__(
+        self,
+        ctx: RunContext,
+        step,
+        pointer: str,
+        line: int,
+        label: str,
+        *,
+        task: TaskFile | None = None,
+    ) -> None:
+        """``task``: the task the step belongs to (its named poses and configurations)."""
         super().__init__(name=label)
         self.ctx = ctx
         self.step = step
+        self.task = task
         self.pointer = pointer
         self.line = line
         self.label = label

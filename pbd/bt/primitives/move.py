@@ -18,9 +18,7 @@ class MoveBehaviour(Primitive):
     kind = "Move"
     step: Move
 
-    def __init__(self, *args, task: TaskFile, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
-        self.task = task
+    task: TaskFile
 
     def plan(self) -> list[Phase]:
         step, arm = self.step, self.ctx.cell.arm

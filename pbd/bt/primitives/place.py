@@ -45,9 +45,7 @@ class PlaceBehaviour(Primitive):
     kind = "Place"
     step: Place
 
-    def __init__(self, *args, task: TaskFile, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
-        self.task = task
+    task: TaskFile
 
     def target(self) -> tuple[np.ndarray, str, str | None]:
         """(world_T_target, placement key, target instance or None) at the step's start."""
