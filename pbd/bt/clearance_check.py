@@ -45,7 +45,7 @@ from pbd.dsl.diagnostics import pointer_join
 from pbd.dsl.geometry_types import Pose
 from pbd.dsl.loader import LoadedFile
 from pbd.dsl.objects import ObjectType
-from pbd.dsl.step_registry import StepRegistry, StepWalker, Visit
+from pbd.dsl.step_registry import StepWalker, Visit
 from pbd.dsl.workspace import ResolvedTask, Workspace
 
 CELL_CHECK_CODES = frozenset({"unreachable", "collision"})
@@ -129,8 +129,7 @@ def _held(inst: _Instance, otype: ObjectType) -> tuple[Held, float]:
 class _Walk(StepWalker):
     """One pass over the task's steps, tracking what the hand holds."""
 
-    def __init__(self, scene: _Scene, steps: StepRegistry) -> None:
-        super().__init__(steps)
+    def __init__(self, scene: _Scene) -> None:
         self.scene = scene
 
     def query(self, **rules) -> Query:
@@ -340,6 +339,6 @@ def clearance_check(task_path: Path, cell_path: Path):
             d.severity == "error" and d.code not in CELL_CHECK_CODES for d in task_lf.diagnostics
         ):
             return
-        _Walk(_Scene(ws, cell_lf), rt.steps).walk(rt)
+        _Walk(_Scene(ws, cell_lf)).walk(rt)
 
     return check

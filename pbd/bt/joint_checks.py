@@ -58,7 +58,7 @@ def _report(lf: LoadedFile, pointer: str, what: str, joints: Iterable[float], ro
 def _joint_references(rt: ResolvedTask) -> Iterator[tuple[Reference, str, str]]:
     """Every configuration and joint vector the steps of a task (not of its includes)
     refer to, with its pointer."""
-    for v in visits(rt.steps, rt, into_includes=False):
+    for v in visits(rt, into_includes=False):
         for ref in references(v.kind, v.step, "configuration", "joints"):
             yield ref, v.at(*ref.at), v.step.type
 

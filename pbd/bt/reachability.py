@@ -62,8 +62,7 @@ def _report(lf: LoadedFile, pointer: str, what: str, result) -> None:
 class _ReachWalk(StepWalker):
     """Asks every step for the TCP poses it will visit and proves each has an IK solution."""
 
-    def __init__(self, ctx: _Reach, rt: ResolvedTask) -> None:
-        super().__init__(rt.steps)
+    def __init__(self, ctx: _Reach) -> None:
         self.ctx = ctx
 
     def visit(self, v: Visit) -> None:
@@ -100,6 +99,6 @@ def reachability_check(task_path: Path, cell_path: Path):
         rt = ws.resolve_task(task_lf)
         if rt is None or any(d.severity == "error" for d in task_lf.diagnostics):
             return
-        _ReachWalk(_Reach(ws, cell_lf), rt).walk(rt)
+        _ReachWalk(_Reach(ws, cell_lf)).walk(rt)
 
     return check

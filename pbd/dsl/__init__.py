@@ -6,6 +6,8 @@ exact error locations, semantic checks, and JSON Schema export.
 
 from pbd.dsl.diagnostics import Diagnostic
 from pbd.dsl.files import ObjectLibrary, TaskFile
+from pbd.dsl.step_plugins import installed_steps
+from pbd.dsl.step_registry import StepKind, StepRegistry
 from pbd.dsl.validate import FileReport, InvalidFiles, load_task, validate_paths
 from pbd.dsl.workspace import ResolvedTask, Workspace
 
@@ -15,8 +17,11 @@ __all__ = [
     "InvalidFiles",
     "ObjectLibrary",
     "ResolvedTask",
+    "StepKind",
+    "StepRegistry",
     "TaskFile",
     "Workspace",
+    "installed_steps",
     "load_task",
     "validate_paths",
 ]

@@ -289,16 +289,14 @@ class Visit:
 class StepWalker:
     """Visits a task's steps depth first and in order, with the for-each variables in scope.
 
-    Subclasses override :meth:`visit` (each step, before its children) and, when
-    alternatives need their own state, :meth:`alternatives`. ``into_includes``:
-    also walk the steps of included tasks (already resolved by the workspace),
-    with an empty scope.
+    Each step's kind comes from the registry the task was read with
+    (``ResolvedTask.steps``). Subclasses override :meth:`visit` (each step, before
+    its children) and, when alternatives need their own state, :meth:`alternatives`.
+    ``into_includes``: also walk the steps of included tasks (already resolved by
+    the workspace), with an empty scope.
     """
 
     into_includes = True
-
-    def __init__(self, steps: StepRegistry) -> None:
-        self.registry = steps
 
     def walk(self, rt: ResolvedTask) -> None:
         self.steps(rt, rt.task.steps, "/steps", {})
@@ -308,7 +306,7 @@ class StepWalker:
             self.step(rt, step, pointer_join(base, i), scope)
 
     def step(self, rt: ResolvedTask, step: Any, pointer: str, scope: Mapping[str, str]) -> None:
-        kind = self.registry.of(step)
+        kind = rt.steps.of(step)
         self.visit(Visit(rt, step, kind, pointer, scope))
         inner = {**scope, **kind.binds(step)} if kind.binds is not None else scope
         for child in kind.children:
@@ -329,18 +327,20 @@ class StepWalker:
         """Called for every step, before its children."""
 
 
-def visits(steps: StepRegistry, rt: ResolvedTask, *, into_includes: bool = True) -> Iterator[Visit]:
+class _Collector(StepWalker):
+    def __init__(self, into_includes: bool) -> None:
+        self.into_includes = into_includes
+        self.found: list[Visit] = []
+
+    def visit(self, v: Visit) -> None:
+        self.found.append(v)
+
+
+def visits(rt: ResolvedTask, *, into_includes: bool = True) -> Iterator[Visit]:
     """Every step of a task in walk order (for passes that need no per-branch state)."""
-    found: list[Visit] = []
-
-    class _Collect(StepWalker):
-        def visit(self, v: Visit) -> None:
-            found.append(v)
-
-    walker = _Collect(steps)
-    walker.into_includes = into_includes
-    walker.walk(rt)
-    return iter(found)
+    collector = _Collector(into_includes)
+    collector.walk(rt)
+    return iter(collector.found)
 
 
 def references(kind: StepKind, step: Any, *kinds: ReferenceKind) -> list[Reference]:

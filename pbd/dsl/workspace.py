@@ -256,7 +256,6 @@ class _StepChecker(StepWalker):
     into_includes = False
 
     def __init__(self, ws: Workspace, resolved: ResolvedTask, chain: tuple[Path, ...]) -> None:
-        super().__init__(ws.steps)
         self.ws = ws
         self.rt = resolved
         self.lf = resolved.file
