@@ -12,6 +12,7 @@ language never imports it, this module does. A behaviour is either
 
 from __future__ import annotations
 
+import functools
 import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -70,6 +71,7 @@ class NodeSpec:
 Builder = Callable[[NodeSpec], py_trees.behaviour.Behaviour]
 
 
+@functools.cache
 def resolve(kind: StepKind) -> type[Primitive] | Builder:
     """The behaviour a kind names, imported when given as ``"module:attribute"``."""
     target = kind.behaviour

@@ -14,6 +14,8 @@ step types is asked for; ``pbd validate``, ``pbd compile``, ``pbd run`` and
 
 from __future__ import annotations
 
+import functools
+import sys
 from importlib import metadata
 
 from pbd.dsl.step_registry import DuplicateStep, StepKind, StepRegistry
@@ -49,7 +51,20 @@ def plugin_kinds(
 
 
 def installed_steps(entry_points: list[metadata.EntryPoint] | None = None) -> StepRegistry:
-    """The built-in step types plus every plugin's."""
+    """The built-in step types plus every plugin's (those of ``entry_points``, when given)."""
+    if entry_points is None:
+        return _installed(tuple(sys.path))
+    return _with_plugins(entry_points)
+
+
+@functools.lru_cache(maxsize=8)
+def _installed(import_path: tuple[str, ...]) -> StepRegistry:
+    """Remembered per import path: reading every installed package's metadata takes
+    milliseconds, and a workspace asks for the registry each time it is made."""
+    return _with_plugins(None)
+
+
+def _with_plugins(entry_points: list[metadata.EntryPoint] | None) -> StepRegistry:
     try:
         return builtin_steps().with_kinds(*plugin_kinds(entry_points))
     except DuplicateStep as exc:
