@@ -24,13 +24,13 @@ def test_simulated_frame_and_the_same_frame_from_a_file_agree(tmp_path: Path) ->
         app, ["perceive", "--cell", str(CELL), "--json", "--save-image", str(frame)]
     )
     assert sim.exit_code == 0, sim.output
-    found = _objects(sim.output)
+    found = _objects(sim.stdout)
     assert {"wafer_tray#1", "wafer_tray#2"} <= set(found)
     pos = found["wafer_tray#1"]["world_T_object"]["position"]
     assert abs(pos["x"] - 0.52) < 1e-3 and abs(pos["y"] + 0.08) < 1e-3  # the cell's true pose
-    again = runner.invoke(app, ["perceive", "--cell", str(CELL), "--image", str(frame), "--json"])
+    again = runner.invoke(app, ["perceive", "--cell", str(CELL), "--frame", str(frame), "--json"])
     assert again.exit_code == 0, again.output
-    assert _objects(again.output).keys() == found.keys()
+    assert _objects(again.stdout).keys() == found.keys()
 
 
 def test_text_output_names_instances() -> None:
@@ -44,8 +44,8 @@ def test_usage_errors_exit_2(tmp_path: Path) -> None:
     not_image.write_text("not an image")
     cases = [
         ["--cell", str(tmp_path / "none.json")],
-        ["--cell", str(CELL), "--image", str(not_image)],
-        ["--cell", str(CELL), "--image", str(not_image), "--camera", "0"],
+        ["--cell", str(CELL), "--frame", str(not_image)],
+        ["--cell", str(CELL), "--frame", str(not_image), "--camera", "0"],
     ]
     for args in cases:
         result = runner.invoke(app, ["perceive", *args])

@@ -56,7 +56,7 @@ def test_success_exits_0_with_a_summary(success) -> None:
     assert any("10/10 step executions succeeded" in line for line in lines)
     assert any("2 placement(s), worst error" in line for line in lines)
     # the live view: one line per finished step, with its pointer
-    assert sum(" ok   /steps/" in line for line in lines) == 10
+    assert sum(" ok   " in line and "(/steps/" in line for line in lines) == 10
 
 
 def test_json_report_is_written(success) -> None:
@@ -86,11 +86,11 @@ def test_failed_task_exits_1_and_names_the_step(examples: Path, tmp_path: Path) 
     result = _run(examples / TENDING, "--cell", cell, "--json", report)
     assert result.exit_code == 1, result.output
     assert "FAILURE: " in result.stdout
-    assert "step /steps/2 (Perceive wafer_tray#1, inspection_fixture): not found" in result.stdout
+    assert "step Perceive wafer_tray#1, inspection_fixture (/steps/2): not found" in result.stdout
     assert "inspection_fixture" in result.stdout.splitlines()[-1]
     data = json.loads(report.read_text())
     assert data["success"] is False
-    assert data["failure"].startswith("step /steps/2 ")
+    assert data["failure"].startswith("step Perceive wafer_tray#1, inspection_fixture (/steps/2)")
     assert [s["status"] for s in data["steps"]] == ["success", "success", "failure"]
 
 

@@ -157,7 +157,9 @@ def test_valid_files_exit_0_and_print_no_diagnostics():
     assert result.exit_code == 0
     assert result.stdout == ""
     assert re.fullmatch(
-        r"\d+ file\(s\) checked: all valid; 0 error\(s\), 0 warning\(s\)\n", result.stderr
+        r"\d+ files? checked( \(and \d+ included: .*\))?: all valid; "
+        r"0 error\(s\), 0 warning\(s\)\n",
+        result.stderr,
     )
 
 
@@ -261,7 +263,8 @@ def test_schema_writes_the_rendered_schemas(tmp_path):
     assert sorted(p.name for p in out.iterdir()) == sorted(rendered)
     for name, text in rendered.items():
         assert (out / name).read_text() == text
-    assert sorted(Path(p).name for p in result.stdout.split()) == sorted(rendered)
+    wrote = [line.split(": ", 1)[1] for line in result.stderr.splitlines()]
+    assert sorted(Path(p).name for p in wrote) == sorted(rendered)
 
 
 def test_schema_into_an_unwritable_place_is_a_usage_error(tmp_path):

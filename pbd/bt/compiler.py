@@ -1,7 +1,8 @@
 """Task model -> py_trees tree whose leaves are the parameterized primitives.
 
 Every node carries the JSON pointer and source line of the step it came
-from, so a failure reads ``step /steps/3 (Grasp wafer_tray#2): ...``. Steps
+from, so a failure reads ``step Grasp wafer_tray#2 (/steps/3): ...``, or with the
+step's own name ``step pick the tray (/steps/3): ...``. Steps
 of an included task carry that file's name in their pointer.
 """
 
@@ -52,6 +53,12 @@ def default_label(step) -> str:
         "Include": lambda: step.task,
     }.get(kind, lambda: "")()
     return f"{kind} {detail}".strip()
+
+
+def step_title(label: str, pointer: str) -> str:
+    """How a person reads which step: its label (its ``name`` when it has one), then where
+    it is in the file (``pick the tray (/steps/3)``)."""
+    return f"{label} ({pointer})" if pointer else label
 
 
 class Compiler:

@@ -20,7 +20,7 @@ from py_trees.common import Status
 
 from pbd.bt.cell_checks import cell_checks
 from pbd.bt.clearance_guard import ClearanceGuard
-from pbd.bt.compiler import Compiler
+from pbd.bt.compiler import Compiler, step_title
 from pbd.bt.context import Event, RunContext
 from pbd.bt.joint_checks import require_fitting_joints
 from pbd.bt.primitives.base import StepRecord
@@ -250,7 +250,8 @@ class Engine:
     def failure_message(self) -> str:
         if self._cell_failure:
             running = [r for r in self.records() if r.status == "interrupted"]
-            where = f"step {running[-1].pointer} ({running[-1].label}): " if running else ""
+            last = running[-1] if running else None
+            where = f"step {step_title(last.label, last.pointer)}: " if last else ""
             return f"{where}the cell failed: {self._cell_failure}"
         if self._over_time:
             return f"the run exceeded its simulated-time limit of {self.max_sim_time:g} s"
@@ -258,7 +259,7 @@ class Engine:
         if not failed or self.status != "failure":
             return "stopped by request" if self.status == "stopped" else ""
         last = failed[-1]
-        return f"step {last.pointer} ({last.label}): {last.message}"
+        return f"step {step_title(last.label, last.pointer)}: {last.message}"
 
     def report(self) -> RunReport:
         wall = 0.0

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+import numpy as np
+
 from pbd.cell.interfaces import Camera
 from pbd.geometry import Matrix
 from pbd.perception.perceive import Perceiver, TagTable, expected_visible
@@ -53,3 +55,14 @@ class CellPerception:
         from ``world_T_camera``)."""
         pose = self.camera.pose() if world_T_camera is None else world_T_camera
         return expected_visible(self.camera.model, pose, self.tags, estimates)
+
+
+def describe_viewpoint(world_T_camera: Matrix) -> str:
+    """``camera at (x, y, z) m looking (dx, dy, dz)``: where a frame was taken from, in
+    world coordinates, so a person can tell a bad viewpoint from a missing object."""
+    p = np.round(world_T_camera[:3, 3], 3) + 0.0  # + 0.0: no "-0.000"
+    z = np.round(world_T_camera[:3, 2], 2) + 0.0
+    return (
+        f"camera at ({p[0]:+.3f}, {p[1]:+.3f}, {p[2]:+.3f}) m looking "
+        f"({z[0]:+.2f}, {z[1]:+.2f}, {z[2]:+.2f})"
+    )

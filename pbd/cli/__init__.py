@@ -8,8 +8,11 @@ import os
 # (measured 3.7x slower sim runs with two threads). Set before numpy loads.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+from typing import Annotated
+
 import typer
 
+from pbd import __version__
 from pbd.cli import calibrate as _calibrate
 from pbd.cli import cell as _cell
 from pbd.cli import devices as _devices
@@ -25,7 +28,29 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    # plain help: the rich one shows a flag as ``--strict <bool>``, which reads as if
+    # it took a value (``--strict true`` then passes "true" on as a file name)
+    rich_markup_mode=None,
 )
+
+
+def _print_version(asked: bool) -> None:
+    if asked:
+        typer.echo(f"pbd {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _options(
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", help="print the version and exit", is_eager=True, callback=_print_version
+        ),
+    ] = False,
+) -> None:
+    """Cobot programming-by-demonstration: validate, compile, run and teach tasks."""
+
 
 _validate.register(app)
 _run.register(app)

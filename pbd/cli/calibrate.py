@@ -18,14 +18,14 @@ import cv2
 import typer
 
 from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage, warm_perception
+from pbd.cli.output import check_output, write_output
 from pbd.perception.board import AprilGrid
 from pbd.perception.calibration import (
     MODELS,
     CalibrationFailed,
     calibrate,
+    calibration_yaml,
     find_board,
-    write_atomically,
-    write_calibration,
 )
 
 IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm"}
@@ -68,12 +68,11 @@ def board_command(
     suffix = out.suffix.lower()
     if suffix not in (".pdf", ".png"):
         fail_usage(f"{out}: the board is written as .pdf or .png, not {out.suffix or 'no suffix'}")
-    if not out.parent.is_dir():
-        fail_usage(f"{out.parent}: no such directory")
+    check_output(out, "board")
     if suffix == ".png" and dpi < 72.0:
         fail_usage(f"--dpi must be at least 72, got {dpi:g}")
     data = grid.to_pdf() if suffix == ".pdf" else grid.to_png(dpi)
-    write_atomically(out, data)
+    write_output(out, data, "the board")
     w, h = grid.page_m()
     typer.echo(f"{out}: {grid.describe()}, page {w * 1e3:.0f} x {h * 1e3:.0f} mm")
     raise typer.Exit(EXIT_OK)
@@ -123,8 +122,7 @@ def camera_command(
         fail_usage(f"--model must be one of {', '.join(sorted(MODELS))}, got {model!r}")
     if not 2 <= grid <= 16:
         fail_usage(f"--grid must be 2..16, got {grid}")
-    if not out.parent.is_dir():
-        fail_usage(f"{out.parent}: no such directory")
+    check_output(out, "--out")
     files = _images(images)
     warm_perception()
     views, size = [], None
@@ -150,7 +148,8 @@ def camera_command(
     written = not problems or force
     if written:
         stamp = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
-        write_calibration(out, cal, camera_name, f"from {len(files)} image(s), {stamp}")
+        provenance = f"from {len(files)} image(s), {stamp}"
+        write_output(out, calibration_yaml(cal, camera_name, provenance), "the calibration")
     if as_json:
         typer.echo(
             json.dumps(
@@ -159,11 +158,11 @@ def camera_command(
             )
         )
     else:
-        _report(cal, problems, out if written else None)
+        _report(cal, problems, written)
     raise typer.Exit(EXIT_OK if not problems or force else EXIT_INVALID)
 
 
-def _report(cal, problems: list[str], written: Path | None) -> None:
+def _report(cal, problems: list[str], written: bool) -> None:
     c = cal.camera
     typer.echo(f"{len(cal.views_used)} view(s) used, {len(cal.views_skipped)} skipped")
     for name, why in cal.views_skipped.items():
@@ -183,9 +182,7 @@ def _report(cal, problems: list[str], written: Path | None) -> None:
     )
     for p in problems:
         typer.echo(f"problem: {p}", err=True)
-    if written is not None:
-        typer.echo(f"wrote {written}")
-    else:
+    if not written:
         typer.echo("nothing written (use --force to write anyway)", err=True)
 
 

@@ -172,7 +172,7 @@ def simulate_cmd(
     force_hz: float = typer.Option(0.0, help="Tactile: vary the force as a sine at this rate."),
     model: str = typer.Option("2F-85", help="Gripper: 2F-85 or 2F-140."),
 ) -> None:
-    """Run a device emulator; prints the URL a driver opens."""
+    """Run a device emulator; prints where it listens and how to watch it."""
     try:
         sim = make_simulator(kind, force_n=force, force_hz=force_hz, model=model)
     except ValueError as exc:
@@ -180,12 +180,18 @@ def simulate_cmd(
     stop = threading.Event()
     try:
         run_simulator(
-            sim, where, seconds=seconds or None, stop=stop, on_ready=lambda url: typer.echo(url)
+            sim, where, seconds=seconds or None, stop=stop, on_ready=lambda url: _ready(kind, url)
         )
     except KeyboardInterrupt:
         stop.set()
     except (ValueError, OSError) as exc:
         fail_usage(str(exc))
+
+
+def _ready(kind: str, url: str) -> None:
+    """Say where the simulator listens in words, with the command that watches it."""
+    typer.echo(f"{kind} simulator listening on {url}")
+    typer.echo(f"watch it with: pbd devices monitor {url} --kind {kind}   (Ctrl-C stops)")
 
 
 def register(app: typer.Typer) -> None:

@@ -1,8 +1,11 @@
-"""``pbd perceive``: what the cell's camera detects, for checking a camera and its calibration.
+"""``pbd perceive``: what the cell's camera detects, and from where.
 
-Without ``--image`` or ``--camera`` it renders the simulated cell from the
-robot's home pose, so the whole pixel path can be checked with no hardware.
-World poses assume the robot stands at its home configuration.
+Without ``--frame`` or ``--camera`` it looks through the cell's own camera: the
+simulated cell renders its pixels, from the robot's home pose, or from the
+viewpoint ``--from`` / ``--configuration`` names (the robot moves there first),
+so a task's survey pose can be tried before the task is written. ``--image``
+writes the frame with the detections drawn. Poses of ``--frame`` and ``--camera``
+images assume the robot stands at its home configuration.
 """
 
 from __future__ import annotations
@@ -17,13 +20,23 @@ import typer
 
 from pbd import geometry
 from pbd.bt.engine import load_cell
-from pbd.cell.registry import cell_robot, open_cell, tag_table
+from pbd.cell.errors import CellError
+from pbd.cell.interfaces import Cell, GoalRejected, JointGoal, PoseGoal
+from pbd.cell.perception import describe_viewpoint
+from pbd.cell.registry import cell_configurations, cell_robot, open_cell, tag_table
 from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage, print_invalid, warm_perception
+from pbd.cli.output import check_output, write_output
 from pbd.dsl.cell import CellFile
-from pbd.dsl.validate import InvalidFiles
+from pbd.dsl.files import TaskFile
+from pbd.dsl.validate import InvalidFiles, load_task
 from pbd.perception.camera import CalibrationError, CameraModel, load_camera
-from pbd.perception.perceive import Perceiver, PerceptionResult
+from pbd.perception.overlay import draw_detections
+from pbd.perception.perceive import Perceiver, PerceptionResult, pose_to_dict
 from pbd.perception.sources import OpenCVCamera, SourceError
+
+DOWN = (1.0, 0.0, 0.0, 0.0)  # (x, y, z, w): the tool's z axis points at the table
+MOVE_LIMIT_S = 30.0  # cell time allowed to reach a viewpoint
+MOVE_SPEED = 0.5
 
 
 def home_camera_pose(cell: CellFile, cell_dir: Path) -> np.ndarray:
@@ -33,8 +46,12 @@ def home_camera_pose(cell: CellFile, cell_dir: Path) -> np.ndarray:
     return tool @ cell.camera.mount.matrix()
 
 
-def _text(result: PerceptionResult, camera_T_world: np.ndarray) -> str:
-    lines = [f"{len(result.detections)} tag(s) detected, {len(result.observations)} object(s)"]
+def _text(result: PerceptionResult, world_T_camera: np.ndarray) -> str:
+    camera_T_world = geometry.invert(world_T_camera)
+    lines = [
+        describe_viewpoint(world_T_camera),
+        f"{len(result.detections)} tag(s) detected, {len(result.observations)} object(s)",
+    ]
     for o in result.observations:
         p = o.pose[:3, 3]
         yaw = np.degrees(np.arctan2(o.pose[1, 0], o.pose[0, 0]))
@@ -51,24 +68,55 @@ def _text(result: PerceptionResult, camera_T_world: np.ndarray) -> str:
 
 def perceive(
     cell: Annotated[Path, typer.Option("--cell", help="cell file")],
-    image: Annotated[Path | None, typer.Option("--image", help="an image file")] = None,
+    frame_file: Annotated[
+        Path | None, typer.Option("--frame", help="perceive this image file instead")
+    ] = None,
     camera: Annotated[int | None, typer.Option("--camera", help="OpenCV camera index")] = None,
+    from_: Annotated[
+        str | None,
+        typer.Option(
+            "--from",
+            help="look from this TCP pose first: a pose of --task, or X,Y,Z (world, m) "
+            "with the tool pointing down (moves the robot)",
+        ),
+    ] = None,
+    configuration: Annotated[
+        str | None,
+        typer.Option(
+            "--configuration", help="look from this named configuration first (moves the robot)"
+        ),
+    ] = None,
+    task: Annotated[
+        Path | None, typer.Option("--task", help="task file whose poses --from may name")
+    ] = None,
     calibration: Annotated[
         Path | None, typer.Option("--calibration", help="OpenCV or ROS camera_info file")
     ] = None,
+    image_out: Annotated[
+        Path | None, typer.Option("--image", help="write the frame with the detections drawn")
+    ] = None,
     save_image: Annotated[
-        Path | None, typer.Option("--save-image", help="write the frame used here")
+        Path | None, typer.Option("--save-image", help="write the frame used, as it was")
     ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
 ) -> None:
-    """Detect tags and estimate object poses: from a file, a camera, or the simulated cell."""
-    if image is not None and camera is not None:
-        fail_usage("give --image or --camera, not both")
-    for path in (cell, image, calibration):
+    """Detect tags and estimate object poses: from a file, a camera, or the cell's camera."""
+    if frame_file is not None and camera is not None:
+        fail_usage("give --frame or --camera, not both")
+    if from_ is not None and configuration is not None:
+        fail_usage("give --from or --configuration, not both")
+    if (from_ or configuration) and (frame_file is not None or camera is not None):
+        fail_usage("--from and --configuration move the cell's robot: they look through its camera")
+    for path in (cell, frame_file, calibration, task):
         if path is not None and not path.is_file():
             fail_usage(f"{path}: no such file")
+    for path, option in ((image_out, "--image"), (save_image, "--save-image")):
+        check_output(path, option)
+        if path is not None and not cv2.haveImageWriter(str(path)):
+            fail_usage(f"{option} {path}: give an image suffix (.png, .jpg, ...)")
     try:
         cell_file, objects, _ = load_cell(cell)
+        task_file = load_task(task)[0].task if task is not None else None
     except InvalidFiles as exc:
         print_invalid(exc)
         raise typer.Exit(EXIT_INVALID) from None
@@ -82,45 +130,132 @@ def perceive(
         )
     except CalibrationError as exc:
         fail_usage(str(exc))
-    world_T_camera = home_camera_pose(cell_file, cell.parent)
-    frame, source = _frame(cell_file, cell, objects, image, camera, world_T_camera)
+    if frame_file is not None or camera is not None:
+        frame, source = _external_frame(frame_file, camera)
+        world_T_camera = home_camera_pose(cell_file, cell.parent)
+    else:
+        frame, world_T_camera, source = _cell_frame(
+            cell_file, cell, objects, task_file, from_, configuration
+        )
     if frame.shape[:2] != (model.height, model.width):
         fail_usage(
             f"{source} is {frame.shape[1]}x{frame.shape[0]} but the camera model is "
             f"{model.width}x{model.height}"
         )
-    if save_image is not None:
-        cv2.imwrite(str(save_image), frame)
     warm_perception()
     result = Perceiver(model, tag_table(objects)).perceive(frame, world_T_camera)
+    if save_image is not None:
+        write_output(save_image, _encode(save_image, frame), "the frame")
+    if image_out is not None:
+        write_output(image_out, _encode(image_out, draw_detections(frame, result)), "the image")
     if as_json:
-        typer.echo(json.dumps({"source": source, **result.to_dict()}, indent=2))
+        doc = {"source": source, "world_T_camera": pose_to_dict(world_T_camera)}
+        typer.echo(json.dumps({**doc, **result.to_dict()}, indent=2))
     else:
         typer.echo(f"{source}:")
-        typer.echo(_text(result, geometry.invert(world_T_camera)))
+        typer.echo(_text(result, world_T_camera))
     raise typer.Exit(EXIT_OK)
 
 
-def _frame(cell_file, cell: Path, objects, image, camera, world_T_camera):
-    """The grey frame to perceive, and a name for where it came from."""
-    if image is not None:
-        frame = cv2.imread(str(image), cv2.IMREAD_GRAYSCALE)
+def _encode(path: Path, image: np.ndarray) -> bytes:
+    ok, data = cv2.imencode(path.suffix, image)
+    if not ok:
+        fail_usage(f"{path}: OpenCV cannot encode a {path.suffix} image")
+    return data.tobytes()
+
+
+def _external_frame(frame_file: Path | None, camera: int | None) -> tuple[np.ndarray, str]:
+    """The grey frame of an image file or an OpenCV camera, and a name for it."""
+    if frame_file is not None:
+        frame = cv2.imread(str(frame_file), cv2.IMREAD_GRAYSCALE)
         if frame is None:
-            fail_usage(f"{image}: not an image OpenCV can read")
-        return frame, str(image)
-    if camera is not None:
-        try:
-            source = OpenCVCamera(camera)
-            frame, _ = source.read()
-            source.close()
-        except SourceError as exc:
-            fail_usage(str(exc))
-        return frame, f"camera {camera}"
-    sim = open_cell(cell_file, objects, cell.parent)  # at home: the camera is where expected
+            fail_usage(f"{frame_file}: not an image OpenCV can read")
+        return frame, str(frame_file)
     try:
-        return sim.camera.capture().image, f"simulated camera of {cell_file.name}"
+        source = OpenCVCamera(camera)
+        frame, _ = source.read()
+        source.close()
+    except SourceError as exc:
+        fail_usage(str(exc))
+    return frame, f"camera {camera}"
+
+
+def _cell_frame(cell_file: CellFile, cell: Path, objects, task: TaskFile | None, from_, name):
+    """A frame of the cell's camera, from home or from the viewpoint asked for."""
+    try:
+        opened = open_cell(cell_file, objects, cell.parent)
+    except (CellError, ValueError, OSError) as exc:
+        fail_usage(f"cannot build the cell from {cell}: {exc}")
+    try:
+        where = "home"
+        if name is not None:
+            q = _configuration(cell_file, opened, task, name)
+            _move(opened, JointGoal(q, speed=MOVE_SPEED))
+            where = f"configuration {name}"
+        elif from_ is not None:
+            target, where = _viewpoint(opened, task, from_)
+            _move(opened, PoseGoal(target, speed=MOVE_SPEED))
+        shot = opened.camera.capture()
+        return shot.image, shot.world_T_camera, f"{cell_file.name} camera from {where}"
     finally:
-        sim.close()
+        opened.close()
+
+
+def _configuration(cell_file: CellFile, cell: Cell, task: TaskFile | None, name: str):
+    if task is not None and name in task.configurations:
+        return np.asarray(task.configurations[name].joints, dtype=float)
+    known = cell_configurations(cell_file, cell.arm.model)
+    if name not in known:
+        names = sorted({*known, *(task.configurations if task else {})})
+        fail_usage(f"--configuration {name!r}: not a configuration; known: {', '.join(names)}")
+    return known[name]
+
+
+def _viewpoint(cell: Cell, task: TaskFile | None, spec: str) -> tuple[np.ndarray, str]:
+    """world_T_tcp of ``--from``, and how to name it in the output."""
+    parts = spec.split(",")
+    if len(parts) == 3:
+        try:
+            xyz = [float(p) for p in parts]
+        except ValueError:
+            xyz = None
+        if xyz is not None:
+            target = geometry.transform(geometry.quat_to_matrix(*DOWN), xyz)
+            return target, f"({xyz[0]:g}, {xyz[1]:g}, {xyz[2]:g}) m looking down"
+    if task is None:
+        fail_usage(f"--from {spec!r}: give X,Y,Z in metres, or a pose name with --task FILE")
+    if spec not in task.poses:
+        known = ", ".join(sorted(task.poses)) or "none"
+        fail_usage(f"--from {spec!r}: the task has no pose of that name; its poses: {known}")
+    pose = task.poses[spec]
+    frames = {"world": np.eye(4), "base": cell.arm.world_T_base}
+    if pose.frame not in frames:
+        fail_usage(f"--from {spec}: its frame {pose.frame!r} is not world or base")
+    return frames[pose.frame] @ pose.matrix(), f"pose {spec}"
+
+
+def _move(cell: Cell, goal: JointGoal | PoseGoal) -> None:
+    """Drive the arm to ``goal`` and let it settle; exit 1 when it cannot get there."""
+    if isinstance(goal, JointGoal) and not cell.arm.model.within_limits(goal.q):
+        typer.echo("error: that configuration is outside the joint limits", err=True)
+        raise typer.Exit(EXIT_INVALID)
+    try:
+        cell.arm.set_goal(goal)
+    except GoalRejected as exc:
+        typer.echo(f"error: the arm refuses that viewpoint: {exc}", err=True)
+        raise typer.Exit(EXIT_INVALID) from None
+    deadline = cell.clock.now() + MOVE_LIMIT_S
+    while not cell.arm.progress().arrived:
+        if cell.clock.now() > deadline:
+            p = cell.arm.progress()
+            typer.echo(
+                f"error: the arm did not reach that viewpoint in {MOVE_LIMIT_S:g} s "
+                f"(still {p.position_error * 1000:.1f} mm, {np.degrees(p.orientation_error):.1f}"
+                " deg away): is it reachable?",
+                err=True,
+            )
+            raise typer.Exit(EXIT_INVALID)
+        cell.clock.wait(0.02)
 
 
 def register(app: typer.Typer) -> None:

@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import json
-import os
+import re
 import shutil
-import tempfile
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
+from pbd.bt.compiler import step_title
 from pbd.bt.context import Event
 from pbd.bt.engine import Engine, RunReport
 from pbd.bt.render import render_tree
@@ -23,6 +23,7 @@ from pbd.cli.common import (
     stdout_is_terminal,
     warm_perception,
 )
+from pbd.cli.output import check_output, write_output
 from pbd.dsl.validate import InvalidFiles, load_task
 
 
@@ -31,40 +32,33 @@ def _require_file(path: Path) -> None:
         fail_usage(f"{path}: no such file")
 
 
-def write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` via a temporary file and a rename (never half-written)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    with os.fdopen(fd, "w", encoding="utf-8") as handle:
-        handle.write(text)
-    os.replace(tmp, path)
-
-
 class LiveView:
-    """Progress in the terminal: one line per step event, redrawn in place on a tty."""
+    """Progress in the terminal: one line per step event, redrawn in place on a tty.
 
-    def __init__(self, tty: bool) -> None:
+    Each line starts with the cell's clock and its unit (``sim`` seconds on a simulated
+    cell, which runs faster than the wall clock); steps read as label, then pointer.
+    """
+
+    def __init__(self, tty: bool, simulated: bool = False) -> None:
         self.tty = tty
+        self.clock = "sim" if simulated else "t"
         self.done = 0
 
     def __call__(self, event: Event) -> None:
+        at = f"[{self.clock} {event.time:7.2f} s]"
+        step = step_title(event.label, event.pointer)
         if event.kind == "step_started":
-            self._line(
-                f"[{event.time:7.2f}s] {event.pointer}  {event.label} ... ({self.done} done)",
-                final=False,
-            )
+            self._line(f"{at} {step} ... ({self.done} done)", final=False)
         elif event.kind == "step_succeeded":
             self.done += 1
-            self._line(f"[{event.time:7.2f}s] ok   {event.pointer}  {event.label}")
+            self._line(f"{at} ok   {step}")
         elif event.kind == "step_failed":
-            self._line(f"[{event.time:7.2f}s] FAIL {event.pointer}  {event.label}: {event.message}")
+            self._line(f"{at} FAIL {step}: {event.message}")
         elif event.kind == "step_retried":
-            self._line(
-                f"[{event.time:7.2f}s] retry {event.pointer}  {event.label}: {event.message}"
-            )
+            self._line(f"{at} retry {step}: {event.message}")
         elif event.kind == "placement":
             self._line(
-                f"[{event.time:7.2f}s]      placed {event.data['object']}: seen "
+                f"{at}      placed {event.data['object']}: seen "
                 f"{event.data['error_m'] * 1000:.2f} mm from target"
             )
 
@@ -113,6 +107,7 @@ def run(
     """Run a task on a cell. Exit 0 on success, 1 when the task fails or is invalid."""
     _require_file(task)
     _require_file(cell)
+    check_output(report_path, "--json")
     try:
         engine = Engine.load(task, cell, realtime=realtime, auto_confirm=yes)
     except InvalidFiles as exc:
@@ -121,7 +116,7 @@ def run(
     except (ValueError, OSError, CellError) as exc:
         fail_usage(f"cannot build the cell from {cell}: {exc}")
     warm_perception()
-    live = LiveView(stdout_is_terminal())
+    live = LiveView(stdout_is_terminal(), simulated=engine.cell.truth is not None)
     engine.subscribe(live)
     engine.subscribe(
         lambda e: (
@@ -161,7 +156,7 @@ def run(
     if viewer is None:
         typer.echo(summary(report))
     if report_path is not None:
-        write_atomic(report_path, json.dumps(report.as_json(), indent=2) + "\n")
+        write_output(report_path, json.dumps(report.as_json(), indent=2) + "\n", "the run report")
     raise typer.Exit(EXIT_OK if report.success else EXIT_INVALID)
 
 
@@ -175,6 +170,10 @@ def compile_task(
 ) -> None:
     """Show the behaviour tree a task compiles to."""
     _require_file(task)
+    check_output(dot, "--dot")
+    check_output(svg, "--svg")
+    if svg is not None and shutil.which("dot") is None:
+        fail_usage("--svg needs Graphviz's 'dot' program on PATH (or use --dot)")
     try:
         resolved, _ = load_task(task)
     except InvalidFiles as exc:
@@ -189,12 +188,11 @@ def compile_task(
         import py_trees
 
         graph = py_trees.display.dot_tree(root, with_blackboard_variables=False)
+        graph.set_name(re.sub(r"\W", "_", resolved.task.name))  # py_trees names it "pastafarianism"
         if dot is not None:
-            write_atomic(dot, graph.to_string())
+            write_output(dot, graph.to_string(), "the Graphviz graph")
         if svg is not None:
-            if shutil.which("dot") is None:
-                fail_usage("--svg needs Graphviz's 'dot' program on PATH (or use --dot)")
-            write_atomic(svg, graph.create_svg().decode("utf-8"))
+            write_output(svg, graph.create_svg(), "the SVG")
     raise typer.Exit(EXIT_OK)
 
 

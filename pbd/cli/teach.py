@@ -23,6 +23,7 @@ from pbd.bt.engine import load_cell
 from pbd.cell.errors import CellError
 from pbd.cell.registry import open_cell
 from pbd.cli.common import EXIT_INVALID, EXIT_OK, EXIT_USAGE, fail_usage, warm_perception
+from pbd.cli.output import check_output
 from pbd.cli.pairing import session_secret, show_pairing, stream_pairing_url
 from pbd.control.loop import single_threaded_blas
 from pbd.devices.errors import DeviceError
@@ -225,6 +226,8 @@ def teach(
             fail_usage(f"{path}: no such file")
     if force is not None and force <= 0:
         fail_usage("--force must be positive")
+    check_output(record, "--record")
+    check_output(task_out, "--task-out")
     if (tls_cert is None) != (tls_key is None):
         fail_usage("--tls-cert and --tls-key go together")
     net = NetworkOptions(token_file, tls_cert, tls_key)
@@ -363,6 +366,16 @@ def _summary(session: TeachSession, as_json: bool) -> None:
         typer.echo(f"input: {stats.summary()}")
     missing = session.missing()
     typer.echo("missing keyframes: " + (", ".join(missing) if missing else "none"))
+    unsaved = unsaved_keyframes(session)
+    if unsaved:
+        why = f"{', '.join(missing)} still missing" if missing else "S was not pressed after them"
+        typer.echo(f"nothing saved of the keyframes {', '.join(unsaved)} ({why})", err=True)
+
+
+def unsaved_keyframes(session: TeachSession) -> list[str]:
+    """Keyframes captured after the last save (or ever, without one): lost on quitting."""
+    last_save = max((e.time for e in session.events if e.kind == "saved"), default=float("-inf"))
+    return sorted(k for k, kf in session.keyframes.items() if kf.stamp > last_save)
 
 
 @teach_app.command("replay")

@@ -14,7 +14,8 @@ from pbd.bt.clearance_check import clearance_check
 from pbd.bt.joint_checks import configuration_check
 from pbd.bt.reachability import reachability_check
 from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage
-from pbd.dsl.schema import write_schemas
+from pbd.cli.output import writable_problem, write_output
+from pbd.dsl.schema import render_schemas
 from pbd.dsl.validate import validate_paths
 
 
@@ -24,7 +25,10 @@ class OutputFormat(str, Enum):
 
 
 def validate(
-    files: Annotated[list[Path], typer.Argument(help="task, object library or cell files")],
+    files: Annotated[
+        list[Path],
+        typer.Argument(help="task, object library or cell files, or folders of .json files"),
+    ],
     strict: Annotated[bool, typer.Option("--strict", help="warnings fail too")] = False,
     output: Annotated[
         OutputFormat, typer.Option("--format", help="text lines or one JSON object")
@@ -42,9 +46,9 @@ def validate(
     must fit the cell's robot. Exit 0 when every file is valid, 1 when one is
     not, 2 on usage errors.
     """
-    for path in [*files, *([cell] if cell else [])]:
-        if not path.is_file():
-            fail_usage(f"{path}: no such file")
+    files = expand_folders(files)
+    if cell is not None and not cell.is_file():
+        fail_usage(f"{cell}: no such file")
     given = [*files, *([cell] if cell else [])]
     # the robot checks first: reachability and clearance skip a cell that has errors
     checks = [cell_checks(path) for path in given]
@@ -64,22 +68,50 @@ def validate(
         warnings = sum(d.severity == "warning" for r in reports for d in r.diagnostics)
         verdict = "all valid" if not bad else f"{bad} invalid"
         typer.echo(
-            f"{len(reports)} file(s) checked: {verdict}; {errors} error(s), {warnings} warning(s)",
+            f"{checked_files(given, reports)}: {verdict}; {errors} error(s), {warnings} warning(s)",
             err=True,
         )
     raise typer.Exit(EXIT_OK if all(r.valid for r in reports) else EXIT_INVALID)
+
+
+def expand_folders(paths: list[Path]) -> list[Path]:
+    """The files to check: each file as given, each folder's ``*.json`` files sorted."""
+    files: list[Path] = []
+    for path in paths:
+        if path.is_dir():
+            found = sorted(p for p in path.glob("*.json") if p.is_file())
+            if not found:
+                fail_usage(f"{path}: a folder with no .json files")
+            files += found
+        elif path.is_file():
+            files.append(path)
+        else:
+            fail_usage(f"{path}: no such file")
+    return files
+
+
+def checked_files(given: list[Path], reports) -> str:
+    """``1 file checked (and 2 it includes: objects/trays.json, ...)``."""
+    named = {str(p) for p in given}
+    mine = [r.file for r in reports if r.file in named]
+    included = [r.file for r in reports if r.file not in named]
+    text = f"{len(mine)} file{'s' if len(mine) != 1 else ''} checked"
+    if included:
+        text += f" (and {len(included)} included: {', '.join(included)})"
+    return text
 
 
 def schema(
     out: Annotated[Path, typer.Option("--out", help="directory to write into")] = Path("schemas"),
 ) -> None:
     """Write the JSON Schemas (draft 2020-12) of task, object library and cell files."""
-    try:
-        written = write_schemas(out)
-    except OSError as exc:
-        fail_usage(f"cannot write schemas into {out}: {exc.strerror}")
-    for path in written:
-        typer.echo(str(path))
+    texts = render_schemas()
+    for name in texts:
+        problem = writable_problem(out / name)
+        if problem is not None:
+            fail_usage(f"cannot write schemas into {out}: {problem}")
+    for name, text in texts.items():
+        write_output(out / name, text, "a schema")
 
 
 def register(app: typer.Typer) -> None:

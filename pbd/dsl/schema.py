@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import functools
 import json
-from pathlib import Path
 
 from pydantic import BaseModel
 
@@ -33,20 +31,6 @@ def render_schemas() -> dict[str, str]:
     }
 
 
-def write_schemas(out_dir: Path) -> list[Path]:
-    """Write every schema into ``out_dir`` atomically; return the paths written."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    written = []
-    for name, text in render_schemas().items():
-        target = out_dir / name
-        tmp = target.with_suffix(".tmp")
-        tmp.write_text(text, encoding="utf-8")
-        tmp.replace(target)
-        written.append(target)
-    return written
-
-
-@functools.cache
 def all_field_names() -> list[str]:
     """Every property name any schema knows (for 'did you mean' hints)."""
     names: set[str] = set()

@@ -59,9 +59,14 @@ def test_missing_object_fails_perceive_naming_it(no_plate: Run) -> None:
     assert report.status == "failure"
     failed = [s for s in report.steps if s.status == "failure"]
     assert [(s.pointer, s.primitive) for s in failed] == [("/steps/2", "Perceive")]
-    assert "stack_plate" in failed[0].message
-    assert "wafer_tray" not in failed[0].message  # the trays were found
-    assert report.failure.startswith("step /steps/2 (survey the table): not found within")
+    missing, _, seen = failed[0].message.partition("; ")
+    assert missing.endswith(": stack_plate")  # the trays were found
+    # what was seen, and from where: the survey pose's camera and the three trays
+    camera = "camera at (+0.492, +0.008, +0.693) m looking (+0.00, +0.00, -1.00)"
+    assert seen.startswith(f"seen from the {camera}: ")
+    for tray in ("wafer_tray#1 at (+0.520, -0.080) m", "wafer_tray#2", "wafer_tray#3"):
+        assert tray in seen
+    assert report.failure.startswith("step survey the table (/steps/2): not found within")
     assert not report.placements
     assert no_plate.kinds("run_finished")[-1].message == "failure"
 
@@ -115,7 +120,7 @@ def test_run_fails_clearly_at_the_unreachable_grasp(examples: Path, far_cell: Pa
     failed = [s for s in report.steps if s.status == "failure"]
     assert [s.label for s in failed] == ["Grasp wafer_tray#3"] * 2
     assert {s.pointer for s in failed} == {"/steps/3/steps/0/steps/0"}
-    assert report.failure.startswith("step /steps/3/steps/0/steps/0 (Grasp wafer_tray#3): ")
+    assert report.failure.startswith("step Grasp wafer_tray#3 (/steps/3/steps/0/steps/0): ")
     assert f"timed out after {GRASP_TIMEOUT_S:g} s while in '" in report.failure
     assert result.engine.cell.world.objects["wafer_tray#3"].resting_on == "table"
 
@@ -175,7 +180,7 @@ def test_failed_grasp_takes_the_fallback(examples: Path, weak_cell: Path) -> Non
     assert status[("/steps/3/alternatives/1/steps/1", "Perceive")] == "success"
     assert status[("/steps/3/alternatives/1/steps/2", "Grasp")] == "failure"
     assert report.failure.startswith(
-        "step /steps/3/alternatives/1/steps/2 (Grasp wafer_tray#1): unstable closure"
+        "step Grasp wafer_tray#1 (/steps/3/alternatives/1/steps/2): unstable closure"
     )
     # nothing after the fallback ran
     assert not any(s.pointer.startswith(("/steps/4", "/steps/5")) for s in report.steps)
@@ -258,7 +263,7 @@ def test_lost_tactile_sensor_fails_the_run_naming_it(examples: Path) -> None:
     interrupted = [s for s in report.steps if s.status == "interrupted"]
     assert [(s.pointer, s.primitive) for s in interrupted] == [("/steps/3/alternatives/0", "Grasp")]
     assert report.failure.startswith(
-        "step /steps/3/alternatives/0 (Grasp wafer_tray#1): the cell failed: tactile sensor at "
+        "step Grasp wafer_tray#1 (/steps/3/alternatives/0): the cell failed: tactile sensor at "
     )
     assert engine.cell.arm.goal is None  # holding
     assert [e.kind for e in events][-2:] == ["step_interrupted", "run_finished"]

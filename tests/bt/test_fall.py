@@ -18,6 +18,6 @@ def test_a_tray_released_above_its_support_falls_and_place_fails(examples: Path)
     assert not result.report.success
     # 30 mm too high, give or take what perceiving the plate and the tray leaves (< 1 mm)
     assert re.search(r"fell when released: seen (29|30|31) mm below", result.report.failure)
-    assert result.report.failure.startswith("step /steps/3/steps/0/steps/1")
+    assert "(/steps/3/steps/0/steps/1): " in result.report.failure
     assert result.report.placements and result.report.placements[0]["fell"]
     assert result.kinds("step_retried"), "the Retry around Grasp+Place tried again"

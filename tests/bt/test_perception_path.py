@@ -59,4 +59,4 @@ def test_grasp_fails_clearly_when_the_object_is_gone(examples: Path) -> None:
         report = engine.run()
     assert not report.success
     assert f"{first} is not where it was last seen" in report.failure
-    assert report.failure.startswith("step /steps/3/steps/0/steps/0")
+    assert "(/steps/3/steps/0/steps/0): " in report.failure

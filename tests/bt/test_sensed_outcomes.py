@@ -86,7 +86,7 @@ def test_a_move_below_the_table_is_refused_before_the_arm_moves(examples: Path) 
     finally:
         engine.close()
     assert not report.success
-    assert report.failure.startswith("step /steps/1 (rise to the survey pose)")
+    assert report.failure.startswith("step rise to the survey pose (/steps/1)")
     # the clearance rule sees the fingers in the table before the workspace box does
     assert "mm inside the table; the arm did not move there" in report.failure
     assert min(lowest) > 0.0
@@ -137,7 +137,7 @@ def test_a_place_below_the_table_fails_at_run_time_without_contact(examples: Pat
     task = _tending_unloading_at(examples, "sunk", 0.34, 0.02, -0.05)
     report, bottoms = _run_watching_contact(task, examples / PANDA_CELL)
     assert not report.success
-    assert report.failure.startswith("step /steps/8 ")
+    assert "(/steps/8): " in report.failure
     assert "outside the cell's workspace box" in report.failure or "inside the table" in (
         report.failure
     )
@@ -152,7 +152,7 @@ def test_a_place_inside_the_plates_footprint_fails_at_run_time_without_contact(
     task = _tending_unloading_at(examples, "on_plate", plate["x"] + 0.03, plate["y"], 0.0)
     report, bottoms = _run_watching_contact(task, examples / PANDA_CELL)
     assert not report.success
-    assert report.failure.startswith("step /steps/8 ")
+    assert "(/steps/8): " in report.failure
     # 10 mm deep at the plate's perceived pose (the scene memory's, not the cell file's)
     assert re.search(r"would be 1\d\.\d mm inside stack_plate#20", report.failure)
     assert "the arm did not move there" in report.failure

@@ -39,7 +39,7 @@ def test_camera_calibration_from_a_folder_of_images(shots: Path, tmp_path: Path)
         app, ["calibrate", "camera", str(shots), "--out", str(out), "--json", *BOARD_ARGS]
     )
     assert result.exit_code == 0, result.output
-    report = json.loads(result.output)
+    report = json.loads(result.stdout)
     assert report["problems"] == [] and report["written"] == str(out)
     assert report["reprojection_error_px"] < 0.2 and len(report["views_used"]) == 9
     cam = load_camera(out)
@@ -95,9 +95,9 @@ def test_usage_errors_exit_2(shots: Path, tmp_path: Path) -> None:
         assert "Traceback" not in result.output
     assert not out.exists()
     nowhere = runner.invoke(
-        app, ["calibrate", "camera", str(shots), "--out", str(tmp_path / "no" / "cam.yaml")]
+        app, ["calibrate", "camera", str(shots), "--out", str(not_image / "cam.yaml")]
     )
-    assert nowhere.exit_code == 2 and "no such directory" in nowhere.output
+    assert nowhere.exit_code == 2 and "is not a folder" in nowhere.output
 
 
 def test_the_board_prints_as_pdf_and_png(tmp_path: Path) -> None:

@@ -3,7 +3,23 @@
 from __future__ import annotations
 
 from pbd.bt.primitives.base import Phase, Primitive, StepFailure
+from pbd.cell.perception import describe_viewpoint
 from pbd.dsl.steps import Perceive
+from pbd.geometry import Matrix
+from pbd.perception.scene_memory import ObjectObservation
+
+
+def what_was_seen(seen: dict[str, ObjectObservation], world_T_camera: Matrix) -> str:
+    """``seen from the camera at (x, y, z) m looking (dx, dy, dz): a at (x, y) m, ...``:
+    what a Perceive that failed did see, so a user can tell a bad viewpoint from a
+    missing object."""
+    where = f"from the {describe_viewpoint(world_T_camera)}"
+    if not seen:
+        return f"nothing seen {where}"
+    objects = ", ".join(
+        f"{i} at ({o.pose[0, 3]:+.3f}, {o.pose[1, 3]:+.3f}) m" for i, o in sorted(seen.items())
+    )
+    return f"seen {where}: {objects}"
 
 
 class PerceiveBehaviour(Primitive):
@@ -39,9 +55,10 @@ class PerceiveBehaviour(Primitive):
         ctx, step = self.ctx, self.step
         start = ctx.active_time()
         seen_since = ctx.now()
+        seen: dict[str, ObjectObservation] = {}
 
         def look() -> bool:
-            ctx.look()
+            seen.update((o.instance_id, o) for o in ctx.look())
             refs = self.refs()
             hits = [self.found(r, seen_since) for r in refs]
             done = {"all": all(hits), "any": any(hits), "none": False}[step.require]
@@ -52,7 +69,10 @@ class PerceiveBehaviour(Primitive):
                 if step.require == "none":
                     return True
                 missing = [r for r, hit in zip(refs, hits, strict=True) if not hit]
-                raise StepFailure(f"not found within {step.timeout:g} s: {', '.join(missing)}")
+                raise StepFailure(
+                    f"not found within {step.timeout:g} s: {', '.join(missing)}; "
+                    + what_was_seen(seen, ctx.cell.camera.pose())
+                )
             return False
 
         return [Phase("looking", lambda: None, look)]
