@@ -7,7 +7,10 @@ console script, to prove that no traceback reaches a user for bad input.
 from __future__ import annotations
 
 import json
+import os
+import re
 import shutil
+import stat
 import subprocess
 import sys
 from pathlib import Path
@@ -55,8 +58,21 @@ def test_success_exits_0_with_a_summary(success) -> None:
     assert any(line.startswith("SUCCESS: ") and "on sim_panda" in line for line in lines)
     assert any("10/10 step executions succeeded" in line for line in lines)
     assert any("2 placement(s), worst error" in line for line in lines)
-    # the live view: one line per finished step, with its pointer
-    assert sum(" ok   " in line and "(/steps/" in line for line in lines) == 10
+    # the live view: one line per finished step, the cell's clock with its unit first,
+    # then the step's name (or kind and object) and its pointer after it
+    done = [line for line in lines if " ok   " in line]
+    assert len(done) == 10
+    assert all(re.match(r"\[sim +\d+\.\d\d s\] ok   .+ \(/steps/[0-9/a-z]+\)$", d) for d in done)
+    assert any(d.endswith(" ok   load the fixture (/steps/4)") for d in done), done
+    assert any(d.endswith(" ok   Move home (/steps/0)") for d in done), done
+
+
+def test_the_report_is_named_on_stderr_with_the_umask_mode(success) -> None:
+    result, report = success
+    assert f"wrote the run report: {report}" in result.stderr
+    mask = os.umask(0)
+    os.umask(mask)
+    assert stat.S_IMODE(report.stat().st_mode) == 0o666 & ~mask
 
 
 def test_json_report_is_written(success) -> None:

@@ -330,3 +330,45 @@ def test_a_cell_file_alone_gets_the_robot_checks(examples):
     assert reports[cell]["diagnostics"][0]["message"].endswith(
         "expected 7 joint positions for panda, found 6"
     )
+
+
+# -- folders, includes, flags -------------------------------------------------------------
+
+
+def test_a_folder_stands_for_its_json_files(examples: Path) -> None:
+    result = _run("validate", examples / "cells")
+    assert result.exit_code == 0, result.output
+    cells = sorted(p.name for p in (examples / "cells").glob("*.json"))
+    assert result.stderr.startswith(f"{len(cells)} files checked (and ")
+    broken = _edit(
+        examples / "cells" / "sim_panda.json",
+        lambda d: d["robot"]["base"].update(orientation=UNIT_W),
+    )
+    bad = _run("validate", examples / "cells")
+    assert bad.exit_code == 1 and str(broken) in bad.stdout
+    empty = examples / "empty"
+    empty.mkdir()
+    nothing = _run("validate", empty)
+    assert nothing.exit_code == 2
+    assert nothing.stderr == f"error: {empty}: a folder with no .json files\n"
+
+
+def test_the_summary_names_the_included_files(examples: Path) -> None:
+    result = _run("validate", examples / "wafer_tray_stacking.json")
+    assert result.exit_code == 0
+    assert result.stderr == (
+        f"1 file checked (and 2 included: {examples / 'objects' / 'trays.json'}, "
+        f"{examples / 'tasks' / 'go_home.json'}): all valid; 0 error(s), 0 warning(s)\n"
+    )
+    alone = _run("validate", examples / "objects" / "trays.json")
+    assert alone.stderr == "1 file checked: all valid; 0 error(s), 0 warning(s)\n"
+
+
+def test_strict_is_shown_as_a_flag_and_takes_no_value(examples: Path) -> None:
+    help_text = _run("validate", "--help").stdout
+    strict = next(line for line in help_text.splitlines() if "--strict" in line)
+    assert "<bool>" not in strict and strict.split() == ["--strict", "warnings", "fail", "too"]
+    cell = next(line for line in help_text.splitlines() if line.strip().startswith("--cell"))
+    assert "<path>" in cell
+    given = _run("validate", "--strict", examples / "wafer_tray_stacking.json")
+    assert given.exit_code == 0, given.output

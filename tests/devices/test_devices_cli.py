@@ -103,3 +103,28 @@ def test_simulator_as_a_process_serves_the_driver():
     finally:
         proc.terminate()
         assert proc.wait(timeout=5) == 0
+
+
+def test_simulate_says_where_it_listens_and_the_monitor_it_names_works():
+    """The README's two lines: ``pbd devices simulate tactile pty``, then the monitor."""
+    from pbd.cli import app as pbd_app
+
+    script = Path(sys.executable).with_name("pbd")
+    proc = subprocess.Popen(
+        [str(script), "devices", "simulate", "tactile", "pty", "--seconds", "20"],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        listening = proc.stdout.readline().strip()
+        watch = proc.stdout.readline().strip()
+        assert listening.startswith("tactile simulator listening on /dev/pts/")
+        url = listening.rsplit(" ", 1)[1]
+        command = watch.removeprefix("watch it with: ").split("   ")[0]
+        assert command == f"pbd devices monitor {url} --kind tactile"
+        result = CliRunner().invoke(pbd_app, [*command.split()[1:], "--seconds", "0.3", "--json"])
+        assert result.exit_code == 0, result.output
+        assert json.loads(result.stdout)["frames"] > 100
+    finally:
+        proc.terminate()
+        proc.wait(timeout=5)

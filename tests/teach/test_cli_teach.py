@@ -9,7 +9,7 @@ from typer.testing import CliRunner
 
 from pbd.cli import app
 
-from .helpers import copy_examples, sim_cell, tray_demo
+from .helpers import SURVEY, TAUGHT_GRASP, DemoScript, copy_examples, sim_cell, tray_demo
 
 runner = CliRunner()
 
@@ -112,3 +112,32 @@ def test_bad_files_exit_1_with_one_line(tmp_path):
     garbage.write_bytes(b"not an mcap file at all")
     result = runner.invoke(app, ["teach", "replay", str(garbage), "--summary"])
     assert result.exit_code == 1 and "no messages" in result.output
+
+
+def test_quitting_with_keyframes_missing_says_nothing_was_saved(tmp_path):
+    examples = copy_examples(tmp_path)
+    cell, _ = sim_cell(examples)
+    try:
+        script = DemoScript(cell.arm.tcp_pose())
+        script.clutch(True)
+        script.move_tcp(SURVEY, speed=0.12, settle=0.4)
+        script.press("perceive")
+        script.move_tcp(cell.truth.pose("wafer_tray#1") @ TAUGHT_GRASP["pre_grasp"], speed=0.1)
+        script.press("pre_grasp")
+        path = script.write(tmp_path / "half.jsonl")
+    finally:
+        cell.close()
+    library = examples / "objects" / "trays.json"
+    before = library.read_text()
+    result = runner.invoke(
+        app,
+        [
+            "teach",
+            "--cell", str(examples / "cells" / "sim_panda.json"),
+            "--objects", str(library),
+            "--input", f"script:{path}",
+        ],
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert "nothing saved of the keyframes pre_grasp (grasp, post_grasp," in result.stderr
+    assert library.read_text() == before
