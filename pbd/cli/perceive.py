@@ -53,7 +53,7 @@ def _text(result: PerceptionResult, world_T_camera: np.ndarray) -> str:
         f"{len(result.detections)} tag(s) detected, {len(result.observations)} object(s)",
     ]
     for o in result.observations:
-        p = o.pose[:3, 3]
+        p = np.round(o.pose[:3, 3], 4) + 0.0  # + 0.0: no "-0.0000"
         yaw = np.degrees(np.arctan2(o.pose[1, 0], o.pose[0, 0]))
         dist = np.linalg.norm((camera_T_world @ o.pose)[:3, 3])
         lines.append(
@@ -144,16 +144,16 @@ def perceive(
         )
     warm_perception()
     result = Perceiver(model, tag_table(objects)).perceive(frame, world_T_camera)
-    if save_image is not None:
-        write_output(save_image, _encode(save_image, frame), "the frame")
-    if image_out is not None:
-        write_output(image_out, _encode(image_out, draw_detections(frame, result)), "the image")
     if as_json:
         doc = {"source": source, "world_T_camera": pose_to_dict(world_T_camera)}
         typer.echo(json.dumps({**doc, **result.to_dict()}, indent=2))
     else:
         typer.echo(f"{source}:")
         typer.echo(_text(result, world_T_camera))
+    if save_image is not None:
+        write_output(save_image, _encode(save_image, frame), "the frame")
+    if image_out is not None:
+        write_output(image_out, _encode(image_out, draw_detections(frame, result)), "the image")
     raise typer.Exit(EXIT_OK)
 
 

@@ -9,6 +9,7 @@ not once per task that uses it.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -81,7 +82,10 @@ class Workspace:
         if not exists:
             owner.diag("error", "include-missing", f"included file {rel!r} does not exist", pointer)
             return None
-        display = str(Path(owner.display).parent / rel) if owner.display else str(target)
+        # normpath: "examples/cells/../objects/trays.json" reads as examples/objects/trays.json
+        display = (
+            os.path.normpath(Path(owner.display).parent / rel) if owner.display else str(target)
+        )
         return self.load(target, display)
 
     # -- objects ----------------------------------------------------------------
