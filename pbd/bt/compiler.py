@@ -1,10 +1,10 @@
 """Task model -> py_trees tree whose leaves are the parameterized primitives.
 
 Every node carries the JSON pointer and source line of the step it came
-from, so a failure reads ``step /steps/3 (Grasp wafer_tray#2): ...``. Steps
-of an included task carry that file's name in their pointer. What node a
-step becomes is its kind's behaviour (:mod:`pbd.bt.behaviours`): the
-compiler knows no step type by name.
+from, so a failure reads ``step Grasp wafer_tray#2 (/steps/3): ...``, or with the
+step's own name ``step pick the tray (/steps/3): ...``. Steps of an included task
+carry that file's name in their pointer. What node a step becomes is its kind's
+behaviour (:mod:`pbd.bt.behaviours`): the compiler knows no step type by name.
 """
 
 from __future__ import annotations
@@ -27,6 +27,12 @@ def default_label(step, steps: StepRegistry | None = None) -> str:
     (``steps``: the registry the step was read with; the built-in one by default).
     """
     return (steps or builtin_steps()).label(step)
+
+
+def step_title(label: str, pointer: str) -> str:
+    """How a person reads which step: its label (its ``name`` when it has one), then where
+    it is in the file (``pick the tray (/steps/3)``)."""
+    return f"{label} ({pointer})" if pointer else label
 
 
 class Compiler:
