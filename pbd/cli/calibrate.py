@@ -1,23 +1,34 @@
-"""``pbd calibrate``: camera intrinsics from images of a printed AprilGrid, and its print.
+"""``pbd calibrate``: the camera's intrinsics and its mount from a printed AprilGrid.
 
 ``pbd calibrate board board.pdf`` prints the board at true scale; ``pbd calibrate camera
 IMAGES... --out camera.yaml`` solves intrinsics and distortion from photographs of it,
 checks the reprojection error and the image coverage, and writes the ROS/OpenCV YAML
-that ``--calibration`` and ``load_camera`` read. The board options must match between
-the two (they are printed on the board).
+that ``--calibration`` and ``load_camera`` read. ``pbd calibrate hand-eye --cell CELL``
+drives the arm through views of the board lying still (or reads recorded pairs), solves
+AX = XB and writes the camera mount into the cell file. The board options must match
+the board (they are printed on it).
 """
 
 from __future__ import annotations
 
 import json
+import math
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Annotated
 
 import cv2
+import numpy as np
 import typer
 
-from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage, warm_perception
+from pbd.bt.engine import load_cell
+from pbd.cell.handeye import capture_views
+from pbd.cell.registry import cell_configurations, open_cell
+from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage, print_invalid, warm_perception
+from pbd.dsl.cell import MountCalibration
+from pbd.dsl.edit import EditRejected, write_camera_mount
+from pbd.dsl.validate import InvalidFiles
+from pbd.geometry import matrix_to_quat, rotation_angle
 from pbd.perception.board import AprilGrid
 from pbd.perception.calibration import (
     MODELS,
@@ -27,6 +38,9 @@ from pbd.perception.calibration import (
     write_atomically,
     write_calibration,
 )
+from pbd.perception.camera import CameraModel
+from pbd.perception.handeye import HandEyeFailed, solve_hand_eye
+from pbd.perception.handeye_pairs import PairsError, load_views, pair_from_view, save_views
 
 IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm"}
 
@@ -187,6 +201,204 @@ def _report(cal, problems: list[str], written: Path | None) -> None:
         typer.echo(f"wrote {written}")
     else:
         typer.echo("nothing written (use --force to write anyway)", err=True)
+
+
+@calibrate_app.command("hand-eye")
+def hand_eye_command(
+    cell: Annotated[Path, typer.Option("--cell", help="cell file whose camera.mount is solved")],
+    pairs: Annotated[
+        Path | None, typer.Option("--pairs", help="recorded pairs folder (the arm is not moved)")
+    ] = None,
+    save_pairs: Annotated[
+        Path | None, typer.Option("--save-pairs", help="write the views taken as a pairs folder")
+    ] = None,
+    views: Annotated[int, typer.Option("--views", help="arm poses to take views from")] = 12,
+    seed: Annotated[int, typer.Option("--seed", help="seed of the view planner")] = 0,
+    start: Annotated[
+        str | None,
+        typer.Option("--start", help="cell configuration to look at the board from first"),
+    ] = None,
+    max_residual: Annotated[
+        float, typer.Option("--max-residual", help="largest residual written (mm)")
+    ] = 1.0,
+    dry_run: Annotated[bool, typer.Option("--dry-run", help="solve, write nothing")] = False,
+    rows: Annotated[int | None, typer.Option("--rows", help="tags per column of the board")] = None,
+    cols: Annotated[int | None, typer.Option("--cols", help="tags per row of the board")] = None,
+    tag_size: Annotated[
+        float | None, typer.Option("--tag-size", help="black square of one tag (m)")
+    ] = None,
+    spacing: Annotated[
+        float | None, typer.Option("--spacing", help="gap between tags / tag size")
+    ] = None,
+    family: Annotated[str | None, typer.Option("--family", help="tag family")] = None,
+    first_id: Annotated[
+        int | None, typer.Option("--first-id", help="id of the bottom-left tag")
+    ] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
+) -> None:
+    """Solve the in-hand camera's mount from views of a fixed board; write it into CELL.
+
+    The board's layout: the options given, else the sim block's board, else the
+    defaults of `pbd calibrate board`. Refuses (exit 1, the file untouched) when the
+    views cannot determine the mount or its residual is above --max-residual."""
+    if not cell.is_file():
+        fail_usage(f"{cell}: no such cell file")
+    if pairs is not None and not pairs.is_dir():
+        fail_usage(f"{pairs}: no such pairs folder")
+    if pairs is not None and save_pairs is not None:
+        fail_usage("--save-pairs records views the arm takes; with --pairs there are none")
+    if not 3 <= views <= 100:
+        fail_usage(f"--views must be 3..100, got {views}")
+    if not max_residual > 0.0:
+        fail_usage(f"--max-residual must be positive, got {max_residual:g}")
+    try:
+        cell_file, objects, _ = load_cell(cell)
+    except InvalidFiles as exc:
+        print_invalid(exc)
+        raise typer.Exit(EXIT_INVALID) from None
+    board = _hand_eye_board(cell_file, rows, cols, tag_size, spacing, family, first_id)
+    warm_perception()
+
+    def progress(message: str) -> None:
+        typer.echo(f"hand-eye: {message}", err=True)
+
+    if pairs is not None:
+        try:
+            recorded = load_views(pairs)
+        except PairsError as exc:
+            typer.echo(f"error: {exc}", err=True)
+            raise typer.Exit(EXIT_INVALID) from None
+        source = f"{len(recorded)} recorded views in {pairs}"
+        skipped: dict[str, str] = {}
+    else:
+        recorded, skipped = _capture(cell_file, objects, cell, board, views, seed, start, progress)
+        source = f"{len(recorded)} views taken by the arm ({cell_file.backend} cell)"
+        if save_pairs is not None:
+            save_views(save_pairs, recorded)
+            progress(f"views saved in {save_pairs}")
+    found = []
+    for view in recorded:
+        pair = pair_from_view(view, board, _camera_model(cell_file))
+        if isinstance(pair, str):
+            skipped[view.name] = pair
+        else:
+            found.append(pair)
+    for name, why in skipped.items():
+        progress(f"skipped {name}: {why}")
+    try:
+        result = solve_hand_eye(
+            [p.base_T_flange for p in found],
+            [p.camera_T_board for p in found],
+            board_points=np.vstack([board.object_points(i) for i in board.ids]),
+        )
+    except HandEyeFailed as exc:
+        typer.echo(f"error: {exc}; {cell} is unchanged", err=True)
+        raise typer.Exit(EXIT_INVALID) from None
+    previous = cell_file.camera.mount.matrix()
+    change = (
+        float(np.linalg.norm(result.flange_T_camera[:3, 3] - previous[:3, 3])) * 1e3,
+        math.degrees(rotation_angle(result.flange_T_camera[:3, :3], previous[:3, :3])),
+    )
+    refused = result.residual_mm > max_residual
+    written = not refused and not dry_run
+    if written:
+        stamp = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+        calibration = MountCalibration(
+            method=result.method,
+            pairs=result.pairs,
+            residual_mm=round(result.residual_mm, 4),
+            translation_spread_mm=round(result.translation_spread_mm, 4),
+            rotation_spread_deg=round(result.rotation_spread_deg, 4),
+            calibrated_at=stamp,
+            source=source,
+        )
+        try:
+            write_camera_mount(cell, result.flange_T_camera, calibration)
+        except EditRejected as exc:
+            typer.echo(f"error: the new mount would make {cell} invalid: {exc}", err=True)
+            raise typer.Exit(EXIT_INVALID) from None
+    if as_json:
+        report = {
+            **result.to_dict(),
+            "previous_mount": np.round(previous, 8).tolist(),
+            "change_mm": round(change[0], 4),
+            "change_deg": round(change[1], 4),
+            "skipped": skipped,
+            "written": str(cell) if written else None,
+        }
+        typer.echo(json.dumps(report, indent=2))
+    else:
+        _hand_eye_report(result, change)
+    if refused:
+        typer.echo(
+            f"error: residual {result.residual_mm:.3f} mm is above {max_residual:g} mm "
+            f"(--max-residual); {cell} is unchanged",
+            err=True,
+        )
+        raise typer.Exit(EXIT_INVALID)
+    if written and not as_json:
+        typer.echo(f"wrote camera.mount of {cell}")
+    raise typer.Exit(EXIT_OK)
+
+
+def _hand_eye_board(cell_file, rows, cols, tag_size, spacing, family, first_id) -> AprilGrid:
+    """The board: the options given, else the sim's board, else the printed default."""
+    spec = cell_file.sim.board if cell_file.backend == "sim" else None
+    given = {"rows": rows, "cols": cols, "tag_size_m": tag_size, "spacing": spacing,
+             "family": family, "first_id": first_id}  # fmt: skip
+    base = AprilGrid() if spec is None else AprilGrid(
+        spec.rows, spec.cols, spec.tag_size, spec.spacing, spec.family, spec.first_id
+    )  # fmt: skip
+    fields = {k: getattr(base, k) for k in given}
+    fields.update({k: v for k, v in given.items() if v is not None})
+    try:
+        return AprilGrid(**fields)
+    except ValueError as exc:
+        fail_usage(f"board: {exc}")
+
+
+def _camera_model(cell_file) -> CameraModel:
+    c = cell_file.camera
+    return CameraModel(c.width, c.height, c.fx, c.fy, c.cx, c.cy, tuple(c.distortion))
+
+
+def _capture(cell_file, objects, cell_path, board, views, seed, start, progress):
+    """The views the arm takes, and the planned views it could not take."""
+    try:
+        robot_cell = open_cell(cell_file, objects, cell_path.parent)
+    except (ValueError, OSError, RuntimeError) as exc:
+        fail_usage(f"{cell_path}: the cell does not open: {exc}")
+    try:
+        q = None
+        if start is not None:
+            configs = cell_configurations(cell_file, robot_cell.robot)
+            if start not in configs:
+                fail_usage(f"--start {start!r}: the cell has configurations {sorted(configs)}")
+            q = configs[start]
+        capture = capture_views(robot_cell, board, views, seed=seed, start=q, progress=progress)
+    except HandEyeFailed as exc:
+        typer.echo(f"error: {exc}; {cell_path} is unchanged", err=True)
+        raise typer.Exit(EXIT_INVALID) from None
+    finally:
+        robot_cell.close()
+    return capture.views, capture.skipped
+
+
+def _hand_eye_report(result, change: tuple[float, float]) -> None:
+    typer.echo(f"{result.pairs} pairs; residual by method (mm, board corners' RMS spread):")
+    for name, m in sorted(result.methods.items(), key=lambda kv: kv[1].residual_mm):
+        mark = "*" if name == result.method else " "
+        typer.echo(
+            f" {mark} {name:<11} {m.residual_mm:8.3f}   (board moves {m.translation_spread_mm:.3f}"
+            f" mm, {m.rotation_spread_deg:.4f} deg)"
+        )
+    x = result.flange_T_camera
+    qx, qy, qz, qw = matrix_to_quat(x[:3, :3])
+    typer.echo(
+        f"mount ({result.method}): position {x[0, 3]:+.5f} {x[1, 3]:+.5f} {x[2, 3]:+.5f} m, "
+        f"orientation xyzw {qx:+.6f} {qy:+.6f} {qz:+.6f} {qw:+.6f}"
+    )
+    typer.echo(f"change from the file's mount: {change[0]:.2f} mm, {change[1]:.3f} deg")
 
 
 def register(app: typer.Typer) -> None:

@@ -92,6 +92,34 @@ class RobotSpec(Strict):
 DeviceUrl = Annotated[str | None, _problem(lim.device_url_problem)]
 
 
+class MountCalibration(Strict):
+    """The evidence for a camera mount that ``pbd calibrate hand-eye`` measured."""
+
+    method: Literal["tsai", "park", "horaud", "andreff", "daniilidis"] = Field(
+        description="the AX = XB solver kept (the one whose mount holds the board stillest)"
+    )
+    pairs: int = Field(ge=3, le=10000, description="arm pose / board view pairs solved from")
+    residual_mm: float = Field(
+        ge=0.0,
+        le=1000.0,
+        description="RMS spread of the board's corners over the pairs under this mount, mm",
+    )
+    translation_spread_mm: float = Field(
+        ge=0.0, le=1000.0, description="RMS spread of the board's position, mm"
+    )
+    rotation_spread_deg: float = Field(
+        ge=0.0, le=180.0, description="RMS spread of the board's orientation, deg"
+    )
+    calibrated_at: Annotated[str, _problem(lim.iso_time_problem)] = Field(
+        description="ISO 8601 time of the calibration"
+    )
+    source: str = Field(
+        min_length=1,
+        max_length=500,
+        description="where the pairs came from: the arm driven through views, or a folder",
+    )
+
+
 class CameraSpec(Strict):
     """The in-hand camera: pinhole intrinsics (OpenCV convention) and its mount."""
 
@@ -145,6 +173,9 @@ class CameraSpec(Strict):
     device: Annotated[str | None, _problem(lim.camera_device_problem)] = Field(
         None,
         description="real backend: OpenCV device index (0..999), absolute path or stream URL",
+    )
+    mount_calibration: MountCalibration | None = Field(
+        None, description="how the mount was measured (written by `pbd calibrate hand-eye`)"
     )
 
     @field_validator("height")
@@ -250,6 +281,44 @@ class InstanceSpec(Strict):
     pose: WorldPose = Field(description="world_T_object, in 'world', within ±10 m of the origin")
 
 
+# Codes of each family OpenCV ships (an AprilGrid's ids must all exist).
+TAG_FAMILY_SIZES = {"tag36h11": 587, "tag36h10": 2320, "tag25h9": 35, "tag16h5": 30}
+
+
+class CalibrationBoard(Strict):
+    """An AprilGrid (``pbd calibrate board``) lying in the simulated scene.
+
+    Only the camera sees it: a thin plate with no physics, so place it where no
+    object stands. Its ids must not be ids of the cell's object types.
+    """
+
+    rows: int = Field(6, ge=2, le=30, description="tags per column")
+    cols: int = Field(6, ge=2, le=30, description="tags per row")
+    tag_size: float = Field(
+        0.024, ge=0.005, le=0.5, description="black square of one tag, m: 5 mm to 0.5 m"
+    )
+    spacing: float = Field(
+        0.3, ge=0.25, le=2.0, description="gap between tags / tag size (>= 0.25: the white rings)"
+    )
+    family: Literal["tag36h11", "tag36h10", "tag25h9", "tag16h5"] = Field(
+        "tag36h11", description="tag family"
+    )
+    first_id: int = Field(0, ge=0, description="id of the bottom-left tag; ids run along rows")
+    pose: WorldPose = Field(
+        description="world_T_board: origin at the bottom-left tag's corner, z out of the face"
+    )
+
+    @model_validator(mode="after")
+    def _ids_exist(self) -> CalibrationBoard:
+        last = self.first_id + self.rows * self.cols - 1
+        if last >= TAG_FAMILY_SIZES[self.family]:
+            raise ValueError(
+                f"ids {self.first_id}..{last} are not all in {self.family} "
+                f"(0..{TAG_FAMILY_SIZES[self.family] - 1})"
+            )
+        return self
+
+
 class SimSpec(Strict):
     """How the simulation runs."""
 
@@ -281,6 +350,19 @@ class SimSpec(Strict):
         description="Gaussian blur of the simulated camera's images, pixels: defocus is 0-3 px",
     )
     seed: int = Field(0, ge=0, le=2**64 - 1, description="random seed of the simulation, 64-bit")
+    camera_mount: (
+        Annotated[ToolPose, AfterValidator(lim.placed(lim.MOUNT_REACH_M, "the tool frame"))] | None
+    ) = Field(
+        None,
+        description=(
+            "where the simulated camera really sits (tool_T_camera), when camera.mount is "
+            "deliberately wrong (hand-eye calibration, mount perturbations); default: "
+            "camera.mount"
+        ),
+    )
+    board: CalibrationBoard | None = Field(
+        None, description="a calibration board lying in the simulated scene (seen, not touched)"
+    )
 
     @field_validator("tick_rate_hz")
     @classmethod

@@ -9,9 +9,11 @@ from pbd.cell.registry import cell_configurations, cell_robot, fits
 from pbd.cell.sim.cell import SimCell
 from pbd.cell.sim.world import SimObject, SimWorld
 from pbd.control.safety import SafetyLimits
-from pbd.dsl.cell import CellFile
+from pbd.dsl.cell import CalibrationBoard, CellFile
 from pbd.dsl.objects import ObjectType
+from pbd.perception.board import AprilGrid
 from pbd.perception.camera import CameraModel
+from pbd.perception.sim_camera import SimObject as SceneObject
 
 
 def sim_object(instance_id: str, otype: ObjectType, tag_id: int, pose) -> SimObject:
@@ -24,6 +26,12 @@ def sim_object(instance_id: str, otype: ObjectType, tag_id: int, pose) -> SimObj
     ]
     d = otype.dimensions
     return SimObject(instance_id, otype.name, (d.x, d.y, d.z), pose, faces)
+
+
+def board_object(spec: CalibrationBoard) -> SceneObject:
+    """The calibration board as the camera renders it."""
+    grid = AprilGrid(spec.rows, spec.cols, spec.tag_size, spec.spacing, spec.family, spec.first_id)
+    return grid.sim_object(spec.pose.matrix())
 
 
 def table_of(cell: CellFile) -> Table:
@@ -76,6 +84,8 @@ def build_sim_cell(cell: CellFile, objects: dict[str, ObjectType], base_dir: Pat
         camera=CameraModel(c.width, c.height, c.fx, c.fy, c.cx, c.cy, tuple(c.distortion)),
         camera_mount=CameraMount(robot.flange_frame, c.mount.matrix()),
         safety=safety_limits(cell),
+        true_camera_mount=None if cell.sim.camera_mount is None else cell.sim.camera_mount.matrix(),
+        props=[] if cell.sim.board is None else [board_object(cell.sim.board)],
         image_noise=cell.sim.image_noise,
         image_blur_px=cell.sim.image_blur_px,
         control_rate_hz=cell.sim.control_rate_hz,

@@ -4,11 +4,16 @@ Frames leave this camera as images only; what is in them is found by the
 real detector and pose pipeline (:mod:`pbd.cell.perception`), exactly the
 path a real camera's frames take, so a green simulation exercises the real
 perception.
+
+The camera may render from elsewhere than it reports: a real camera's stated
+mount (the cell file's) is only as good as its calibration, so the sim can hold
+the camera at a true mount of its own (``sim.camera_mount``) while frames carry
+the pose the stated mount gives, as a real cell's would.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -30,6 +35,8 @@ class RenderedCamera:
         pose: Callable[[], Matrix],
         clock: Callable[[], float],
         *,
+        render_pose: Callable[[], Matrix] | None = None,
+        props: Sequence[SimObject] = (),
         noise_sigma: float = 0.0,
         blur_sigma_px: float = 0.0,
         seed: int = 0,
@@ -38,6 +45,8 @@ class RenderedCamera:
         self.model = model
         self.mount = mount
         self._pose = pose
+        self._render_pose = render_pose if render_pose is not None else pose
+        self._props = list(props)  # seen, not simulated: calibration boards
         self._clock = clock
         self.renderer = SimCamera(
             model,
@@ -53,7 +62,7 @@ class RenderedCamera:
         return self._pose()
 
     def scene(self) -> SimScene:
-        """What there is to see: the table and every object not on the floor."""
+        """What there is to see: the table, the props and every object not on the floor."""
         objects = [
             SimObject(
                 o.size,
@@ -63,10 +72,9 @@ class RenderedCamera:
             for o in self.world.objects.values()
             if o.pose[2, 3] > FLOOR_Z + 1e-6
         ]
-        return SimScene(table=self._table, objects=objects)
+        return SimScene(table=self._table, objects=self._props + objects)
 
     def capture(self) -> Frame:
-        """One grey image from where the camera is now."""
-        world_T_camera = self._pose()
-        self.last_image = self.renderer.render(self.scene(), world_T_camera)
-        return Frame(self.last_image, self._clock(), world_T_camera)
+        """One grey image from where the camera really is, stamped with where it says it is."""
+        self.last_image = self.renderer.render(self.scene(), self._render_pose())
+        return Frame(self.last_image, self._clock(), self._pose())

@@ -10,7 +10,7 @@ world carried by the TCP, the fingers, the tactile watch at the control rate.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -25,6 +25,7 @@ from pbd.control.robot import RobotModel
 from pbd.control.safety import SafetyLimits
 from pbd.geometry import Matrix
 from pbd.perception.camera import CameraModel
+from pbd.perception.sim_camera import SimObject as SceneObject
 
 
 class SimClock:
@@ -96,6 +97,8 @@ class SimCell:
         camera: CameraModel,
         camera_mount: CameraMount,
         safety: SafetyLimits,
+        true_camera_mount: Matrix | None = None,
+        props: Sequence[SceneObject] = (),
         image_noise: float = 0.0,
         image_blur_px: float = 0.0,
         control_rate_hz: float = 500.0,
@@ -108,8 +111,13 @@ class SimCell:
         self.world = world
         self.table: Table = world.table
         self.gripper = SimGripper(world, gripper)
+        self.true_camera_mount = (
+            camera_mount.frame_T_camera if true_camera_mount is None else true_camera_mount
+        )
+        """``frame_T_camera`` the camera renders from (the stated mount unless set)."""
         self.camera = RenderedCamera(
             world, camera, camera_mount, self.camera_pose, self.clock.now,
+            render_pose=self._true_camera_pose, props=props,
             noise_sigma=image_noise, blur_sigma_px=image_blur_px, seed=seed,
         )  # fmt: skip
         self.truth = SimTruth(world)
@@ -124,6 +132,9 @@ class SimCell:
         """world_T_camera (optical frame): where the arm holds the camera now."""
         mount = self.camera.mount
         return self.arm.frame_pose(mount.frame) @ mount.frame_T_camera
+
+    def _true_camera_pose(self) -> Matrix:
+        return self.arm.frame_pose(self.camera.mount.frame) @ self.true_camera_mount
 
     @property
     def robot(self) -> RobotModel:
