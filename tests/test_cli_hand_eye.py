@@ -129,19 +129,26 @@ def test_recorded_pairs_give_the_same_mount_and_a_dry_run_writes_nothing(calibra
     assert np.allclose(report["flange_T_camera"], json.loads(first.stdout)["flange_T_camera"])
 
 
+def _subset(pairs: Path, folder: Path, count: int) -> dict:
+    """A pairs folder of the first ``count`` recorded views; its pairs.json document."""
+    folder.mkdir()
+    doc = json.loads((pairs / "pairs.json").read_text())
+    doc["pairs"] = doc["pairs"][:count]
+    for entry in doc["pairs"]:
+        shutil.copy(pairs / entry["image"], folder / entry["image"])
+    (folder / "pairs.json").write_text(json.dumps(doc))
+    return doc
+
+
 def test_refusals_leave_the_file_untouched(calibrated, tmp_path: Path) -> None:
     _, cell, pairs = calibrated
     text = cell.read_bytes()
-    strict = _invoke("calibrate", "hand-eye", "--cell", cell, "--pairs", pairs,
+    _subset(pairs, tmp_path / "four", 4)
+    strict = _invoke("calibrate", "hand-eye", "--cell", cell, "--pairs", tmp_path / "four",
                      "--max-residual", "0.001")  # fmt: skip
     assert strict.exit_code == 1 and "above 0.001 mm" in strict.stderr
     few = tmp_path / "few"
-    few.mkdir()
-    doc = json.loads((pairs / "pairs.json").read_text())
-    doc["pairs"] = doc["pairs"][:2]
-    for entry in doc["pairs"]:
-        shutil.copy(pairs / entry["image"], few / entry["image"])
-    (few / "pairs.json").write_text(json.dumps(doc))
+    doc = _subset(pairs, few, 2)
     too_few = _invoke("calibrate", "hand-eye", "--cell", cell, "--pairs", few)
     assert too_few.exit_code == 1 and "at least 3" in too_few.stderr
     doc["pairs"][1]["base_T_flange"]["orientation"]["w"] = 3.0

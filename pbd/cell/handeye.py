@@ -9,6 +9,8 @@ axes. A view is kept for the move only if the whole board stays in the image, th
 target lies in the safety box and the arm's inverse kinematics reaches it. At each view
 the arm settles, then the cell gives one frame and the pose of the camera's mount frame
 (forward kinematics at that moment): a :class:`~pbd.perception.handeye_pairs.RecordedView`.
+A pair needs the arm at rest, not at its target: an arm that stops short (a joint limit
+binding) still gives a view, measured where it stopped.
 
 Only the cell interface is used, so the same capture runs on the sim and a real arm.
 """
@@ -16,6 +18,7 @@ Only the cell interface is used, so the same capture runs on the sim and a real 
 from __future__ import annotations
 
 import math
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -34,7 +37,8 @@ Progress = Callable[[str], None]
 DISTANCE_M = (0.28, 0.42)
 MAX_TILT_DEG = 35.0
 MAX_SPIN_DEG = 60.0
-MOVE_TIMEOUT_S = 15.0
+MOVE_TIMEOUT_S = 10.0
+REST_TIMEOUT_S = 2.0
 SETTLE_S = 0.3
 POLL_S = 0.05
 
@@ -45,7 +49,6 @@ class Capture:
 
     views: list[RecordedView] = field(default_factory=list)
     skipped: dict[str, str] = field(default_factory=dict)
-    world_T_board: Matrix | None = None  # the first look's estimate
 
 
 def look_at_board(
@@ -80,9 +83,9 @@ def plan_views(
     seed: int = 0,
     accept: Callable[[Matrix], str | None] = lambda _pose: None,
     attempts_per_view: int = 20,
-) -> tuple[list[Matrix], dict[str, str]]:
+) -> tuple[list[Matrix], Counter[str]]:
     """Up to ``count`` camera poses (world) looking at the board, each accepted by
-    ``accept`` (None: fine, else why not); the reasons of the last refusals."""
+    ``accept`` (None: fine, else why not); and how often each refusal occurred."""
     rng = np.random.default_rng(seed)
     w, h = board.extent_m
     centre = world_T_board @ np.array([w / 2.0, h / 2.0, 0.0, 1.0])
@@ -90,8 +93,8 @@ def plan_views(
     # Looking down the board's normal, turned like the starting view about its axis.
     down = _look_along(-normal, start_world_T_camera[:3, 0])
     poses: list[Matrix] = []
-    refused: dict[str, str] = {}
-    for attempt in range(count * attempts_per_view):
+    refused: Counter[str] = Counter()
+    for _ in range(count * attempts_per_view):
         if len(poses) == count:
             break
         axis = down @ np.array([*rng.normal(size=2), 0.0])
@@ -104,7 +107,7 @@ def plan_views(
         if why is None:
             poses.append(pose)
         else:
-            refused[f"candidate {attempt}"] = why
+            refused[why] += 1
     return poses, refused
 
 
@@ -121,8 +124,8 @@ def capture_views(
     """Move to ``start`` (joints) if given, look at the board, then take ``count``
     planned views; the start view is one of them."""
     if start is not None:
-        progress("moving to the start configuration")
-        _move(cell, JointGoal(np.asarray(start, dtype=float)))
+        short = _move(cell, JointGoal(np.asarray(start, dtype=float)))
+        progress("at the start configuration" + (f", {short}" if short else ""))
     first, pair = look_at_board(cell, board, detector)
     world_T_board = cell.camera.pose() @ pair.camera_T_board
     progress(f"board seen from the start: {pair.tags} tags, {pair.rms_px:.2f} px RMS")
@@ -135,26 +138,24 @@ def capture_views(
         seed=seed,
         accept=lambda pose: _reachable(cell, pose),
     )
-    out = Capture([first], {}, world_T_board)
+    out = Capture([first])
     if len(targets) < count - 1:
-        out.skipped.update(dict(list(refused.items())[-3:]))
+        reasons = ", ".join(f"{n} x {why}" for why, n in refused.most_common())
+        out.skipped["planning"] = f"{len(targets)} of {count - 1} views planned ({reasons})"
     for k, camera_target in enumerate(targets, start=1):
         name = f"view{k:02d}"
         try:
-            reached = _move(cell, PoseGoal(_tcp_target(cell, camera_target)))
+            short = _move(cell, PoseGoal(_tcp_target(cell, camera_target)))
         except GoalRejected as exc:
             out.skipped[name] = f"goal rejected: {exc}"
             continue
-        if reached is not None:
-            out.skipped[name] = reached
-            continue
         out.views.append(take_view(cell, name))
-        progress(f"{name} ({k}/{len(targets)}): taken")
+        progress(f"{name} ({k}/{len(targets)}): taken" + (f", {short}" if short else ""))
     return out
 
 
 def _move(cell: Cell, goal: PoseGoal | JointGoal) -> str | None:
-    """Go to ``goal`` and settle; None when there, else why not (the arm then holds)."""
+    """Go to ``goal`` and come to rest; None when there, else how far it stopped short."""
     arm, clock = cell.arm, cell.clock
     arm.set_goal(goal)
     deadline = clock.now() + MOVE_TIMEOUT_S
@@ -162,10 +163,13 @@ def _move(cell: Cell, goal: PoseGoal | JointGoal) -> str | None:
         if clock.now() > deadline:
             p = arm.progress()
             arm.hold()
+            rest_by = clock.now() + REST_TIMEOUT_S
+            while not arm.at_rest() and clock.now() < rest_by:
+                clock.wait(POLL_S)
             clock.wait(SETTLE_S)
             return (
-                f"not reached in {MOVE_TIMEOUT_S:g} s (still {p.position_error * 1e3:.1f} mm, "
-                f"{math.degrees(p.orientation_error):.2f}° off)"
+                f"stopped {p.position_error * 1e3:.1f} mm, "
+                f"{math.degrees(p.orientation_error):.2f}° short of the target"
             )
         clock.wait(POLL_S)
     clock.wait(SETTLE_S)

@@ -22,6 +22,7 @@ import numpy as np
 import typer
 
 from pbd.bt.engine import load_cell
+from pbd.cell.errors import CellError
 from pbd.cell.handeye import capture_views
 from pbd.cell.registry import cell_configurations, open_cell
 from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage, print_invalid, warm_perception
@@ -268,7 +269,7 @@ def hand_eye_command(
         except PairsError as exc:
             typer.echo(f"error: {exc}", err=True)
             raise typer.Exit(EXIT_INVALID) from None
-        source = f"{len(recorded)} recorded views in {pairs}"
+        source = f"{len(recorded)} recorded views in {pairs}"[:500]
         skipped: dict[str, str] = {}
     else:
         recorded, skipped = _capture(cell_file, objects, cell, board, views, seed, start, progress)
@@ -379,6 +380,8 @@ def _capture(cell_file, objects, cell_path, board, views, seed, start, progress)
     except HandEyeFailed as exc:
         typer.echo(f"error: {exc}; {cell_path} is unchanged", err=True)
         raise typer.Exit(EXIT_INVALID) from None
+    except CellError as exc:
+        fail_usage(f"{cell_path}: {exc}")
     finally:
         robot_cell.close()
     return capture.views, capture.skipped
