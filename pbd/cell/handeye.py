@@ -61,7 +61,7 @@ def look_at_board(
     if isinstance(pair, str):
         raise HandEyeFailed(
             f"the board is not seen from the arm's starting pose ({pair}): put the board "
-            "where the camera sees it whole, or start from a configuration that does"
+            "where the camera sees it, or start from a configuration (--start) that does"
         )
     return view, pair
 
@@ -100,7 +100,7 @@ def plan_views(
         axis = down @ np.array([*rng.normal(size=2), 0.0])
         tilt = axis_angle(axis, math.radians(rng.uniform(0.3, 1.0) * MAX_TILT_DEG))
         spin = axis_angle([0.0, 0.0, 1.0], math.radians(rng.uniform(-1, 1) * MAX_SPIN_DEG))
-        rotation = tilt @ down @ spin[:3, :3]
+        rotation = tilt @ down @ spin
         eye = centre[:3] - rotation[:, 2] * rng.uniform(*DISTANCE_M)
         pose = transform(rotation, eye)
         why = _board_in_view(pose, world_T_board, board, camera) or accept(pose)

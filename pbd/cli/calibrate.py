@@ -248,6 +248,8 @@ def hand_eye_command(
         fail_usage(f"{pairs}: no such pairs folder")
     if pairs is not None and save_pairs is not None:
         fail_usage("--save-pairs records views the arm takes; with --pairs there are none")
+    if save_pairs is not None and not save_pairs.parent.is_dir():
+        fail_usage(f"{save_pairs.parent}: no such directory (for --save-pairs)")
     if not 3 <= views <= 100:
         fail_usage(f"--views must be 3..100, got {views}")
     if not max_residual > 0.0:
@@ -275,7 +277,10 @@ def hand_eye_command(
         recorded, skipped = _capture(cell_file, objects, cell, board, views, seed, start, progress)
         source = f"{len(recorded)} views taken by the arm ({cell_file.backend} cell)"
         if save_pairs is not None:
-            save_views(save_pairs, recorded)
+            try:
+                save_views(save_pairs, recorded)
+            except (OSError, PairsError) as exc:
+                fail_usage(f"--save-pairs {save_pairs}: {exc}")
             progress(f"views saved in {save_pairs}")
     found = []
     for view in recorded:
