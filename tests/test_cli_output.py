@@ -15,7 +15,7 @@ from typer.testing import CliRunner
 
 from pbd.cli import app
 from pbd.cli import output as output_module
-from pbd.cli.output import OutputError, write_atomic
+from pbd.files import OutputError, write_atomic
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 TASK = EXAMPLES / "machine_tending.json"

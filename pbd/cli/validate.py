@@ -14,9 +14,10 @@ from pbd.bt.clearance_check import clearance_check
 from pbd.bt.joint_checks import configuration_check
 from pbd.bt.reachability import reachability_check
 from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage
-from pbd.cli.output import writable_problem, write_output
+from pbd.cli.output import write_output
 from pbd.dsl.schema import render_schemas
 from pbd.dsl.validate import validate_paths
+from pbd.files import writable_problem
 
 
 class OutputFormat(str, Enum):

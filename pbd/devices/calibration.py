@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from pbd.devices.protocol import ProtocolError, pack_str, unpack_str
+from pbd.files import write_atomic
 
 _GEOMETRY = struct.Struct("<BBf")
 
@@ -109,4 +110,4 @@ class TareStore:
                 self._offsets[transducer_serial] = np.asarray(offsets, dtype=np.float64).copy()
             if self._path is not None:
                 data = {k: v.tolist() for k, v in self._offsets.items()}
-                self._path.write_text(json.dumps(data, indent=1))
+                write_atomic(self._path, json.dumps(data, indent=1))

@@ -22,8 +22,6 @@ over the target), so a reader never sees half a file.
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,6 +29,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from pbd.files import write_atomic
 from pbd.geometry import Matrix, transform
 from pbd.perception.board import AprilGrid
 from pbd.perception.camera import CameraModel
@@ -292,27 +291,11 @@ def calibration_yaml(
     return "\n".join(lines) + "\n"
 
 
-def write_atomically(path: str | Path, data: str | bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same directory and a
-    rename, so the file is either the old one or the whole new one."""
-    target = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data.encode() if isinstance(data, str) else data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def write_calibration(
     path: str | Path, cal: CameraCalibration, camera_name: str = "camera", provenance: str = ""
 ) -> None:
     """The calibration as ROS/OpenCV YAML at ``path``, atomically."""
-    write_atomically(path, calibration_yaml(cal, camera_name, provenance))
+    write_atomic(path, calibration_yaml(cal, camera_name, provenance))
 
 
 def board_pose(view: BoardView, camera: CameraModel) -> tuple[Matrix, float]:

@@ -11,8 +11,6 @@ renamed over the library: a crash or a refused check leaves the old file.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,6 +18,7 @@ from pbd.dsl.frame_checks import check_grasp, check_place
 from pbd.dsl.objects import GraspParams, ObjectType, PlaceParams, Provenance
 from pbd.dsl.rules import FrameRules
 from pbd.dsl.validate import validate_paths
+from pbd.files import write_atomic
 
 
 @dataclass(frozen=True)
@@ -123,18 +122,10 @@ def save_taught(
 
 def write_validated(path: Path, text: str) -> None:
     """Write ``text`` over ``path`` atomically, only if it validates as the same kind of file."""
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".json", dir=path.parent)
-    tmp = Path(tmp_name)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        reports = validate_paths([tmp])
-        bad = [d for r in reports for d in r.diagnostics if d.severity == "error"]
+
+    def same_kind(tmp: Path) -> None:
+        bad = [d for r in validate_paths([tmp]) for d in r.diagnostics if d.severity == "error"]
         if bad:
             raise TeachRejected([Finding("error", d.code, d.message, d.pointer) for d in bad])
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+
+    write_atomic(path, text, check=same_kind)

@@ -31,6 +31,7 @@ from pbd.cell.interfaces import Table
 from pbd.dsl.cell import InputRegistration
 from pbd.dsl.geometry_types import Pose, Vector3
 from pbd.dsl.validate import validate_paths
+from pbd.files import write_atomic
 from pbd.geometry import Matrix
 
 MIN_SPREAD_M = 0.05
@@ -113,14 +114,16 @@ def save_registration(
         taught_at=stamp.replace("+00:00", "Z"),
     )
     data.setdefault("registrations", {})[name] = entry.model_dump(mode="json")
-    tmp = cell_path.with_name(f".{cell_path.name}.tmp")
-    tmp.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
-    reports = validate_paths([tmp])
-    if not reports[0].valid:
-        tmp.unlink()
-        problems = "; ".join(d.message for d in reports[0].diagnostics if d.severity == "error")
-        raise RegistrationError(f"{cell_path}: the registration would make it invalid: {problems}")
-    tmp.replace(cell_path)
+
+    def still_valid(tmp: Path) -> None:
+        reports = validate_paths([tmp])
+        if not reports[0].valid:
+            problems = "; ".join(d.message for d in reports[0].diagnostics if d.severity == "error")
+            raise RegistrationError(
+                f"{cell_path}: the registration would make it invalid: {problems}"
+            )
+
+    write_atomic(cell_path, json.dumps(data, indent=2) + "\n", check=still_valid)
     return cell_path
 
 

@@ -16,8 +16,6 @@ half-written and never invalid.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -30,10 +28,15 @@ from pbd.dsl.objects import ObjectType
 from pbd.dsl.rules import FrameRules
 from pbd.dsl.validate import FileReport, validate_paths
 from pbd.dsl.workspace import ObjectDef
+from pbd.files import write_atomic
 from pbd.geometry import Matrix
 
 GRASP_KEYS = ("pre_grasp", "grasp", "post_grasp")
 PLACE_KEYS = ("pre_place", "place", "post_place")
+
+
+class _Invalid(Exception):
+    """The edited file would not validate (the reports say why)."""
 
 
 @dataclass(frozen=True)
@@ -148,17 +151,19 @@ class FrameEditor:
         block = entry["grasp"] if ref.target is None else entry["place_on"][ref.target]
         frame = "object" if ref.target is None else "target"
         block[ref.key] = _round_pose(frame, pose).model_dump(mode="json", by_alias=True)
-        fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".json")
-        tmp = Path(tmp_name)
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as handle:
-                handle.write(json.dumps(raw, indent=2, ensure_ascii=False) + "\n")
-            reports = [_renamed(r, tmp, path) for r in validate_paths([tmp])]
+        reports: list = []
+
+        def still_valid(tmp: Path) -> None:
+            reports.extend(_renamed(r, tmp, path) for r in validate_paths([tmp]))
             if not all(r.valid for r in reports):
-                return SaveResult(False, issues, reports, path)
-            os.replace(tmp, path)
-        finally:
-            tmp.unlink(missing_ok=True)
+                raise _Invalid
+
+        try:
+            write_atomic(
+                path, json.dumps(raw, indent=2, ensure_ascii=False) + "\n", check=still_valid
+            )
+        except _Invalid:
+            return SaveResult(False, issues, reports, path)
         self.objects[ref.object_type] = replace(odef, type=self.with_pose(ref, pose))
         return SaveResult(True, issues, reports, path)
 

@@ -9,6 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
+from pbd.files import write_atomic
 from pbd.perception import CameraModel, SimCamera, SimScene
 from pbd.perception.board import AprilGrid
 from pbd.perception.calibration import (
@@ -17,7 +18,6 @@ from pbd.perception.calibration import (
     calibrate,
     calibration_yaml,
     find_board,
-    write_atomically,
     write_calibration,
 )
 from pbd.perception.camera import load_camera
@@ -82,12 +82,11 @@ def test_a_failed_write_leaves_the_old_file(tmp_path):
     path = tmp_path / "camera.yaml"
     path.write_text("old")
 
-    class Boom(str):
-        def encode(self, *args, **kwargs):
-            raise RuntimeError("disk full")
+    def disk_full(tmp):
+        raise RuntimeError("disk full")
 
     with pytest.raises(RuntimeError):
-        write_atomically(path, Boom("new"))
+        write_atomic(path, "new", check=disk_full)
     assert path.read_text() == "old" and list(tmp_path.iterdir()) == [path]
 
 
