@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
+from pbd import files as files_module
 from pbd.cli import app
-from pbd.cli import output as output_module
 from pbd.files import OutputError, write_atomic
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -87,7 +87,7 @@ def test_a_failed_write_removes_its_temporary_file(tmp_path: Path, monkeypatch) 
     def refuse(src, dst):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(output_module.os, "replace", refuse)
+    monkeypatch.setattr(files_module.os, "replace", refuse)
     with pytest.raises(OutputError, match="No space left on device"):
         write_atomic(target, "new")
     assert [p.name for p in tmp_path.iterdir()] == ["report.json"]
