@@ -62,6 +62,8 @@ class PressureStats:
     min: float
     max: float
     mean: float
+    force: float | None = None
+    """The squeeze (N) the readings were taken at."""
 
 
 def pressure_range(

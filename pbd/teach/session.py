@@ -34,6 +34,7 @@ from pbd.dsl.objects import GraspParams, ObjectType, PlaceParams, Provenance
 from pbd.geometry import Matrix
 from pbd.perception.scene_memory import ObjectEstimate, SceneMemory, nearest
 from pbd.teach import buttons as B
+from pbd.teach.grasp_force import FALLBACK_FORCE, ForceSearch, force_search, pressure_problem
 from pbd.teach.keyframes import Keyframe, PressureStats, grasp_params, place_params
 from pbd.teach.library import Finding, TeachRejected, save_taught
 from pbd.teach.registration import Registration, RegistrationError, register, table_marks
@@ -64,7 +65,8 @@ class TeachOptions:
     """How the demonstration grasp closes and how often the session looks."""
 
     force: float | None = None
-    """Grasp force, N (default: the object's taught force, else 10 N)."""
+    """Grasp force, N (default: the object's taught force, else derived from the part:
+    :mod:`pbd.teach.grasp_force`)."""
     closing_speed: float = 0.02
     pressure_window: float = 0.3
     """Seconds of tactile readings, once the squeeze has settled, that give the range."""
@@ -118,6 +120,8 @@ class _Grip:
     settled_at: float | None = None
     last_force: float = -1.0
     pressures: list[float] = field(default_factory=list)
+    search: ForceSearch | None = None
+    """The closed loop choosing the force, when it is derived from the part."""
 
 
 class TeachSession:
@@ -161,6 +165,7 @@ class TeachSession:
         self.place_target_pose: Matrix | None = None
         self.grip: _Grip | None = None
         self._closing: tuple[str, Matrix, float] | None = None
+        self._search: ForceSearch | None = None
         self._recent: dict[str, deque[Matrix]] = {}
         self.registration_points: list[np.ndarray] = []
         self.on_registered: Callable[[Registration], None] | None = None
@@ -337,6 +342,11 @@ class TeachSession:
         """Capture keyframe ``name`` at the measured TCP pose."""
         now, tcp = self.cell.clock.now(), self.cell.arm.tcp_pose()
         width = float(self.cell.gripper.status().width_m)
+        if self.grip is not None and self.last_pressure is not None:
+            held = self.objects[self.grip.instance_id.split("#")[0]]
+            measured = max(self.last_pressure[1], self.pressure.max if self.pressure else 0.0)
+            if problem := pressure_problem(held, measured, self.grip.force):
+                raise TeachError(f"{name} not captured: {problem}")
         if name in B.GRASP_KEYFRAMES:
             if self.grasp_object is None or (self.grip is None and name == "pre_grasp"):
                 est = self.object_in_view()
@@ -384,7 +394,7 @@ class TeachSession:
         if self.options.force is not None:
             return self.options.force
         grasp = self.objects[type_name].grasp
-        return grasp.gripper.force if grasp is not None else 10.0
+        return grasp.gripper.force if grasp is not None else FALLBACK_FORCE
 
     def close_gripper(self) -> None:
         """Close on the object between the fingers: the demonstration grasp."""
@@ -394,11 +404,21 @@ class TeachSession:
         if est is None:
             raise TeachError("no object known near the gripper: perceive first")
         otype = self.objects[est.object_type]
-        force = self._force_for(est.object_type)
+        pose = self.grasp_object_pose if est.instance_id == self.grasp_object else None
         if otype.fragility is not None:
             self._watch_pressure(otype.fragility.max_contact_pressure)
-        self.cell.gripper.grasp(0.0, self.options.closing_speed, force)
-        pose = self.grasp_object_pose if est.instance_id == self.grasp_object else None
+        self._search, self.pressure = None, None
+        if self.options.force is None and otype.grasp is None:
+            object_T_tcp = geometry.invert(pose if pose is not None else est.pose)
+            self._search = force_search(
+                self.cell,
+                otype,
+                object_T_tcp @ self.cell.arm.tcp_pose(),
+                self.options.closing_speed,
+            )
+        force = self._search.begin() if self._search else self._force_for(est.object_type)
+        if self._search is None:
+            self.cell.gripper.grasp(0.0, self.options.closing_speed, force)
         self._closing = (est.instance_id, self.latched_pose(est) if pose is None else pose, force)
         self._event("close", f"closing on {est.instance_id} with {force:g} N")
 
@@ -435,7 +455,7 @@ class TeachSession:
             instance, world_T_obj, force = self._closing
             if status.object_detected:
                 tcp_T_object = geometry.invert(self.cell.arm.tcp_pose()) @ world_T_obj
-                self.grip = _Grip(instance, tcp_T_object, force)
+                self.grip = _Grip(instance, tcp_T_object, force, search=self._search)
                 self.memory.attach(instance, tcp_T_object)
                 self._closing = None
                 self.actions.append(DemoAction("grasp", instance))
@@ -450,8 +470,11 @@ class TeachSession:
             return
         if grip.settled_at is None:
             force = gripper.status().force_n
-            if force == grip.last_force:  # the squeeze stopped rising
-                grip.settled_at = now
+            if grip.search.settled() if grip.search else force == grip.last_force:
+                grip.settled_at = now  # the squeeze stopped rising (at the derived force)
+                if grip.search is not None:
+                    grip.force = grip.search.force
+                    self._event("force", f"squeezing {grip.instance_id} with {grip.force:g} N")
             grip.last_force = force
             return
         if self.last_pressure is None or self.last_pressure[0] != now:
@@ -459,7 +482,9 @@ class TeachSession:
         grip.pressures.append(self.last_pressure[1])
         if now - grip.settled_at >= self.options.pressure_window:
             p = np.array(grip.pressures)
-            self.pressure = PressureStats(len(p), float(p.min()), float(p.max()), float(p.mean()))
+            self.pressure = PressureStats(
+                len(p), float(p.min()), float(p.max()), float(p.mean()), grip.force
+            )
             # The squeeze is settled: stop watching at the sensor's rate (the
             # force no longer rises; re-armed by the next close).
             self._watch_pressure(None)
@@ -488,7 +513,7 @@ class TeachSession:
                 self.keyframes,
                 otype,
                 self.pressure,
-                force=self.grip.force if self.grip else self._force_for(otype.name),
+                force=self.pressure.force or self._force_for(otype.name),
                 closing_speed=self.options.closing_speed,
                 notes=notes,
             )
@@ -525,6 +550,9 @@ class TeachSession:
             raise TeachError("no object library given to save into")
         notes: list[str] = []
         otype, grasp, place = self.taught(notes)
+        problem = grasp and pressure_problem(otype, self.pressure.max, grasp.gripper.force)
+        if problem:
+            raise TeachError(f"not saved: {problem}")
         warnings = save_taught(
             self.library, otype, grasp=grasp, place=place, provenance=self.provenance()
         )

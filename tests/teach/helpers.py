@@ -24,8 +24,8 @@ def copy_examples(tmp: Path) -> Path:
     return dst
 
 
-def sim_cell(examples: Path):
-    cell_path = examples / "cells" / "sim_panda.json"
+def sim_cell(examples: Path, name: str = "sim_panda"):
+    cell_path = examples / "cells" / f"{name}.json"
     cell_file, objects, _ = load_cell(cell_path)
     return open_cell(cell_file, objects, cell_path.parent), objects
 
@@ -133,31 +133,48 @@ def tray_demo(
     cell, tray: str = "wafer_tray#1", plate: str = "stack_plate#20", *, place: bool = True
 ) -> DemoScript:
     """Survey, perceive, grasp the tray, place it on the plate, save (buttons by name)."""
+    return pick_place_demo(cell, tray, plate, TAUGHT_GRASP, TAUGHT_PLACE if place else None)
+
+
+def pick_place_demo(
+    cell,
+    instance: str,
+    target: str,
+    grasp: dict[str, np.ndarray],
+    place: dict[str, np.ndarray] | None,
+    *,
+    close_wait: float = 1.0,
+) -> DemoScript:
+    """Survey, perceive, grasp ``instance`` at the ``grasp`` frames (object_T_tcp), place
+    it on ``target`` at the ``place`` frames (target_T_object; None: only lift), save.
+
+    ``close_wait``: seconds between the close and the lift (the fingers close at 20 mm/s).
+    """
     script = DemoScript(cell.arm.tcp_pose())
     script.clutch(True)
     script.move_tcp(SURVEY, speed=0.12, settle=0.4)
     script.press("perceive")
-    obj = cell.truth.pose(tray)
+    obj = cell.truth.pose(instance)
     for name in ("pre_grasp", "grasp"):
-        script.move_tcp(obj @ TAUGHT_GRASP[name], speed=0.1 if name == "pre_grasp" else 0.04)
+        script.move_tcp(obj @ grasp[name], speed=0.1 if name == "pre_grasp" else 0.04)
         script.press(name)
     script.press("close")
-    script.wait(1.0)
-    script.move_tcp(obj @ TAUGHT_GRASP["post_grasp"], speed=0.04)
+    script.wait(close_wait)
+    script.move_tcp(obj @ grasp["post_grasp"], speed=0.04)
     script.press("post_grasp")
-    if not place:
+    if place is None:
         script.press("save")
         script.wait(0.1)
         return script
-    tcp_T_obj = geometry.invert(TAUGHT_GRASP["grasp"])
-    target = cell.truth.pose(plate)
+    tcp_T_obj = geometry.invert(grasp["grasp"])
+    world_T_target = cell.truth.pose(target)
     for name in ("pre_place", "place"):
         speed = 0.1 if name == "pre_place" else 0.04
-        script.move_tcp(target @ TAUGHT_PLACE[name] @ tcp_T_obj, speed=speed)
+        script.move_tcp(world_T_target @ place[name] @ tcp_T_obj, speed=speed)
         script.press(name)
     script.press("open")
     script.wait(0.8)
-    script.move_tcp(target @ TAUGHT_PLACE["post_place"] @ tcp_T_obj, speed=0.04)
+    script.move_tcp(world_T_target @ place["post_place"] @ tcp_T_obj, speed=0.04)
     script.press("post_place")
     script.press("save")
     script.wait(0.1)
