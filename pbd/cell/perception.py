@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from pbd.cell.interfaces import Camera
+from pbd.cell.interfaces import Camera, Frame
 from pbd.geometry import Matrix
 from pbd.perception.perceive import Perceiver, TagTable, expected_visible
 from pbd.perception.scene_memory import ObjectEstimate, ObjectObservation, SceneMemory
@@ -23,10 +23,12 @@ class CellPerception:
         self.camera = camera
         self.tags = tags
         self.perceiver = Perceiver(camera.model, tags)
+        self.last_frame: Frame | None = None
+        """The frame the latest observation came from (recorders show it)."""
 
     def observe(self, priors: Mapping[str, Matrix] | None = None) -> list[ObjectObservation]:
         """Capture a frame and perceive it: world-frame observations of what is in view."""
-        frame = self.camera.capture()
+        frame = self.last_frame = self.camera.capture()
         result = self.perceiver.perceive(frame.image, frame.world_T_camera, frame.stamp, priors)
         return result.observations
 

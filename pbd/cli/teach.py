@@ -277,6 +277,7 @@ def teach(
                     "input": input_,
                     "demonstration": demo_id,
                 },
+                files=[cell, objects],
             )
             recorder.attach(session)
             closers.insert(0, recorder.close)
@@ -396,6 +397,7 @@ def replay(
             "duration_s": round(recording.duration(), 3),
             "topics": recording.topics(),
             "metadata": recording.metadata,
+            "attachments": sorted(recording.attachments),
         }
         if recording.error:
             info["truncated"] = recording.error

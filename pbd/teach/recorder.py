@@ -1,29 +1,29 @@
-"""Recording a demonstration to MCAP: every stream at its own rate, crash-safe.
+"""Recording a demonstration (or a run) as a rosbag2 MCAP file that ROS 2 tools open.
 
-Streams (topic: type, encoding, rate):
+Streams (topic: type, rate), every one CDR with a ROS 2 ``.msg`` schema and
+its QoS (:mod:`pbd.teach.ros2_msgs`):
 
-- ``/joint_states``: ``sensor_msgs/msg/JointState`` (CDR), every tick;
-- ``/tcp_pose``: ``geometry_msgs/msg/PoseStamped`` (CDR, frame ``world``), every tick;
-- ``/gripper/joint_states``: ``sensor_msgs/msg/JointState`` (CDR; the finger
-  opening as position in m, the squeeze as effort in N), ``gripper_hz``;
-- ``/tactile/pressure``: ``sensor_msgs/msg/FluidPressure`` (CDR, Pa), every
-  reading the session takes (from a close until its pressure window ends);
-- ``/detections``: ``tf2_msgs/msg/TFMessage`` (CDR; world -> ``TYPE#TAG``),
-  at each perception cycle;
-- ``/teach/keyframes`` and ``/teach/events``: JSON (``jsonschema``
-  encoding), when they happen.
+- ``/joint_states``: ``sensor_msgs/msg/JointState``, every tick;
+- ``/tcp_pose``: ``geometry_msgs/msg/PoseStamped`` (frame ``world``), every tick;
+- ``/tf``: ``tf2_msgs/msg/TFMessage``: world -> ``tcp`` every tick, world ->
+  ``camera_optical`` with each image, world -> ``TYPE#TAG`` of each detection;
+- ``/tf_static``: ``tf2_msgs/msg/TFMessage``, once: world -> ``base`` (the robot's base);
+- ``/gripper/joint_states``: ``sensor_msgs/msg/JointState`` (``finger_opening``:
+  position m, effort N), ``gripper_hz``;
+- ``/tactile/pressure``: ``sensor_msgs/msg/FluidPressure`` (Pa), every reading
+  the session takes (from a close until its pressure window ends);
+- ``/detections``: ``vision_msgs/msg/Detection3DArray`` (class = object type,
+  id = instance, box = the type's dimensions), at each perception cycle;
+- ``/camera/image/compressed`` + ``/camera/camera_info``:
+  ``sensor_msgs/msg/CompressedImage`` (JPEG) + ``sensor_msgs/msg/CameraInfo``,
+  each frame perception took;
+- ``/teach/keyframes``: ``pbd_msgs/msg/Keyframe``, when captured;
+- ``/teach/events`` (``/task/events`` for a run): ``pbd_msgs/msg/Event``.
 
-ROS 2 types wherever ROS 2 has one, so ``ros2 bag`` tooling and Foxglove
-(3D panel from ``/tcp_pose`` and ``/detections``, plots of joint states and
-pressure) read the file as is; keyframes and operator events have no ROS 2
-type and are JSON with a JSON Schema, which Foxglove shows in its raw
-message and log panels.
-
-Crash safety: the writer closes its chunk and flushes to the OS every
-``flush_every`` seconds of wall time (0.5 s), so after ``kill -9`` the file
-holds every chunk but the one being filled. Such a file has no summary
-section; :func:`read_recording` reads it sequentially and stops cleanly at
-the torn end (``mcap recover`` from the mcap CLI rewrites it with an index).
+The files the recording is of (cell file, object library, task) are MCAP
+attachments, and the ``pbd`` metadata record says what was recorded. Log
+times are the wall time of the start plus the cell's time. The file is
+kill -9 safe (:mod:`pbd.teach.rosbag`).
 """
 
 from __future__ import annotations
@@ -31,45 +31,26 @@ from __future__ import annotations
 import json
 import logging
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
+import cv2
+import numpy as np
 from mcap.exceptions import McapError
-from mcap.records import Channel, Message, Schema
+from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
-from mcap.writer import CompressionType, Writer
-from mcap_ros2._dynamic import serialize_dynamic
 from mcap_ros2.decoder import DecoderFactory
 
 from pbd import geometry
-from pbd.teach import ros2_msgs
+from pbd.teach import ros2_msgs as M
+from pbd.teach.rosbag import Rosbag2Writer
 
 log = logging.getLogger(__name__)
 
-KEYFRAME_SCHEMA = {
-    "title": "pbd.Keyframe",
-    "type": "object",
-    "properties": {
-        "name": {"type": "string"},
-        "instance": {"type": "string", "description": "object (grasp) or target (place)"},
-        "frame": {"type": "string", "description": "'object' or 'target'"},
-        "relative": {"type": "array", "items": {"type": "number"}, "description": "4x4 row-major"},
-        "world_T_tcp": {"type": "array", "items": {"type": "number"}},
-        "gripper_width": {"type": "number"},
-        "stamp": {"type": "number"},
-    },
-}
-EVENT_SCHEMA = {
-    "title": "pbd.OperatorEvent",
-    "type": "object",
-    "properties": {
-        "time": {"type": "number"},
-        "kind": {"type": "string"},
-        "message": {"type": "string"},
-    },
-}
+JPEG_QUALITY = 85
+WORLD, TCP, CAMERA, BASE = "world", "tcp", "camera_optical", "base"
 
 
 def _stamp(t_ns: int) -> dict:
@@ -77,7 +58,7 @@ def _stamp(t_ns: int) -> dict:
 
 
 def _quat(m) -> dict:
-    x, y, z, w = geometry.matrix_to_quat(m[:3, :3])
+    x, y, z, w = geometry.matrix_to_quat(np.asarray(m)[:3, :3])
     return {"x": x, "y": y, "z": z, "w": w}
 
 
@@ -85,11 +66,16 @@ def _point(m) -> dict:
     return {"x": float(m[0, 3]), "y": float(m[1, 3]), "z": float(m[2, 3])}
 
 
+def _pose(m) -> dict:
+    return {"position": _point(m), "orientation": _quat(m)}
+
+
 class Recorder:
-    """Writes one MCAP file; attach it to a session, or call the ``write_*`` methods.
+    """Writes one recording; attach it to a session, or call the ``write_*`` methods.
 
     ``epoch_ns`` is the wall time the cell's time 0 maps to (log times are
-    ``epoch_ns + cell seconds``); ``wall`` paces the flushes.
+    ``epoch_ns + cell seconds``); ``wall`` paces the flushes. ``files`` are
+    attached (the cell file, the object library...).
     """
 
     def __init__(
@@ -97,89 +83,65 @@ class Recorder:
         path: Path,
         *,
         metadata: dict[str, str] | None = None,
+        files: Iterable[Path] = (),
         flush_every: float = 0.5,
         gripper_hz: float = 20.0,
         epoch_ns: int | None = None,
         wall: Callable[[], float] = time.monotonic,
+        library: str = "pbd-teach",
     ) -> None:
         self.path = path
-        self._file: IO[bytes] = path.open("wb")
-        self.writer = Writer(self._file, compression=CompressionType.LZ4)
-        self.writer.start(profile="ros2", library="pbd-teach")
-        self.flush_every = flush_every
+        self.bag = Rosbag2Writer(path, library=library, flush_every=flush_every, wall=wall)
         self.gripper_period = 1.0 / gripper_hz
         self.epoch_ns = time.time_ns() if epoch_ns is None else epoch_ns
-        self._wall = wall
-        self._last_flush = wall()
         self._next_gripper = 0.0
-        self._encoders: dict[int, Callable[[Any], bytes]] = {}
-        self._channels: dict[str, tuple[int, int, str]] = {}
-        self._schemas: dict[str, int] = {}
-        self._seen_detections: object = None
-        self.counts: dict[str, int] = {}
-        self.closed = False
+        self._seen_frame: object = None
         if metadata:
-            self.writer.add_metadata("pbd", dict(metadata))
+            self.bag.metadata("pbd", dict(metadata))
+        for f in files:
+            media = "application/json" if f.suffix == ".json" else "application/octet-stream"
+            self.bag.attach(f.name, media, f.read_bytes(), self.epoch_ns)
+
+    @property
+    def counts(self) -> dict[str, int]:
+        return self.bag.counts
+
+    @property
+    def closed(self) -> bool:
+        return self.bag.closed
 
     # ------------------------------------------------------------------ plumbing
-    def _ros_channel(self, topic: str, msgdef: tuple[str, str]) -> int:
-        if topic not in self._channels:
-            name, text = msgdef
-            if name not in self._schemas:
-                sid = self.writer.register_schema(name, "ros2msg", text.encode())
-                self._schemas[name] = sid
-                self._encoders[sid] = serialize_dynamic(name, text)[name]
-            sid = self._schemas[name]
-            cid = self.writer.register_channel(topic, "cdr", sid)
-            self._channels[topic] = (cid, sid, "cdr")
-        return self._channels[topic][0]
-
-    def _json_channel(self, topic: str, schema: dict) -> int:
-        if topic not in self._channels:
-            sid = self.writer.register_schema(
-                schema["title"], "jsonschema", json.dumps(schema).encode()
-            )
-            cid = self.writer.register_channel(topic, "json", sid)
-            self._channels[topic] = (cid, sid, "json")
-        return self._channels[topic][0]
-
-    def _write(self, topic: str, t: float, data: bytes, cid: int) -> None:
-        t_ns = self.epoch_ns + round(t * 1e9)
-        n = self.counts.get(topic, 0)
-        self.writer.add_message(cid, log_time=t_ns, publish_time=t_ns, data=data, sequence=n)
-        self.counts[topic] = n + 1
-        if self._wall() - self._last_flush >= self.flush_every:
-            self.flush()
-
-    def _ros(self, topic: str, msgdef: tuple[str, str], t: float, msg: dict) -> None:
-        cid = self._ros_channel(topic, msgdef)
-        sid = self._channels[topic][1]
-        self._write(topic, t, self._encoders[sid](msg), cid)
-
-    def _json(self, topic: str, schema: dict, t: float, msg: dict) -> None:
-        cid = self._json_channel(topic, schema)
-        self._write(topic, t, json.dumps(msg).encode(), cid)
+    def _ns(self, t: float) -> int:
+        return self.epoch_ns + round(t * 1e9)
 
     def _header(self, t: float, frame: str) -> dict:
-        return {"stamp": _stamp(self.epoch_ns + round(t * 1e9)), "frame_id": frame}
+        return {"stamp": _stamp(self._ns(t)), "frame_id": frame}
+
+    def _write(
+        self, topic: str, msgdef: tuple[str, str], t: float, msg: dict, qos: str = M.STREAM_QOS
+    ) -> None:
+        self.bag.write(topic, msgdef, qos, self._ns(t), msg)
+
+    def _transform(self, t: float, parent: str, child: str, m) -> dict:
+        return {
+            "header": self._header(t, parent),
+            "child_frame_id": child,
+            "transform": {"translation": _point(m), "rotation": _quat(m)},
+        }
 
     def flush(self) -> None:
         """Close the open chunk and hand everything to the OS (survives kill -9)."""
-        self.writer.flush()
-        self._last_flush = self._wall()
+        self.bag.flush()
 
     def close(self) -> None:
         """Write the summary and close the file (idempotent)."""
-        if not self.closed:
-            self.closed = True
-            self.writer.finish()
-            self._file.close()
+        self.bag.close()
 
     # ------------------------------------------------------------------ streams
     def write_joints(self, t: float, names: list[str], q, qdot) -> None:
-        self._ros(
+        self._write(
             "/joint_states",
-            ros2_msgs.JOINT_STATE,
+            M.JOINT_STATE,
             t,
             {
                 "header": self._header(t, ""),
@@ -191,20 +153,29 @@ class Recorder:
         )
 
     def write_tcp(self, t: float, world_T_tcp) -> None:
-        self._ros(
+        """The TCP as a pose (``/tcp_pose``) and as a frame (``/tf``: world -> tcp)."""
+        self._write(
             "/tcp_pose",
-            ros2_msgs.POSE_STAMPED,
+            M.POSE_STAMPED,
             t,
-            {
-                "header": self._header(t, "world"),
-                "pose": {"position": _point(world_T_tcp), "orientation": _quat(world_T_tcp)},
-            },
+            {"header": self._header(t, WORLD), "pose": _pose(world_T_tcp)},
         )
+        self.write_tf(t, [(WORLD, TCP, world_T_tcp)])
+
+    def write_tf(
+        self, t: float, frames: list[tuple[str, str, Any]], *, static: bool = False
+    ) -> None:
+        """Frames (parent, child, parent_T_child) on ``/tf`` or ``/tf_static``."""
+        msg = {"transforms": [self._transform(t, p, c, m) for p, c, m in frames]}
+        if static:
+            self._write("/tf_static", M.TF_MESSAGE, t, msg, M.LATCHED_QOS)
+        else:
+            self._write("/tf", M.TF_MESSAGE, t, msg)
 
     def write_gripper(self, t: float, width: float, force: float) -> None:
-        self._ros(
+        self._write(
             "/gripper/joint_states",
-            ros2_msgs.JOINT_STATE,
+            M.JOINT_STATE,
             t,
             {
                 "header": self._header(t, ""),
@@ -216,9 +187,9 @@ class Recorder:
         )
 
     def write_pressure(self, t: float, pascal: float) -> None:
-        self._ros(
+        self._write(
             "/tactile/pressure",
-            ros2_msgs.FLUID_PRESSURE,
+            M.FLUID_PRESSURE,
             t,
             {
                 "header": self._header(t, "tactile"),
@@ -227,57 +198,169 @@ class Recorder:
             },
         )
 
-    def write_detections(self, t: float, observations) -> None:
-        transforms = [
+    def write_detections(
+        self, t: float, observations, sizes: dict[str, tuple[float, float, float]]
+    ) -> None:
+        """What perception saw: ``/detections`` and each instance's frame on ``/tf``."""
+        detections = []
+        for o in observations:
+            sx, sy, sz = sizes.get(o.object_type, (0.0, 0.0, 0.0))
+            centre = o.pose @ geometry.transform(None, (0.0, 0.0, sz / 2.0))
+            detections.append(
+                {
+                    "header": self._header(o.stamp, WORLD),
+                    "results": [
+                        {
+                            "hypothesis": {"class_id": o.object_type, "score": 1.0},
+                            "pose": {"pose": _pose(o.pose), "covariance": [0.0] * 36},
+                        }
+                    ],
+                    "bbox": {"center": _pose(centre), "size": {"x": sx, "y": sy, "z": sz}},
+                    "id": o.instance_id,
+                }
+            )
+        self._write(
+            "/detections",
+            M.DETECTION3D_ARRAY,
+            t,
+            {"header": self._header(t, WORLD), "detections": detections},
+        )
+        if observations:
+            self.write_tf(t, [(WORLD, o.instance_id, o.pose) for o in observations])
+
+    def write_camera(self, frame, model) -> None:
+        """One camera frame: JPEG image, its intrinsics, and where the camera was."""
+        t = frame.stamp
+        ok, jpeg = cv2.imencode(".jpg", frame.image, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
+        if not ok:
+            log.warning("camera frame at %.3f s could not be encoded", t)
+            return
+        header = self._header(t, CAMERA)
+        self._write(
+            "/camera/image/compressed",
+            M.COMPRESSED_IMAGE,
+            t,
+            {"header": header, "format": "jpeg", "data": jpeg.tobytes()},
+        )
+        k = [model.fx, 0.0, model.cx, 0.0, model.fy, model.cy, 0.0, 0.0, 1.0]
+        d = [float(v) for v in model.distortion]
+        self._write(
+            "/camera/camera_info",
+            M.CAMERA_INFO,
+            t,
             {
-                "header": self._header(o.stamp, "world"),
-                "child_frame_id": o.instance_id,
-                "transform": {"translation": _point(o.pose), "rotation": _quat(o.pose)},
-            }
-            for o in observations
-        ]
-        self._ros("/detections", ros2_msgs.TF_MESSAGE, t, {"transforms": transforms})
+                "header": header,
+                "height": model.height,
+                "width": model.width,
+                "distortion_model": "plumb_bob" if len(d) in (0, 5) else "rational_polynomial",
+                "d": d or [0.0] * 5,
+                "k": k,
+                "r": [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+                "p": [
+                    model.fx,
+                    0.0,
+                    model.cx,
+                    0.0,
+                    0.0,
+                    model.fy,
+                    model.cy,
+                    0.0,
+                    0.0,
+                    0.0,
+                    1.0,
+                    0.0,
+                ],
+                "binning_x": 0,
+                "binning_y": 0,
+                "roi": {"x_offset": 0, "y_offset": 0, "height": 0, "width": 0, "do_rectify": False},
+            },
+        )
+        self.write_tf(t, [(WORLD, CAMERA, frame.world_T_camera)])
 
     def write_keyframe(self, kf, frame: str) -> None:
-        self._json(
+        self._write(
             "/teach/keyframes",
-            KEYFRAME_SCHEMA,
+            M.KEYFRAME,
             kf.stamp,
             {
+                "header": self._header(kf.stamp, WORLD),
                 "name": kf.name,
                 "instance": kf.instance_id,
-                "frame": frame,
-                "relative": [float(v) for v in kf.relative.ravel()],
-                "world_T_tcp": [float(v) for v in kf.world_T_tcp.ravel()],
-                "gripper_width": kf.gripper_width,
-                "stamp": kf.stamp,
+                "relative_frame": frame,
+                "relative": _pose(kf.relative),
+                "world_t_tcp": _pose(kf.world_T_tcp),
+                "gripper_width": float(kf.gripper_width),
             },
         )
 
-    def write_event(self, t: float, kind: str, message: str) -> None:
-        self._json("/teach/events", EVENT_SCHEMA, t, {"time": t, "kind": kind, "message": message})
+    def write_event(
+        self,
+        t: float,
+        kind: str,
+        message: str,
+        *,
+        topic: str = "/teach/events",
+        step: str = "",
+        label: str = "",
+        values: dict[str, Any] | None = None,
+    ) -> None:
+        self._write(
+            topic,
+            M.EVENT,
+            t,
+            {
+                "header": self._header(t, ""),
+                "kind": kind,
+                "step": step,
+                "label": label,
+                "message": message,
+                "values": [
+                    {"key": str(k), "value": json.dumps(v, default=str)}
+                    for k, v in (values or {}).items()
+                ],
+            },
+        )
 
-    # ------------------------------------------------------------------ session hook
+    # ------------------------------------------------------------------ cell hooks
+    def sample_cell(self, cell, names: list[str], perception=None) -> None:
+        """The streams every tick: joints, TCP, the gripper at its rate, new camera frames."""
+        t = cell.clock.now()
+        state = cell.arm.state()
+        self.write_joints(t, names, state.q, state.dq)
+        self.write_tcp(t, cell.arm.tcp_pose())
+        if t >= self._next_gripper:
+            self._next_gripper = t + self.gripper_period
+            status = cell.gripper.status()
+            self.write_gripper(t, status.width_m, status.force_n)
+        frame = getattr(perception, "last_frame", None)
+        if frame is not None and frame is not self._seen_frame:
+            self._seen_frame = frame
+            self.write_camera(frame, cell.camera.model)
+
+    def write_base(self, cell) -> None:
+        """``/tf_static``: where the robot's base is in the world."""
+        arm = cell.arm
+        world_T_base = arm.tcp_pose() @ geometry.invert(arm.model.fk(arm.state().q))
+        self.write_tf(cell.clock.now(), [(WORLD, BASE, world_T_base)], static=True)
+
     def attach(self, session) -> None:
         """Record a :class:`~pbd.teach.session.TeachSession` from now on."""
         names = list(session.cell.arm.model.joint_names)
+        sizes = {
+            n: (o.dimensions.x, o.dimensions.y, o.dimensions.z) for n, o in session.objects.items()
+        }
         keyframes_seen: dict[str, object] = {}
+        seen = {"detections": None}
+        self.write_base(session.cell)
 
         def on_tick(s) -> None:
-            cell = s.cell
-            t = cell.clock.now()
-            state = cell.arm.state()
-            self.write_joints(t, names, state.q, state.dq)
-            self.write_tcp(t, cell.arm.tcp_pose())
-            if t >= self._next_gripper:
-                self._next_gripper = t + self.gripper_period
-                status = cell.gripper.status()
-                self.write_gripper(t, status.width_m, status.force_n)
+            t = s.cell.clock.now()
+            self.sample_cell(s.cell, names, s.eyes)
             if s.last_pressure is not None and s.last_pressure[0] == t:
                 self.write_pressure(t, s.last_pressure[1])
-            if s.last_perceived is not self._seen_detections:
-                self._seen_detections = s.last_perceived
-                self.write_detections(t, s.last_perceived)
+            if s.last_perceived is not seen["detections"]:
+                seen["detections"] = s.last_perceived
+                self.write_detections(t, s.last_perceived, sizes)
             for name, kf in s.keyframes.items():
                 if keyframes_seen.get(name) is not kf:
                     keyframes_seen[name] = kf
@@ -294,7 +377,7 @@ class RecordedMessage:
     log_time_ns: int
     schema: str
     data: Any
-    """Decoded: a ROS 2 message object (attribute access) or a JSON value."""
+    """Decoded: a ROS 2 message object (attribute access)."""
 
 
 @dataclass
@@ -303,6 +386,7 @@ class Recording:
 
     messages: list[RecordedMessage] = field(default_factory=list)
     metadata: dict[str, str] = field(default_factory=dict)
+    attachments: dict[str, bytes] = field(default_factory=dict)
     complete: bool = False
     error: str = ""
 
@@ -330,7 +414,11 @@ def iter_records(path: Path) -> Iterator[object]:
 
 
 def read_recording(path: Path) -> Recording:
-    """Decode every message of a (possibly truncated) recording."""
+    """Decode every message of a (possibly cut short) recording.
+
+    A file whose writer was killed ends with a footer without a summary:
+    it reads whole, and ``complete`` is False.
+    """
     rec = Recording()
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
@@ -344,18 +432,17 @@ def read_recording(path: Path) -> Recording:
             elif isinstance(record, Message):
                 channel = channels[record.channel_id]
                 schema = schemas[channel.schema_id]
-                if channel.message_encoding == "json":
-                    data = json.loads(record.data)
-                else:
-                    decoder = factory.decoder_for(channel.message_encoding, schema)
-                    data = decoder(record.data) if decoder else record.data
+                decoder = factory.decoder_for(channel.message_encoding, schema)
+                data = decoder(record.data) if decoder else record.data
                 rec.messages.append(
                     RecordedMessage(channel.topic, record.log_time, schema.name, data)
                 )
-            elif type(record).__name__ == "Metadata":
-                rec.metadata.update(record.metadata)  # type: ignore[attr-defined]
-            elif type(record).__name__ == "Footer":
-                rec.complete = True
+            elif isinstance(record, Metadata):
+                rec.metadata.update(record.metadata)
+            elif isinstance(record, Attachment):
+                rec.attachments[record.name] = record.data
+            elif isinstance(record, Footer):
+                rec.complete = record.summary_start != 0
     except (McapError, EOFError, ValueError, KeyError) as exc:
         rec.error = f"{type(exc).__name__}: {exc}"
     return rec

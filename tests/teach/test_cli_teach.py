@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
+from rosbag2_check import check_rosbag2
 from typer.testing import CliRunner
 
 from pbd.cli import app
@@ -68,10 +69,16 @@ def test_replay_summary_lists_every_stream(scripted):
         "/gripper/joint_states",
         "/tactile/pressure",
         "/detections",
+        "/tf",
+        "/tf_static",
+        "/camera/image/compressed",
+        "/camera/camera_info",
         "/teach/keyframes",
         "/teach/events",
     ):
         assert info["topics"][topic] > 0, topic
+    assert info["attachments"] == ["sim_panda.json", "trays.json"]
+    assert check_rosbag2(tmp / "demo.mcap") == info["topics"]
 
 
 def test_usage_errors_exit_2(tmp_path):

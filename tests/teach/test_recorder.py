@@ -1,4 +1,4 @@
-"""MCAP recording: ROS 2 types, every stream, and a readable file after kill -9."""
+"""rosbag2 MCAP recording: ROS 2 types, every stream, and a readable file after kill -9."""
 
 from __future__ import annotations
 
@@ -9,6 +9,8 @@ import sys
 import time
 
 import numpy as np
+import pytest
+from rosbag2_check import check_rosbag2
 
 from pbd.teach.recorder import Recorder, read_recording
 from pbd.teach.replay import replay_in_viewer
@@ -26,7 +28,8 @@ def test_a_recorded_demonstration_reads_back(tmp_path):
         script = tray_demo(cell)
         source = ScriptSource(script.lines[:900], cell.clock.now)  # through the grasp and the lift
         session = TeachSession(cell, objects, source)
-        rec = Recorder(path, metadata={"cell": "sim_panda.json"})
+        cell_file = examples / "cells" / "sim_panda.json"
+        rec = Recorder(path, metadata={"cell": "sim_panda.json"}, files=[cell_file])
         rec.attach(session)
         session.run_until(lambda: source.finished, 20.0)
         rec.close()
@@ -40,21 +43,42 @@ def test_a_recorded_demonstration_reads_back(tmp_path):
     assert 0.15 * ticks < topics["/gripper/joint_states"] < 0.3 * ticks  # 20 Hz of 100 Hz
     assert topics["/tactile/pressure"] > 10
     assert 0 < topics["/detections"] < 0.1 * ticks
-    assert {m.data["name"] for m in recording.on("/teach/keyframes")} == {
+    assert topics["/camera/image/compressed"] == topics["/camera/camera_info"] > 0
+    assert topics["/tf_static"] == 1
+    # /tf: the TCP every tick, plus each camera frame and each perception cycle's objects
+    assert topics["/tf"] == ticks + topics["/camera/image/compressed"] + sum(
+        bool(m.data.detections) for m in recording.on("/detections")
+    )
+    assert {m.data.name for m in recording.on("/teach/keyframes")} == {
         "pre_grasp",
         "grasp",
         "post_grasp",
     }
-    kinds = [m.data["kind"] for m in recording.on("/teach/events")]
+    grasp_kf = next(m.data for m in recording.on("/teach/keyframes") if m.data.name == "grasp")
+    assert grasp_kf.relative_frame == "object" and grasp_kf.instance == "wafer_tray#1"
+    assert grasp_kf.relative.position.z == pytest.approx(0.013, abs=1e-3)
+    kinds = [m.data.kind for m in recording.on("/teach/events")]
     assert "contact" in kinds and "pressure" in kinds
+    assert recording.on("/teach/events")[0].schema == "pbd_msgs/msg/Event"
     js = recording.on("/joint_states")[-1]
     assert js.schema == "sensor_msgs/msg/JointState" and len(js.data.position) == 7
     assert np.allclose(js.data.position, session.cell.arm.q, atol=1e-6)
     pressures = [m.data.fluid_pressure for m in recording.on("/tactile/pressure")]
     assert max(pressures) > 10_000
-    det = recording.on("/detections")[0].data.transforms
-    assert "wafer_tray#1" in {t.child_frame_id for t in det}
+    det = recording.on("/detections")[0].data.detections
+    tray = next(d for d in det if d.id == "wafer_tray#1")
+    assert tray.results[0].hypothesis.class_id == "wafer_tray"
+    assert tray.bbox.size.x == pytest.approx(0.12)
+    frames = {t.child_frame_id for m in recording.on("/tf") for t in m.data.transforms}
+    assert {"tcp", "camera_optical", "wafer_tray#1"} <= frames
+    image = recording.on("/camera/image/compressed")[0].data
+    assert image.format == "jpeg" and bytes(image.data[:2]) == b"\xff\xd8"
+    info = recording.on("/camera/camera_info")[0].data
+    assert (info.width, info.height) == (cell.camera.model.width, cell.camera.model.height)
     assert recording.metadata["cell"] == "sim_panda.json"
+    assert recording.attachments["sim_panda.json"] == cell_file.read_bytes()
+    counts = check_rosbag2(path)  # rosbags and the mcap package open it and agree
+    assert counts == topics
     # replay: the recorded joints and fingers drive a fresh (display-only) cell
     replica, _ = sim_cell(examples)
     try:
@@ -73,6 +97,7 @@ WRITER = """
 import sys, time
 from pathlib import Path
 import numpy as np
+import pytest
 from pbd.teach.recorder import Recorder
 rec = Recorder(Path(sys.argv[1]))
 print("ready", flush=True)
@@ -101,6 +126,7 @@ def test_kill_9_mid_recording_loses_at_most_the_last_second(tmp_path):
         proc.wait(5)
     recording = read_recording(path)
     assert not recording.complete  # no summary: it was killed
+    assert check_rosbag2(path) == recording.topics()  # still opens in rosbags and mcap
     joints = recording.on("/joint_states")
     assert len(joints) > 100
     assert joints[-1].data.position[0] >= killed_at - 1.0
