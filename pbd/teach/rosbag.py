@@ -122,9 +122,7 @@ class Rosbag2Writer:
             self._channels[topic] = cid
         return cid
 
-    def write(
-        self, topic: str, msgdef: tuple[str, str], qos: str, log_ns: int, msg: dict
-    ) -> None:
+    def write(self, topic: str, msgdef: tuple[str, str], qos: str, log_ns: int, msg: dict) -> None:
         """Serialize ``msg`` (a dict of the message's fields) to CDR and log it."""
         cid = self.channel(topic, msgdef, qos)
         data = self._schemas[msgdef[0]][1](msg)
@@ -157,4 +155,3 @@ class Rosbag2Writer:
             self.closed = True
             self._writer.finish()
             self._file.close()
-
