@@ -101,6 +101,8 @@ class Engine:
         self.cell: Cell = cell if cell is not None else open_cell(cell_file, objects, cell_dir)
         self.eyes = CellPerception(self.cell.camera, tag_table(objects))
         self._listeners: list[Callable[[Event], None]] = []
+        self.tick_listeners: list[Callable[[Engine], None]] = []
+        """Called after every tick that advanced the cell (recorders); must not command it."""
         self.memory = SceneMemory(on_event=self._scene_event)
         self.ctx = RunContext(self.cell, self.eyes, objects, self.memory, self._emit)
         self.ctx.configurations = cell_configurations(cell_file, self.cell.robot)
@@ -178,6 +180,8 @@ class Engine:
                 self._halt()
                 self._over_time = True
                 self._finish("failure")
+        for listener in self.tick_listeners:
+            listener(self)
         if self.realtime and self._wall_start is not None:
             lag = clock.now() - (time.perf_counter() - self._wall_start)
             if lag > 0:

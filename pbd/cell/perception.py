@@ -24,12 +24,14 @@ class CellPerception:
         self.tags = tags
         self.perceiver = Perceiver(camera.model, tags)
         self.last_frame: Frame | None = None
-        """The frame the latest observation came from (recorders show it)."""
+        """The frame of the latest look, and what it saw (recorders show them)."""
+        self.last_observations: list[ObjectObservation] = []
 
     def observe(self, priors: Mapping[str, Matrix] | None = None) -> list[ObjectObservation]:
         """Capture a frame and perceive it: world-frame observations of what is in view."""
         frame = self.last_frame = self.camera.capture()
         result = self.perceiver.perceive(frame.image, frame.world_T_camera, frame.stamp, priors)
+        self.last_observations = result.observations
         return result.observations
 
     def update(self, memory: SceneMemory, now: float) -> list[ObjectObservation]:

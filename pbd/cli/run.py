@@ -109,6 +109,9 @@ def run(
     ] = False,
     host: Annotated[str, typer.Option("--host", help="viewer bind address")] = "127.0.0.1",
     port: Annotated[int, typer.Option("--port", help="viewer port (0: any free)")] = 8080,
+    record: Annotated[
+        Path | None, typer.Option("--record", help="record the run (rosbag2 MCAP, docs/teach.md)")
+    ] = None,
 ) -> None:
     """Run a task on a cell. Exit 0 on success, 1 when the task fails or is invalid."""
     _require_file(task)
@@ -121,6 +124,10 @@ def run(
     except (ValueError, OSError, CellError) as exc:
         fail_usage(f"cannot build the cell from {cell}: {exc}")
     warm_perception()
+    if record is not None:
+        from pbd.teach.run_recording import record_run
+
+        record_run(engine, record, files=[task, cell], metadata={"task": str(task.resolve())})
     live = LiveView(stdout_is_terminal())
     engine.subscribe(live)
     engine.subscribe(
