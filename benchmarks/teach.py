@@ -7,9 +7,12 @@
 - ``session_tick``: one :class:`TeachSession` tick at 100 Hz (input, buttons,
   teleoperation, the cell's 5 control steps, perception at 5 Hz, listeners);
   the peer: ``SimCell.advance`` of the same period alone (the simulation's
-  own cost), so the teaching overhead is the difference.
+  own cost), so the teaching overhead is the difference; then the same
+  ticks with a :class:`Recorder` attached (every stream of the rosbag2
+  recording: joints, TCP, /tf, gripper, detections and JPEG camera frames at
+  5 Hz), so the recording overhead is that difference.
 - ``recorder``: writing one ``/joint_states`` message (ROS 2 CDR) and its
-  peer, the same content as JSON (the ``jsonschema`` alternative).
+  peer, the same content as JSON (what a JSON channel would cost).
 - ``relatch``: 50 pause -> move the controller 0.1-0.3 m away -> resume cycles:
   the largest TCP displacement in the 0.5 s after each resume (the bar: 1 mm,
   0.01 rad).
@@ -119,6 +122,15 @@ def bench_session(n: int) -> dict:
             t0 = time.perf_counter()
             cell.clock.wait(DT)
             advances.append(time.perf_counter() - t0)
+        recorded = []
+        with tempfile.TemporaryDirectory() as tmp:
+            rec = Recorder(Path(tmp) / "session.mcap")
+            rec.attach(session)
+            for _ in range(n):
+                t0 = time.perf_counter()
+                session.tick()
+                recorded.append(time.perf_counter() - t0)
+            rec.close()
         return {
             "session_tick": _us(ticks),
             "peer_cell_advance": _us(advances),
@@ -126,6 +138,10 @@ def bench_session(n: int) -> dict:
                 float(np.median(ticks) - np.median(advances)) * 1e6, 2
             ),
             "realtime_factor_median": round(DT / float(np.median(ticks)), 1),
+            "session_tick_recorded": _us(recorded),
+            "recording_overhead_median_us": round(
+                float(np.median(recorded) - np.median(ticks)) * 1e6, 2
+            ),
         }
     finally:
         cell.close()
