@@ -409,18 +409,16 @@ class TeachSession:
             self._watch_pressure(otype.fragility.max_contact_pressure)
         self._search, self.pressure = None, None
         if self.options.force is None and otype.grasp is None:
-            object_T_tcp = geometry.invert(pose if pose is not None else est.pose)
-            self._search = force_search(
-                self.cell,
-                otype,
-                object_T_tcp @ self.cell.arm.tcp_pose(),
-                self.options.closing_speed,
+            object_T_tcp = (
+                geometry.invert(est.pose if pose is None else pose) @ self.cell.arm.tcp_pose()
             )
+            self._search = force_search(self.cell, otype, object_T_tcp, self.options.closing_speed)
         force = self._search.begin() if self._search else self._force_for(est.object_type)
         if self._search is None:
             self.cell.gripper.grasp(0.0, self.options.closing_speed, force)
         self._closing = (est.instance_id, self.latched_pose(est) if pose is None else pose, force)
-        self._event("close", f"closing on {est.instance_id} with {force:g} N")
+        how = " first (the force is derived from the part)" if self._search else ""
+        self._event("close", f"closing on {est.instance_id} with {force:g} N{how}")
 
     def open_gripper(self, width: float | None = None) -> None:
         """Open (to the grasp keyframe's opening by default): releases what is held."""
