@@ -12,7 +12,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from pbd.cell.interfaces import Camera
+from pbd.cell.interfaces import Camera, Frame
 from pbd.geometry import Matrix
 from pbd.perception.perceive import Perceiver, TagTable, expected_visible
 from pbd.perception.scene_memory import ObjectEstimate, ObjectObservation, SceneMemory
@@ -25,11 +25,15 @@ class CellPerception:
         self.camera = camera
         self.tags = tags
         self.perceiver = Perceiver(camera.model, tags)
+        self.last_frame: Frame | None = None
+        """The frame of the latest look, and what it saw (recorders show them)."""
+        self.last_observations: list[ObjectObservation] = []
 
     def observe(self, priors: Mapping[str, Matrix] | None = None) -> list[ObjectObservation]:
         """Capture a frame and perceive it: world-frame observations of what is in view."""
-        frame = self.camera.capture()
+        frame = self.last_frame = self.camera.capture()
         result = self.perceiver.perceive(frame.image, frame.world_T_camera, frame.stamp, priors)
+        self.last_observations = result.observations
         return result.observations
 
     def update(self, memory: SceneMemory, now: float) -> list[ObjectObservation]:

@@ -14,6 +14,7 @@ from pbd.cell.interfaces import Cell
 from pbd.geometry import Matrix
 from pbd.teach import buttons as B
 from pbd.teach.demo import EventLog, TeachError
+from pbd.teach.grasp_force import pressure_problem
 from pbd.teach.grip import GripWatcher
 from pbd.teach.keyframes import Keyframe
 from pbd.teach.scene_view import TeachScene
@@ -45,6 +46,12 @@ class KeyframeCapture:
         """Capture keyframe ``name`` at the measured TCP pose."""
         now, tcp = self.cell.clock.now(), self.cell.arm.tcp_pose()
         width = float(self.cell.gripper.status().width_m)
+        grips = self.grips
+        if grips.grip is not None and grips.last_pressure is not None:
+            held = grips.objects[grips.grip.instance_id.split("#")[0]]
+            measured = max(grips.last_pressure[1], grips.pressure.max if grips.pressure else 0.0)
+            if problem := pressure_problem(held, measured, grips.grip.force):
+                raise TeachError(f"{name} not captured: {problem}")
         if name in B.GRASP_KEYFRAMES:
             kf = self._grasp_keyframe(name, now, tcp, width)
         else:

@@ -23,7 +23,8 @@ class TeachOptions:
     """How the demonstration grasp closes and how often the session looks."""
 
     force: float | None = None
-    """Grasp force, N (default: the object's taught force, else 10 N)."""
+    """Grasp force, N (default: the object's taught force, else derived from the part:
+    :mod:`pbd.teach.grasp_force`)."""
     closing_speed: float = 0.02
     pressure_window: float = 0.3
     """Seconds of tactile readings, once the squeeze has settled, that give the range."""

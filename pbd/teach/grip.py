@@ -6,7 +6,9 @@ A small state machine stepped once per session tick (:meth:`GripWatcher.watch`):
 - **closing**: the fingers move in (:meth:`GripWatcher.close`); contact makes a
   grip (the object is attached to the TCP in the scene memory and a grasp action
   is demonstrated), stopping without contact is a miss;
-- **squeezing**: the gripper's force rises until it stops rising (settled);
+- **squeezing**: the gripper's force rises until it stops rising (settled) or, for a
+  part with a fragility limit and no taught force, until the closed loop of
+  :mod:`pbd.teach.grasp_force` settles on a force that stays clear of the limit;
 - **reading**: the tactile pressures of ``pressure_window`` seconds give the
   taught pressure range (:class:`~pbd.teach.keyframes.PressureStats`);
 - **holding**, until :meth:`GripWatcher.open` releases (a place action).
@@ -27,11 +29,9 @@ from pbd.dsl.objects import ObjectType
 from pbd.geometry import Matrix
 from pbd.perception.scene_memory import ObjectEstimate
 from pbd.teach.demo import DemoAction, EventLog, TeachError, TeachOptions
+from pbd.teach.grasp_force import FALLBACK_FORCE, ForceSearch, force_search
 from pbd.teach.keyframes import PressureStats
 from pbd.teach.scene_view import TeachScene
-
-DEFAULT_FORCE_N = 10.0
-"""The grasp force for an object with no taught grasp and no ``--force``, N."""
 
 
 @dataclass
@@ -44,6 +44,8 @@ class Grip:
     settled_at: float | None = None
     last_force: float = -1.0
     pressures: list[float] = field(default_factory=list)
+    search: ForceSearch | None = None
+    """The closed loop choosing the force, when it is derived from the part."""
 
 
 @dataclass(frozen=True)
@@ -53,6 +55,7 @@ class Closing:
     instance_id: str
     world_T_object: Matrix
     force: float
+    search: ForceSearch | None = None
 
 
 class GripWatcher:
@@ -84,11 +87,12 @@ class GripWatcher:
 
     def force_for(self, type_name: str) -> float:
         """The force the demonstration grasp closes with, N: the operator's, else the
-        object's taught force, else :data:`DEFAULT_FORCE_N`."""
+        object's taught force, else :data:`~pbd.teach.grasp_force.FALLBACK_FORCE` (a part
+        with a fragility limit gets its force derived instead: :meth:`close`)."""
         if self.options.force is not None:
             return self.options.force
         grasp = self.objects[type_name].grasp
-        return grasp.gripper.force if grasp is not None else DEFAULT_FORCE_N
+        return grasp.gripper.force if grasp is not None else FALLBACK_FORCE
 
     def close(self, pose_of: Callable[[ObjectEstimate], Matrix]) -> None:
         """Close on the object nearest the fingers: the demonstration grasp.
@@ -102,12 +106,20 @@ class GripWatcher:
         if est is None:
             raise TeachError("no object known near the gripper: perceive first")
         otype = self.objects[est.object_type]
-        force = self.force_for(est.object_type)
+        world_T_object = pose_of(est)
         if otype.fragility is not None:
             self._watch_pressure(otype.fragility.max_contact_pressure)
-        self.cell.gripper.grasp(0.0, self.options.closing_speed, force)
-        self.closing = Closing(est.instance_id, pose_of(est), force)
-        self.events.emit("close", f"closing on {est.instance_id} with {force:g} N")
+        self.pressure = None
+        search = None
+        if self.options.force is None and otype.grasp is None:
+            object_T_tcp = geometry.invert(world_T_object) @ self.cell.arm.tcp_pose()
+            search = force_search(self.cell, otype, object_T_tcp, self.options.closing_speed)
+        force = search.begin() if search else self.force_for(est.object_type)
+        if search is None:
+            self.cell.gripper.grasp(0.0, self.options.closing_speed, force)
+        self.closing = Closing(est.instance_id, world_T_object, force, search)
+        how = " first (the force is derived from the part)" if search else ""
+        self.events.emit("close", f"closing on {est.instance_id} with {force:g} N{how}")
 
     def open(self, width: float, grasp_width: float | None) -> None:
         """Open to ``width``: releases what is held (``grasp_width``: the grasp
@@ -152,8 +164,11 @@ class GripWatcher:
             return
         if grip.settled_at is None:
             force = self.cell.gripper.status().force_n
-            if force == grip.last_force:  # the squeeze stopped rising
-                grip.settled_at = now
+            if grip.search.settled() if grip.search else force == grip.last_force:
+                grip.settled_at = now  # the squeeze stopped rising (at the derived force)
+                if grip.search is not None:
+                    grip.force = grip.search.force
+                    self.events.emit("force", f"squeezing {grip.instance_id} with {grip.force:g} N")
             grip.last_force = force
             return
         if self.last_pressure is None or self.last_pressure[0] != now:
@@ -168,7 +183,9 @@ class GripWatcher:
         assert closing is not None
         if status.object_detected:
             tcp_T_object = geometry.invert(self.cell.arm.tcp_pose()) @ closing.world_T_object
-            self.grip = Grip(closing.instance_id, tcp_T_object, closing.force)
+            self.grip = Grip(
+                closing.instance_id, tcp_T_object, closing.force, search=closing.search
+            )
             self.scene.memory.attach(closing.instance_id, tcp_T_object)
             self.closing = None
             self.actions.append(DemoAction("grasp", closing.instance_id))
@@ -180,7 +197,9 @@ class GripWatcher:
 
     def _read_range(self, grip: Grip) -> None:
         p = np.array(grip.pressures)
-        self.pressure = PressureStats(len(p), float(p.min()), float(p.max()), float(p.mean()))
+        self.pressure = PressureStats(
+            len(p), float(p.min()), float(p.max()), float(p.mean()), grip.force
+        )
         # The squeeze is settled: stop watching at the sensor's rate (the
         # force no longer rises; re-armed by the next close).
         self._watch_pressure(None)

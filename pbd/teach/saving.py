@@ -18,6 +18,7 @@ from pbd.dsl.objects import GraspParams, ObjectType, PlaceParams, Provenance
 from pbd.teach import buttons as B
 from pbd.teach.capture import KeyframeCapture
 from pbd.teach.demo import EventLog, TeachError, TeachOptions
+from pbd.teach.grasp_force import pressure_problem
 from pbd.teach.grip import GripWatcher
 from pbd.teach.keyframes import grasp_params, place_params
 from pbd.teach.library import Finding, save_taught
@@ -72,7 +73,7 @@ class Saver:
                 capture.keyframes,
                 otype,
                 grips.pressure,
-                force=grips.grip.force if grips.grip else grips.force_for(otype.name),
+                force=grips.pressure.force or grips.force_for(otype.name),
                 closing_speed=self.options.closing_speed,
                 notes=notes,
             )
@@ -109,6 +110,9 @@ class Saver:
             raise TeachError("no object library given to save into")
         notes: list[str] = []
         otype, grasp, place = self.taught(notes)
+        problem = grasp and pressure_problem(otype, self.grips.pressure.max, grasp.gripper.force)
+        if problem:
+            raise TeachError(f"not saved: {problem}")
         warnings = save_taught(
             self.library, otype, grasp=grasp, place=place, provenance=self.provenance()
         )
