@@ -7,6 +7,7 @@ no global blackboard, so two engines can run side by side in one process.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -16,12 +17,13 @@ from pbd.cell.interfaces import Cell
 from pbd.cell.perception import CellPerception
 from pbd.dsl.objects import ObjectType
 from pbd.geometry import Matrix
+from pbd.operator import OperatorRequest, Question
 from pbd.perception.scene_memory import ObjectEstimate, ObjectObservation, SceneMemory, nearest
 
 EventKind = Literal[
     "run_started", "step_started", "step_succeeded", "step_failed", "step_retried",
     "step_interrupted", "paused", "resumed", "stopped", "run_finished", "scene", "placement",
-    "operator",
+    "operator", "operator_answered",
 ]  # fmt: skip
 
 
@@ -81,6 +83,7 @@ class RunContext:
         objects: dict[str, ObjectType],
         memory: SceneMemory,
         emit: Callable[[Event], None],
+        wall: Callable[[], float] = time.monotonic,
     ) -> None:
         self.cell = cell
         self.eyes = eyes
@@ -92,9 +95,17 @@ class RunContext:
         """target instance -> instance on top of its stack."""
         self.placements: list[Placement] = []
         self.confirmations: int = 0
-        """Operator confirmations received and not yet consumed."""
+        """``Engine.confirm()`` calls received and not yet consumed (they answer yes)."""
+        self.question: Question | None = None
+        """The Confirm step waiting for the operator, if one is."""
+        self.answer: OperatorRequest | None = None
+        """The operator's answer (YES or NO) to ``question``, until the step takes it."""
         self.paused_total = 0.0
         """Seconds spent paused; step timeouts do not count them."""
+        self.wall = wall
+        """The wall clock: what a person's timeout counts (simulated time may run faster)."""
+        self.paused_wall_total = 0.0
+        self.paused_wall_since: float | None = None
         self.clearance: ClearanceGuard | None = None
         """The clearance rule every goal is checked against (None: not checked)."""
         self.configurations: dict[str, Matrix] = {}
@@ -106,6 +117,14 @@ class RunContext:
     def active_time(self) -> float:
         """Time that counts towards step timeouts (paused time excluded)."""
         return self.cell.clock.now() - self.paused_total
+
+    def active_wall_time(self) -> float:
+        """Wall time that counts towards an operator's timeout (paused time excluded)."""
+        now = self.wall()
+        paused = self.paused_wall_total
+        if self.paused_wall_since is not None:
+            paused += now - self.paused_wall_since
+        return now - paused
 
     def emit(self, kind: EventKind, pointer: str = "", label: str = "", message: str = "",
              **data: Any) -> None:  # fmt: skip

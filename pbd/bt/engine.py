@@ -6,12 +6,17 @@ One tick = one behaviour-tree tick, then one tick period on the cell's clock
 simulated time in ``sim`` (as fast as the machine computes; ``realtime``
 paces it to the wall clock), on the robot's clock on a real cell. The engine
 never steps the cell itself and knows it only through the cell interface.
+
+Operator input (a Confirm's answer, pause, resume, stop, start) comes from the
+:class:`~pbd.operator.OperatorInput` objects given to the engine, polled at
+the start of every tick on the engine's thread; ``confirm()``, ``pause()``,
+``resume()`` and ``stop()`` remain for callers that drive the engine themselves.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -24,6 +29,7 @@ from pbd.bt.compiler import Compiler
 from pbd.bt.context import Event, RunContext
 from pbd.bt.joint_checks import require_fitting_joints
 from pbd.bt.primitives.base import StepRecord
+from pbd.bt.render import TreeRow, tree_rows
 from pbd.bt.truth import TruthReport
 from pbd.cell.errors import CellError
 from pbd.cell.interfaces import Cell
@@ -33,6 +39,14 @@ from pbd.devices.errors import DeviceError
 from pbd.dsl.cell import CellFile
 from pbd.dsl.validate import FileReport, InvalidFiles, load_task, validate_paths
 from pbd.dsl.workspace import ResolvedTask, Workspace
+from pbd.operator import (
+    AutoYes,
+    Command,
+    OperatorInput,
+    OperatorRequest,
+    Question,
+    RunState,
+)
 from pbd.perception.scene_memory import SceneEvent, SceneMemory
 
 
@@ -92,9 +106,15 @@ class Engine:
         auto_confirm: bool = False,
         max_sim_time: float = 3600.0,
         cell: Cell | None = None,
+        operators: Sequence[OperatorInput] = (),
+        wait_for_start: bool = False,
+        wall_clock: Callable[[], float] = time.monotonic,
     ) -> None:
         """``cell``: drive this cell instead of the one the cell file's backend builds
-        (an integrator's own backend, a test's); the engine closes it."""
+        (an integrator's own backend, a test's); the engine closes it.
+        ``operators``: where operator input comes from (``auto_confirm`` adds
+        :class:`~pbd.operator.AutoYes`). ``wait_for_start``: stay ``ready`` until an
+        operator sends START. ``wall_clock``: what operator timeouts count."""
         self.task = task
         self.cell_file = cell_file
         objects = {**cell_objects, **{n: d.type for n, d in task.objects.items()}}
@@ -102,7 +122,8 @@ class Engine:
         self.eyes = CellPerception(self.cell.camera, tag_table(objects))
         self._listeners: list[Callable[[Event], None]] = []
         self.memory = SceneMemory(on_event=self._scene_event)
-        self.ctx = RunContext(self.cell, self.eyes, objects, self.memory, self._emit)
+        self.ctx = RunContext(self.cell, self.eyes, objects, self.memory, self._emit,
+                              wall=wall_clock)  # fmt: skip
         self.ctx.configurations = cell_configurations(cell_file, self.cell.robot)
         self.ctx.clearance = ClearanceGuard.from_cell(cell_file, objects)
         if self.cell.truth is not None:
@@ -112,9 +133,13 @@ class Engine:
         self.tree = py_trees.trees.BehaviourTree(self.root)
         self.tick_period = 1.0 / cell_file.sim.tick_rate_hz
         self.realtime = realtime
-        self.auto_confirm = auto_confirm
+        self.operators: list[OperatorInput] = list(operators)
+        if auto_confirm:
+            self.operators.append(AutoYes())
+        self.wait_for_start = wait_for_start
         self.max_sim_time = max_sim_time
         self.status = "ready"
+        self._stopped_by = ""
         self._paused_goal = None
         self._over_time = False
         self._wall_start: float | None = None
@@ -135,8 +160,6 @@ class Engine:
         self._listeners.append(listener)
 
     def _emit(self, event: Event) -> None:
-        if event.kind == "operator" and self.auto_confirm:
-            self.ctx.confirmations += 1
         for listener in self._listeners:
             listener(event)
 
@@ -148,14 +171,34 @@ class Engine:
     def finished(self) -> bool:
         return self.status in ("success", "failure", "stopped")
 
+    @property
+    def question(self) -> Question | None:
+        """The Confirm step waiting for the operator's answer, if one is."""
+        return self.ctx.question
+
+    @property
+    def waiting_for_operator(self) -> bool:
+        """Nothing moves until a person acts (paused, a question open, or waiting for
+        START): a loop on a simulated cell may then let wall time pass between ticks."""
+        return (
+            self.status == "paused"
+            or (self.status == "running" and self.ctx.question is not None)
+            or (self.status == "ready" and self.wait_for_start)
+        )
+
+    def add_operator(self, source: OperatorInput) -> None:
+        """Take operator input from ``source`` too (polled every tick)."""
+        self.operators.append(source)
+
     def tick(self) -> str:
         """One tree tick and one tick period of the cell; returns the run status."""
+        self._take_operator_input()
         if self.finished:
             return self.status
         if self.status == "ready":
-            self.status = "running"
-            self._wall_start = time.perf_counter()
-            self.ctx.emit("run_started", label=self.task.task.name)
+            if self.wait_for_start:
+                return self.status
+            self.start()
         clock = self.cell.clock
         if self.status == "paused":
             clock.wait(self.tick_period)
@@ -190,27 +233,69 @@ class Engine:
             self.tick()
         return self.report()
 
-    def pause(self) -> None:
+    def start(self) -> None:
+        """Begin the run (``tick()`` does it on its own unless ``wait_for_start``)."""
+        if self.status == "ready":
+            self.status = "running"
+            self._wall_start = time.perf_counter()
+            self.ctx.emit("run_started", label=self.task.task.name)
+
+    def pause(self, by: str = "") -> None:
         """Hold the arm (decelerating); the running step resumes where it was."""
         if self.status == "running":
             self._paused_goal = self.cell.arm.goal
             self.cell.arm.hold()
             self.status = "paused"
-            self.ctx.emit("paused")
+            self.ctx.paused_wall_since = self.ctx.wall()
+            self.ctx.emit("paused", message=by)
 
-    def resume(self) -> None:
+    def resume(self, by: str = "") -> None:
         if self.status == "paused":
             self.cell.arm.set_goal(self._paused_goal)
             self.status = "running"
-            self.ctx.emit("resumed")
+            if self.ctx.paused_wall_since is not None:
+                self.ctx.paused_wall_total += self.ctx.wall() - self.ctx.paused_wall_since
+                self.ctx.paused_wall_since = None
+            self.ctx.emit("resumed", message=by)
 
-    def stop(self) -> None:
-        """Interrupt the running step; the arm decelerates and holds."""
+    def stop(self, by: str = "") -> None:
+        """Interrupt the running step; the arm decelerates and holds. ``by`` names who
+        asked (the report's failure says ``stopped by the operator (BY)``)."""
         if self.finished:
             return
+        self._stopped_by = by
         self._halt()
-        self.ctx.emit("stopped")
+        self.ctx.emit("stopped", message=by)
         self._finish("stopped")
+
+    def answer(self, yes: bool, by: str = "engine.answer()") -> bool:
+        """Answer the open question (False, and nothing changes, when none is open)."""
+        if self.ctx.question is None:
+            return False
+        self.ctx.answer = OperatorRequest(Command.YES if yes else Command.NO, by)
+        return True
+
+    def _take_operator_input(self) -> None:
+        """Poll every operator input once and apply what it says."""
+        if not self.operators:
+            return
+        state = RunState(self.status, self.ctx.question)
+        for source in self.operators:
+            for request in source.poll(state):
+                self._apply(request)
+
+    def _apply(self, request: OperatorRequest) -> None:
+        command = request.command
+        if command is Command.START:
+            self.start()
+        elif command is Command.PAUSE:
+            self.pause(request.by)
+        elif command is Command.RESUME:
+            self.resume(request.by)
+        elif command is Command.STOP:
+            self.stop(request.by)
+        elif self.ctx.question is not None and self.ctx.answer is None:
+            self.ctx.answer = request  # YES or NO; an answer with no question is dropped
 
     def _halt(self) -> None:
         """Interrupt the running step and let the arm come to rest."""
@@ -256,7 +341,13 @@ class Engine:
             return f"the run exceeded its simulated-time limit of {self.max_sim_time:g} s"
         failed = [r for r in self.records() if r.status == "failure"]
         if not failed or self.status != "failure":
-            return "stopped by request" if self.status == "stopped" else ""
+            if self.status != "stopped":
+                return ""
+            return (
+                f"stopped by the operator ({self._stopped_by})"
+                if self._stopped_by
+                else ("stopped by request")
+            )
         last = failed[-1]
         return f"step {last.pointer} ({last.label}): {last.message}"
 
@@ -275,6 +366,10 @@ class Engine:
             steps=self.records(),
             placements=[p.report() for p in self.ctx.placements],
         )
+
+    def tree_rows(self) -> list[TreeRow]:
+        """Every node of the tree with its status now (for a live tree view)."""
+        return tree_rows(self.root)
 
     def ascii_tree(self) -> str:
         return py_trees.display.unicode_tree(self.root, show_status=True)

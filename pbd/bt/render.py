@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import py_trees
 
 from pbd.bt.composites import ForEach, RetryWithEvents
@@ -36,3 +38,30 @@ def render_tree(root: py_trees.behaviour.Behaviour, *, status: bool = False) -> 
 
     walk(root, 0)
     return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class TreeRow:
+    """One node of a tree as a live view draws it."""
+
+    depth: int
+    kind: str
+    """``[sequence]``, ``<Move>``, … (as :func:`render_tree` writes it)."""
+    label: str
+    pointer: str
+    status: str
+    """py_trees' status: ``INVALID`` (not run yet), ``RUNNING``, ``SUCCESS``, ``FAILURE``."""
+
+
+def tree_rows(root: py_trees.behaviour.Behaviour) -> list[TreeRow]:
+    """Every node, depth first, with its current status."""
+    rows: list[TreeRow] = []
+
+    def walk(node, depth: int) -> None:
+        rows.append(TreeRow(depth, _kind(node), node.name, getattr(node, "pointer", ""),
+                            node.status.value))  # fmt: skip
+        for child in node.children:
+            walk(child, depth + 1)
+
+    walk(root, 0)
+    return rows

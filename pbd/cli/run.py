@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
+import sys
 import tempfile
+import time
 from pathlib import Path
 from typing import Annotated
 
@@ -23,7 +26,14 @@ from pbd.cli.common import (
     stdout_is_terminal,
     warm_perception,
 )
+from pbd.cli.operator_keys import KEYS_HELP, PAUSED_HELP, TerminalKeys
 from pbd.dsl.validate import InvalidFiles, load_task
+from pbd.operator import Unattended
+
+NOBODY = (
+    "standard input is not a terminal; run with --yes to answer yes, "
+    "or with --view to answer in the browser"
+)
 
 
 def _require_file(path: Path) -> None:
@@ -41,18 +51,37 @@ def write_atomic(path: Path, text: str) -> None:
 
 
 class LiveView:
-    """Progress in the terminal: one line per step event, redrawn in place on a tty."""
+    """Progress in the terminal: one line per step event, redrawn in place on a tty.
 
-    def __init__(self, tty: bool) -> None:
+    The line in place shows the running step, or the open question with the
+    keys that answer it, or that the run is paused (``keys``: the operator's keys
+    when the terminal is an operator input, else empty)."""
+
+    def __init__(self, tty: bool, keys: bool = False) -> None:
         self.tty = tty
+        self.keys = keys
         self.done = 0
+        self.status_line = ""
 
     def __call__(self, event: Event) -> None:
         if event.kind == "step_started":
-            self._line(
-                f"[{event.time:7.2f}s] {event.pointer}  {event.label} ... ({self.done} done)",
-                final=False,
+            self.status_line = (
+                f"[{event.time:7.2f}s] {event.pointer}  {event.label} ... ({self.done} done)"
             )
+            self._line(self.status_line, final=False)
+        elif event.kind == "operator":
+            keys = f"  [{KEYS_HELP}]" if self.keys else ""
+            self.status_line = f"[{event.time:7.2f}s] {event.pointer}  ? {event.message}{keys}"
+            self._line(self.status_line, final=not self.tty)
+        elif event.kind == "operator_answered":
+            self._line(f"[{event.time:7.2f}s]      answered {event.message} ({event.data['by']})")
+        elif event.kind == "paused":
+            keys = f"  [{PAUSED_HELP}]" if self.keys else ""
+            self._line(f"[{event.time:7.2f}s] PAUSED ({event.message}){keys}", final=not self.tty)
+        elif event.kind == "resumed":
+            self._line(f"[{event.time:7.2f}s] resumed ({event.message})")
+            if self.tty and self.status_line:
+                self._line(self.status_line, final=False)
         elif event.kind == "step_succeeded":
             self.done += 1
             self._line(f"[{event.time:7.2f}s] ok   {event.pointer}  {event.label}")
@@ -105,31 +134,41 @@ def run(
     ] = None,
     yes: Annotated[bool, typer.Option("--yes", help="answer Confirm steps with yes")] = False,
     view: Annotated[
-        bool, typer.Option("--view", help="watch it in the browser (implies --realtime)")
+        bool,
+        typer.Option(
+            "--view",
+            help="watch and control it in the browser: the run waits for Start there "
+            "(implies --realtime)",
+        ),
     ] = False,
     host: Annotated[str, typer.Option("--host", help="viewer bind address")] = "127.0.0.1",
     port: Annotated[int, typer.Option("--port", help="viewer port (0: any free)")] = 8080,
 ) -> None:
-    """Run a task on a cell. Exit 0 on success, 1 when the task fails or is invalid."""
+    """Run a task on a cell.
+
+    On a terminal the keys answer and control the run: y / n answer a Confirm
+    step, p pauses (p again resumes), s stops. Without a terminal, --yes or
+    --view, a Confirm fails at once (nobody can answer it).
+
+    Exit 0 on success; 1 when the task fails, is invalid, or is stopped (s,
+    the viewer's Stop, Ctrl-C); 2 for a usage or environment error.
+    """
     _require_file(task)
     _require_file(cell)
     try:
-        engine = Engine.load(task, cell, realtime=realtime, auto_confirm=yes)
+        engine = Engine.load(task, cell, realtime=realtime, auto_confirm=yes, wait_for_start=view)
     except InvalidFiles as exc:
         print_invalid(exc)
         raise typer.Exit(EXIT_INVALID) from None
     except (ValueError, OSError, CellError) as exc:
         fail_usage(f"cannot build the cell from {cell}: {exc}")
     warm_perception()
-    live = LiveView(stdout_is_terminal())
-    engine.subscribe(live)
-    engine.subscribe(
-        lambda e: (
-            e.kind == "operator"
-            and not yes
-            and typer.echo(f"operator: {e.message} (run with --yes to confirm automatically)")
-        )
-    )
+    keys = TerminalKeys() if sys.stdin.isatty() else None
+    if keys is not None:
+        engine.add_operator(keys)
+    elif not (yes or view):
+        engine.add_operator(Unattended(NOBODY))
+    engine.subscribe(LiveView(stdout_is_terminal(), keys=keys is not None))
     viewer = None
     if view:
         from pbd.cli.view import start_viewer
@@ -138,15 +177,19 @@ def run(
         viewer = start_viewer(engine.cell, cell, engine.cell_file, host, port, task=engine.task)
         viewer.attach_engine(engine)
         typer.echo(f"viewer: {viewer.url}")
+        typer.echo("press Start in the viewer" + (" (or Enter here)" if keys else ""))
     try:
-        while not engine.finished:
-            engine.tick()
-            if viewer is not None:
-                viewer.update_if_due()
+        with keys if keys is not None else contextlib.nullcontext():
+            while not engine.finished:
+                engine.tick()
+                if viewer is not None:
+                    viewer.update_if_due()
+                if engine.waiting_for_operator:  # a person's pace: no sim time to hurry
+                    time.sleep(engine.tick_period)
         report = engine.report()
         interrupted = False
     except KeyboardInterrupt:
-        engine.stop()
+        engine.stop("Ctrl-C")
         report = engine.report()
         interrupted = True
     if viewer is not None:
