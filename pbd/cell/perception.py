@@ -8,11 +8,13 @@ knows, never a simulator's objects.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+
+import numpy as np
 
 from pbd.cell.interfaces import Camera
 from pbd.geometry import Matrix
-from pbd.perception.perceive import Perceiver, TagTable, expected_visible
+from pbd.perception.perceive import Perceiver, PerceptionResult, TagTable, expected_visible
 from pbd.perception.scene_memory import ObjectEstimate, ObjectObservation, SceneMemory
 
 
@@ -23,11 +25,21 @@ class CellPerception:
         self.camera = camera
         self.tags = tags
         self.perceiver = Perceiver(camera.model, tags)
+        self._watchers: list[Callable[[np.ndarray, PerceptionResult], None]] = []
+
+    def watch(self, callback: Callable[[np.ndarray, PerceptionResult], None]) -> None:
+        """Call ``callback(image, result)`` with every frame perceived (a live camera view).
+
+        It runs on the caller's thread inside ``observe``: keep it short, and copy the
+        image if it is used after the next capture (a camera may reuse its buffer)."""
+        self._watchers.append(callback)
 
     def observe(self, priors: Mapping[str, Matrix] | None = None) -> list[ObjectObservation]:
         """Capture a frame and perceive it: world-frame observations of what is in view."""
         frame = self.camera.capture()
         result = self.perceiver.perceive(frame.image, frame.world_T_camera, frame.stamp, priors)
+        for watcher in self._watchers:
+            watcher(frame.image, result)
         return result.observations
 
     def update(self, memory: SceneMemory, now: float) -> list[ObjectObservation]:

@@ -1,7 +1,9 @@
 """The live viewer: one viser server showing one cell, its task and its run.
 
 ``ViewerServer`` composes the scene graph (:mod:`pbd.view.scene`), the
-behaviour-tree panel (:mod:`pbd.view.status`), the virtual handheld
+run's controls (:mod:`pbd.view.run_controls`: an operator input of the
+engine), the run's status, tree and camera panels (:mod:`pbd.view.status`,
+:mod:`pbd.view.run_panel`), the virtual handheld
 controller (:mod:`pbd.view.teleop`) and the frame editor
 (:mod:`pbd.view.editor_panel`). It binds 127.0.0.1 unless told otherwise:
 the page can move the robot, move frames and save files, so exposing it is a
@@ -31,9 +33,12 @@ from pbd.cell.interfaces import Cell
 from pbd.dsl.objects import ObjectType
 from pbd.dsl.workspace import ObjectDef, ResolvedTask
 from pbd.geometry import Matrix
+from pbd.operator import OperatorRequest, RunState
 from pbd.view.access import ViewerAccess, pairing_url
 from pbd.view.editor_panel import FrameEditorPanel
 from pbd.view.frame_editor import FrameEditor
+from pbd.view.run_controls import RunControls
+from pbd.view.run_panel import RunPanel
 from pbd.view.scene import CellScene, Memory
 from pbd.view.status import TreeStatus
 from pbd.view.teleop import GizmoTeleopSource
@@ -85,6 +90,9 @@ class ViewerServer:
         self.scene: CellScene | None = None
         self.teleop: GizmoTeleopSource | None = None
         self.editor: FrameEditorPanel | None = None
+        self.controls: RunControls | None = None
+        self.run_panel: RunPanel | None = None
+        self.engine: Any = None
         self._status_md: Any = None
         self._status_version = -1
 
@@ -109,8 +117,10 @@ class ViewerServer:
         server.initial_camera.position = (table.center_x + 0.95, table.center_y - 0.85, 0.75)
         server.initial_camera.look_at = (table.center_x - 0.15, table.center_y, 0.15)
         self.scene = CellScene(server, self.cell, objects=self._frame_types(), urdf=self.urdf)
-        with server.gui.add_folder("Behaviour tree"):
+        self.controls = RunControls(server, self.access)
+        with server.gui.add_folder("Run status"):
             self._status_md = server.gui.add_markdown(self.status.markdown())
+        self.run_panel = RunPanel(server, self.clock)
         self.teleop = GizmoTeleopSource(server, initial_pose=self.cell.arm.tcp_pose(),
                                         clock=self.clock, access=self.access)  # fmt: skip
         self.editor = FrameEditorPanel(server, FrameEditor(self._defs), self._locate,
@@ -143,6 +153,9 @@ class ViewerServer:
         The engine's loop (or any thread) then calls :meth:`update` at ~30 Hz.
         """
         engine.subscribe(self.status)
+        engine.add_operator(self)
+        engine.eyes.watch(self._on_frame)
+        self.engine = engine
         self.memory = engine.memory
         if self.task is None:
             self.task = engine.task
@@ -160,6 +173,10 @@ class ViewerServer:
         if self.scene is None:
             return
         self.scene.update(self.memory)
+        engine = self.engine
+        if engine is not None:
+            self.controls.refresh(engine.status, engine.question)
+            self.run_panel.update(engine.tree_rows())
         if self.status.version != self._status_version:
             self._status_version = self.status.version
             self._status_md.content = self.status.markdown()
@@ -179,6 +196,15 @@ class ViewerServer:
             self._next_refresh = now + self.refresh_period
         self.update()
         return True
+
+    def poll(self, state: RunState) -> list[OperatorRequest]:
+        """The Run controls' clicks since the last poll: the viewer is an operator input
+        (:class:`pbd.operator.OperatorInput`) of the engine it is attached to."""
+        return [] if self.controls is None else list(self.controls.poll(state))
+
+    def _on_frame(self, image: Any, result: Any) -> None:
+        if self.run_panel is not None:
+            self.run_panel.on_frame(image, result)
 
     def node_names(self) -> list[str]:
         """Every node of the scene graph (for tests and integrators)."""

@@ -25,6 +25,10 @@ class TreeStatus:
     failures: int = 0
     retries: int = 0
     last_failure: str = ""
+    question: str = ""
+    """The open Confirm's question (``label: message``), empty when none is open."""
+    placements: list[tuple[str, float]] = field(default_factory=list)
+    """(object, perceived placement error in m) of every Place so far."""
     sim_time: float = 0.0
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False, compare=False)
     _version: int = 0
@@ -44,10 +48,18 @@ class TreeStatus:
                 self.successes += 1
             elif kind == "step_failed":
                 self.running.pop(event.pointer, None)
+                self.question = ""
                 self.failures += 1
                 self.last_failure = f"{event.pointer} ({event.label}): {event.message}"
             elif kind == "step_interrupted":
                 self.running.pop(event.pointer, None)
+                self.question = ""
+            elif kind == "operator_answered":
+                self.question = ""
+            elif kind == "operator":
+                self.question = f"{event.label}: {event.message}"
+            elif kind == "placement":
+                self.placements.append((event.data["object"], event.data["error_m"]))
             elif kind == "step_retried":
                 self.retries += 1
             elif kind in ("paused", "resumed", "stopped"):
@@ -55,6 +67,7 @@ class TreeStatus:
             elif kind == "run_finished":
                 self.run = event.message or "finished"
                 self.running.clear()
+                self.question = ""
 
     @property
     def version(self) -> int:
@@ -79,6 +92,11 @@ class TreeStatus:
                 f"**Succeeded** {self.successes} · **failed** {self.failures} "
                 f"· **retries** {self.retries}",
             ]
+            if self.question:
+                lines.append(f"**Waiting for the operator** {self.question}")
             if self.last_failure:
                 lines.append(f"**Last failure** {self.last_failure}")
+            if self.placements:
+                rows = "\n".join(f"| {obj} | {err * 1000:.2f} mm |" for obj, err in self.placements)
+                lines.append("| placed | error (seen) |\n| --- | --- |\n" + rows)
         return "\n\n".join(lines)
