@@ -134,7 +134,9 @@ class Confirm(StepBase):
 
     type: Literal["Confirm"]
     message: str = Field(min_length=1, description="what the operator is asked")
-    timeout: float | None = Field(None, gt=0, description="seconds; null waits forever")
+    timeout: float | None = Field(
+        None, gt=0, description="seconds of wall time (paused time excluded); null waits forever"
+    )
 
 
 class Sequence(StepBase):
