@@ -45,7 +45,24 @@ from pbd.view.teleop import GizmoTeleopSource
 
 log = logging.getLogger(__name__)
 
-__all__ = ["ViewerServer", "check_bindable", "is_loopback"]
+__all__ = ["QuietHandshakes", "ViewerServer", "check_bindable", "is_loopback"]
+
+
+class QuietHandshakes(logging.Filter):
+    """Turn websockets' "opening handshake failed" into a debug record.
+
+    A browser opens speculative connections and closes some before sending a
+    request; websockets logs each as an error with a traceback, which would land
+    in the terminal of ``pbd run --view``. Nothing failed on the viewer's side.
+    (viser filters these out too, but only once it has served its first HTTP
+    request: the first page load's connections come before.)
+    """
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if record.getMessage() == "opening handshake failed":
+            record.levelno, record.levelname = logging.DEBUG, "DEBUG"
+            record.exc_info = record.exc_text = None
+        return True
 
 
 def check_bindable(host: str) -> None:
@@ -105,6 +122,9 @@ class ViewerServer:
         if self.server is not None:
             return
         check_bindable(self.host)
+        handshakes = logging.getLogger("websockets.server")
+        if not any(isinstance(f, QuietHandshakes) for f in handshakes.filters):
+            handshakes.addFilter(QuietHandshakes())
         if not is_loopback(self.host):
             log.info("viewer bound to %s (not loopback): reachable from other hosts", self.host)
         with contextlib.redirect_stdout(io.StringIO()):  # viser prints a banner on stdout

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import logging
+import sys
 import urllib.request
 from pathlib import Path
 
@@ -10,7 +12,7 @@ import pytest
 
 from pbd.bt.engine import Engine
 from pbd.view.poses import from_viser
-from pbd.view.server import ViewerServer, is_loopback
+from pbd.view.server import QuietHandshakes, ViewerServer, is_loopback
 
 from .conftest import CELL, TASK, make_viewer
 
@@ -123,3 +125,26 @@ def test_update_if_due_limits_refreshes_to_the_wall_rate(examples: Path) -> None
         assert due[0] is True and due[1] is False
     finally:
         viewer.stop()
+
+
+def test_a_browsers_dropped_connection_is_no_error(viewer: ViewerServer) -> None:
+    """websockets logs a connection closed before its request (browsers open such
+    speculative connections) as an error with a traceback; the viewer makes it debug.
+    (viser drops the record too, but only after serving its first HTTP request.)"""
+    logger = logging.getLogger("websockets.server")
+    quiet = [f for f in logger.filters if isinstance(f, QuietHandshakes)]
+    assert len(quiet) == 1  # installed by start(), once however many viewers start
+
+    def passed(message: str) -> logging.LogRecord:
+        try:
+            raise EOFError("stream ends after 0 bytes, before end of line")
+        except EOFError:
+            record = logger.makeRecord(logger.name, logging.ERROR, __file__, 1, message, (),
+                                       sys.exc_info())  # fmt: skip
+        assert quiet[0].filter(record)
+        return record
+
+    dropped = passed("opening handshake failed")
+    assert (dropped.levelno, dropped.exc_info) == (logging.DEBUG, None)
+    other = passed("connection handler failed")
+    assert other.levelno == logging.ERROR and other.exc_info is not None
