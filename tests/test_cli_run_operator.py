@@ -73,8 +73,8 @@ def test_n_fails_the_run_naming_the_step(tmp_path: Path) -> None:
         screen = tmux.wait_for("EXIT=")
     finally:
         tmux.close()
-    assert "FAIL /steps/0  door check: the operator answered no to 'Door closed?'" in screen
-    assert "step /steps/0 (door check): the operator answered no" in screen
+    assert "FAIL door check (/steps/0): the operator answered no to 'Door closed?'" in screen
+    assert "step door check (/steps/0): the operator answered no" in screen
     assert "EXIT=1" in screen
 
 
@@ -101,7 +101,7 @@ def test_without_a_terminal_or_yes_a_confirm_fails_at_once(tmp_path: Path) -> No
     assert result.exit_code == 1, result.output
     assert "Traceback" not in result.output
     assert (
-        "step /steps/0 (door check): no operator can answer 'Door closed?': standard input is "
+        "step door check (/steps/0): no operator can answer 'Door closed?': standard input is "
         "not a terminal; run with --yes to answer yes, or with --view to answer in the browser"
     ) in result.output
     assert elapsed < 60  # not the step's 600 s timeout (the cell takes seconds to build)

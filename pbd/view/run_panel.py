@@ -4,9 +4,8 @@ each node's status, and the camera's last perceived frame with its detections.
 The tree comes from the engine (``engine.tree_rows()``: depth, kind, label,
 pointer, status of every node), the frame from the engine's perception
 (``engine.eyes.watch``), both read on the engine's thread when the viewer
-refreshes. The perception result is read by duck typing (detections with
-``corners``, ``family``, ``tag_id``; tag poses with ``mount.instance_id``)
-so ``pbd.view`` needs no import of ``pbd.perception``.
+refreshes. The detections are drawn by :mod:`pbd.perception.overlay`, the same
+drawing ``pbd perceive --image`` writes.
 """
 
 from __future__ import annotations
@@ -18,12 +17,14 @@ import cv2
 import numpy as np
 import viser
 
+from pbd.perception.overlay import KNOWN, draw_detections
+
 ICONS = {"SUCCESS": "✔", "FAILURE": "✘", "RUNNING": "▶", "INVALID": "·"}
 """A node's status as the tree shows it (``INVALID``: not run yet, or reset)."""
 CAMERA_PERIOD_S = 0.25
 """The camera image is sent at most this often (wall time): a JPEG is ~30 kB."""
-KNOWN_RGB = (40, 220, 60)
-UNKNOWN_RGB = (255, 150, 0)
+KNOWN_RGB = KNOWN[::-1]
+"""The outline colour of a known object's tag in the panel's RGB image."""
 
 
 def tree_markdown(rows: Iterable[Any]) -> str:
@@ -34,23 +35,6 @@ def tree_markdown(rows: Iterable[Any]) -> str:
         for row in rows
     ]
     return "```\n" + "\n".join(lines) + "\n```" if lines else "No task"
-
-
-def draw_detections(image: np.ndarray, result: Any) -> np.ndarray:
-    """An RGB copy of ``image`` with every detected tag's outline and id drawn, the tags of
-    known objects green with their instance, unknown tags orange."""
-    rgb = cv2.cvtColor(image, cv2.COLOR_GRAY2RGB) if image.ndim == 2 else image[..., :3].copy()
-    owner = {(t.detection.family, t.detection.tag_id): t.mount.instance_id for t in result.tags}
-    for det in result.detections:
-        instance = owner.get((det.family, det.tag_id))
-        colour = KNOWN_RGB if instance is not None else UNKNOWN_RGB
-        corners = np.asarray(det.corners, dtype=float).reshape(-1, 2)
-        cv2.polylines(rgb, [np.round(corners).astype(np.int32)], True, colour, 2, cv2.LINE_AA)
-        x, y = corners.min(axis=0)
-        text = instance or f"{det.family}:{det.tag_id}"
-        cv2.putText(rgb, text, (int(x), max(12, int(y) - 4)), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
-                    colour, 1, cv2.LINE_AA)  # fmt: skip
-    return rgb
 
 
 class RunPanel:
@@ -85,7 +69,7 @@ class RunPanel:
             return
         image, result = self._frame
         self._shown_frames, self._next_image = self._frames, now + CAMERA_PERIOD_S
-        self.image.image = draw_detections(image, result)
+        self.image.image = cv2.cvtColor(draw_detections(image, result), cv2.COLOR_BGR2RGB)
         seen = sorted({t.mount.instance_id for t in result.tags})
         self.caption.content = (
             f"{len(result.detections)} tag(s): {', '.join(seen) or 'no known object'}"

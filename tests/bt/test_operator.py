@@ -90,7 +90,7 @@ def test_no_fails_the_step_by_name(engine) -> None:
     desk.say(Command.NO)
     report = engine.run()
     assert report.status == "failure"
-    assert report.failure == "step /steps/0 (door check): the operator answered no to " \
+    assert report.failure == "step door check (/steps/0): the operator answered no to " \
                              "'Door closed?' (desk)"  # fmt: skip
 
 
@@ -107,7 +107,7 @@ def test_the_timeout_counts_wall_time_not_simulated_time(engine) -> None:
     wall.t += 1.5
     report = engine.run()
     assert report.failure == (
-        "step /steps/0 (door check): no answer to 'Door closed?' within 5 s (wall time)"
+        "step door check (/steps/0): no answer to 'Door closed?' within 5 s (wall time)"
     )
 
 
@@ -142,7 +142,7 @@ def test_unattended_fails_at_once_with_its_reason(ask: Path, examples: Path) -> 
     with engine:
         report = engine.run()
     assert report.failure == (
-        "step /steps/0 (door check): no operator can answer 'Door closed?': nobody is here"
+        "step door check (/steps/0): no operator can answer 'Door closed?': nobody is here"
     )
     assert report.sim_time_s < 0.2
 
