@@ -15,18 +15,28 @@ from typing import get_args
 import numpy as np
 
 from pbd.cell.interfaces import Cell
+from pbd.cell.perturbation import CellPerturbation
 from pbd.cell.robots import RobotModel, load_robot
 from pbd.dsl.cell import CellFile
 from pbd.dsl.objects import ObjectType
 from pbd.perception.perceive import TagMount, TagTable
 
 Builder = Callable[[CellFile, dict[str, ObjectType], Path], Cell]
+PerturbedBuilder = Callable[[CellFile, dict[str, ObjectType], Path, CellPerturbation], Cell]
 
 
 def _sim(cell: CellFile, objects: dict[str, ObjectType], base_dir: Path) -> Cell:
     from pbd.cell.sim.build import build_sim_cell
 
     return build_sim_cell(cell, objects, base_dir)
+
+
+def _sim_perturbed(
+    cell: CellFile, objects: dict[str, ObjectType], base_dir: Path, perturbation: CellPerturbation
+) -> Cell:
+    from pbd.cell.sim.build import build_sim_cell
+
+    return build_sim_cell(cell, objects, base_dir, perturbation)
 
 
 def _franka(cell: CellFile, objects: dict[str, ObjectType], base_dir: Path) -> Cell:
@@ -37,20 +47,34 @@ def _franka(cell: CellFile, objects: dict[str, ObjectType], base_dir: Path) -> C
 
 BACKENDS: dict[str, Builder] = {"sim": _sim, "franka": _franka}
 """Backend name -> builder (imported on use: a backend's drivers load only when chosen)."""
+PERTURBABLE: dict[str, PerturbedBuilder] = {"sim": _sim_perturbed}
+"""Backends that can simulate a :class:`CellPerturbation` (a real cell's truth is its own)."""
 
 assert set(BACKENDS) == set(get_args(CellFile.model_fields["backend"].annotation)), (
     "the cell file's backend names and the registry must agree"
 )
 
 
-def open_cell(cell: CellFile, objects: dict[str, ObjectType], base_dir: Path) -> Cell:
-    """The cell a cell file describes, built by its backend."""
-    try:
-        builder = BACKENDS[cell.backend]
-    except KeyError:
+def open_cell(
+    cell: CellFile,
+    objects: dict[str, ObjectType],
+    base_dir: Path,
+    perturbation: CellPerturbation | None = None,
+) -> Cell:
+    """The cell a cell file describes, built by its backend; a ``perturbation`` (a
+    certification trial) needs a backend that simulates it."""
+    if cell.backend not in BACKENDS:
         known = ", ".join(sorted(BACKENDS))
-        raise ValueError(f"unknown backend {cell.backend!r}; known: {known}") from None
-    return builder(cell, objects, base_dir)
+        raise ValueError(f"unknown backend {cell.backend!r}; known: {known}")
+    if perturbation is None:
+        return BACKENDS[cell.backend](cell, objects, base_dir)
+    if cell.backend not in PERTURBABLE:
+        able = ", ".join(sorted(PERTURBABLE))
+        raise ValueError(
+            f"the {cell.backend} backend cannot simulate perturbations (only {able} can): "
+            "certify a task on a simulated cell"
+        )
+    return PERTURBABLE[cell.backend](cell, objects, base_dir, perturbation)
 
 
 def cell_robot(cell: CellFile, base_dir: Path) -> RobotModel:

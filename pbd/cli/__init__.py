@@ -12,6 +12,7 @@ import typer
 
 from pbd.cli import calibrate as _calibrate
 from pbd.cli import cell as _cell
+from pbd.cli import certify as _certify
 from pbd.cli import devices as _devices
 from pbd.cli import perceive as _perceive
 from pbd.cli import run as _run
@@ -35,6 +36,7 @@ _view.register(app)
 _teach.register(app)
 _calibrate.register(app)
 _cell.register(app)
+_certify.register(app)
 
 
 def main() -> None:

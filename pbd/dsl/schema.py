@@ -9,14 +9,22 @@ from pathlib import Path
 from pydantic import BaseModel
 
 from pbd.dsl.cell import CellFile
+from pbd.dsl.certification import CertificationReport
 from pbd.dsl.files import ObjectLibrary, TaskFile
+from pbd.dsl.perturbation import PerturbationFile
 
 DRAFT = "https://json-schema.org/draft/2020-12/schema"
 
 
 def schema_models() -> dict[str, type[BaseModel]]:
     """File name stem -> model, for every schema committed in ``schemas/``."""
-    return {"task": TaskFile, "objects": ObjectLibrary, "cell": CellFile}
+    return {
+        "task": TaskFile,
+        "objects": ObjectLibrary,
+        "cell": CellFile,
+        "perturbation": PerturbationFile,
+        "certification": CertificationReport,
+    }
 
 
 def schema_of(model: type[BaseModel], stem: str) -> dict:

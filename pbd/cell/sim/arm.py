@@ -26,6 +26,8 @@ class SimArm:
     ) -> None:
         self.model = model
         self.world_T_base = world_T_base
+        self.true_world_T_base = world_T_base
+        """Where the base really stands (differs under a certification's calibration error)."""
         self.q = np.array(q0, dtype=float)
         self.qdot = np.zeros(model.nq)
         self._now = clock
@@ -59,7 +61,16 @@ class SimArm:
     def at_rest(self) -> bool:
         return not np.any(self.qdot)
 
-    def step(self, dt: float) -> None:
-        """One control period: command, then integrate (the sim's 'hardware')."""
+    def true_tcp_pose(self) -> Matrix:
+        """world_T_tcp as it really is (what the world and the fingers meet)."""
+        return self.true_world_T_base @ self.model.fk(self.q)
+
+    def true_frame_pose(self, frame: str) -> Matrix:
+        return self.true_world_T_base @ self.model.frame_pose(self.q, frame)
+
+    def step(self, dt: float, true_dt: float | None = None) -> None:
+        """One control period: command for ``dt``, then integrate over ``true_dt`` (the
+        period's real length under control jitter; ``dt`` without it)."""
         self.qdot = np.asarray(self.controller.step(self.q, self.qdot, dt), dtype=float)
-        self.q = np.clip(self.q + self.qdot * dt, self.model.q_min, self.model.q_max)
+        moved = dt if true_dt is None else true_dt
+        self.q = np.clip(self.q + self.qdot * moved, self.model.q_min, self.model.q_max)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from pbd.cell.interfaces import CameraMount, GripperLimits, Table, TagFaceSpec
+from pbd.cell.perturbation import CellPerturbation
 from pbd.cell.registry import cell_configurations, cell_robot, fits
 from pbd.cell.sim.cell import SimCell
 from pbd.cell.sim.world import SimObject, SimWorld
@@ -49,8 +50,14 @@ def safety_limits(cell: CellFile) -> SafetyLimits:
     )
 
 
-def build_sim_cell(cell: CellFile, objects: dict[str, ObjectType], base_dir: Path) -> SimCell:
-    """The simulated cell a cell file describes, at its home configuration."""
+def build_sim_cell(
+    cell: CellFile,
+    objects: dict[str, ObjectType],
+    base_dir: Path,
+    perturbation: CellPerturbation | None = None,
+) -> SimCell:
+    """The simulated cell a cell file describes, at its home configuration; with a
+    ``perturbation``, its truth departs from the file's calibration as that says."""
     robot = cell_robot(cell, base_dir)
     for name, q in cell_configurations(cell, robot).items():
         if not fits(robot, q):
@@ -80,4 +87,5 @@ def build_sim_cell(cell: CellFile, objects: dict[str, ObjectType], base_dir: Pat
         image_blur_px=cell.sim.image_blur_px,
         control_rate_hz=cell.sim.control_rate_hz,
         seed=cell.sim.seed,
+        perturbation=perturbation,
     )

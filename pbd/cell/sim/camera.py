@@ -16,6 +16,7 @@ from pbd.cell.interfaces import CameraMount, Frame
 from pbd.cell.sim.world import FLOOR_Z, SimWorld
 from pbd.geometry import Matrix
 from pbd.perception.camera import CameraModel
+from pbd.perception.image_model import ImageModel
 from pbd.perception.sim_camera import SimCamera, SimObject, SimScene, SimTable, TagFace
 
 
@@ -33,17 +34,23 @@ class RenderedCamera:
         noise_sigma: float = 0.0,
         blur_sigma_px: float = 0.0,
         seed: int = 0,
+        true_pose: Callable[[], Matrix] | None = None,
+        exposure: float = 1.0,
     ) -> None:
+        """``pose``: where the cell believes the camera is (reported with each frame);
+        ``true_pose``: where it really is (rendered from; default the same)."""
         self.world = world
         self.model = model
         self.mount = mount
         self._pose = pose
+        self._true_pose = true_pose or pose
         self._clock = clock
         self.renderer = SimCamera(
             model,
             noise_sigma=noise_sigma,
             blur_sigma_px=blur_sigma_px,
             rng=np.random.default_rng(seed),
+            image_model=ImageModel(exposure=exposure) if exposure != 1.0 else None,
         )
         t = world.table
         self._table = SimTable(0.0, (t.size_x, t.size_y), (t.center_x, t.center_y))
@@ -67,6 +74,5 @@ class RenderedCamera:
 
     def capture(self) -> Frame:
         """One grey image from where the camera is now."""
-        world_T_camera = self._pose()
-        self.last_image = self.renderer.render(self.scene(), world_T_camera)
-        return Frame(self.last_image, self._clock(), world_T_camera)
+        self.last_image = self.renderer.render(self.scene(), self._true_pose())
+        return Frame(self.last_image, self._clock(), self._pose())

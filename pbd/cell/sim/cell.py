@@ -15,6 +15,7 @@ from collections.abc import Callable
 import numpy as np
 
 from pbd.cell.interfaces import CameraMount, GripperLimits, Release, Table, TrueObject
+from pbd.cell.perturbation import CellPerturbation
 from pbd.cell.sim.arm import SimArm
 from pbd.cell.sim.camera import RenderedCamera
 from pbd.cell.sim.gripper import SimGripper
@@ -56,6 +57,19 @@ class SimClock:
         self._loop.run(steps=steps)
         self.scheduler.sleep_until(start + steps * self.period)
         self._after_wait()
+
+    def idle_until(self, t: float) -> None:
+        """Let the idle cell run up to exactly ``t`` (no-op once past it).
+
+        Float times accumulate along a run's history; restarting them from one exact
+        value makes runs that got there differently continue bit for bit alike."""
+        if self._time >= t:
+            return
+        steps = int((t - self._time) / self.period) - 1
+        if steps > 0:
+            self.wait(steps * self.period)
+        self.scheduler.sleep_until(t)
+        self._time = t
 
     def _step(self, t: float, _dt: float) -> None:
         self._physics(self.period)
@@ -100,30 +114,52 @@ class SimCell:
         image_blur_px: float = 0.0,
         control_rate_hz: float = 500.0,
         seed: int = 0,
+        perturbation: CellPerturbation | None = None,
     ) -> None:
+        """``perturbation``: how the truth departs from the calibration (a certification
+        trial's draw); the arm, camera, gripper and tactile sensor simulate it."""
+        p = perturbation or CellPerturbation()
         self.name = name
         self.safety = safety
         self.clock = SimClock(self._physics, self._sense, control_rate_hz, self._wait_tactile)
         self.arm = SimArm(model, world_T_base, q0, safety, self.clock.now)
+        self.arm.true_world_T_base = world_T_base @ p.base_error
+        self._mount_error = p.camera_mount_error
+        self._jitter = 0.0  # none while the tactile sensor is tared (wall-clock-long)
+        self._jitter_rng = np.random.default_rng([seed, 1])
         self.world = world
         self.table: Table = world.table
-        self.gripper = SimGripper(world, gripper)
+        self.gripper = SimGripper(
+            world, gripper, force_scale=p.gripper_force_scale, speed_scale=p.gripper_speed_scale
+        )
         self.camera = RenderedCamera(
             world, camera, camera_mount, self.camera_pose, self.clock.now,
             noise_sigma=image_noise, blur_sigma_px=image_blur_px, seed=seed,
+            true_pose=self.true_camera_pose, exposure=p.exposure,
         )  # fmt: skip
         self.truth = SimTruth(world)
         self.on_step: Callable[[SimCell], None] | None = None
         """Called after every control step (recorders, tests); must not command the cell."""
         self.tactile: SimTactile | None = SimTactile(
-            self.gripper.squeeze_force, self.clock.now, seed=seed
+            self.gripper.squeeze_force,
+            self.clock.now,
+            seed=seed,
+            extra_noise_pa=p.tactile_extra_noise_pa,
         )
         self.tactile.tare(self.clock.wait)
+        if p.start_at_s > 0.0:
+            self.clock.idle_until(p.start_at_s)
+        self._jitter = p.control_period_jitter
 
     def camera_pose(self) -> Matrix:
         """world_T_camera (optical frame): where the arm holds the camera now."""
         mount = self.camera.mount
         return self.arm.frame_pose(mount.frame) @ mount.frame_T_camera
+
+    def true_camera_pose(self) -> Matrix:
+        """world_T_camera as it really is (base and mount errors included): rendered from."""
+        mount = self.camera.mount
+        return self.arm.true_frame_pose(mount.frame) @ mount.frame_T_camera @ self._mount_error
 
     @property
     def robot(self) -> RobotModel:
@@ -131,8 +167,12 @@ class SimCell:
 
     def _physics(self, dt: float) -> None:
         """One control period of the arm, the world and the fingers."""
-        self.arm.step(dt)
-        tcp = self.arm.tcp_pose()
+        true_dt = None
+        if self._jitter > 0.0:
+            scale = 1.0 + self._jitter * self._jitter_rng.standard_normal()
+            true_dt = dt * float(np.clip(scale, 0.5, 1.5))
+        self.arm.step(dt, true_dt)
+        tcp = self.arm.true_tcp_pose()
         self.world.carry(tcp)
         released = self.gripper.step(dt, tcp)
         if released is not None:

@@ -30,11 +30,21 @@ class SimGripper:
     """A parallel gripper whose fingers meet the objects of a :class:`SimWorld`."""
 
     def __init__(
-        self, world: SimWorld, limits: GripperLimits, *, force_rate: float = 100.0
+        self,
+        world: SimWorld,
+        limits: GripperLimits,
+        *,
+        force_rate: float = 100.0,
+        force_scale: float = 1.0,
+        speed_scale: float = 1.0,
     ) -> None:
+        """``force_scale``, ``speed_scale``: what the fingers really do per unit commanded
+        (a gripper off its calibration; 1 in a nominal simulation)."""
         self.world = world
         self.limits = limits
         self.force_rate = force_rate
+        self.force_scale = force_scale
+        self.speed_scale = speed_scale
         self.width = limits.max_width
         self._target = limits.max_width
         self._speed = limits.max_speed
@@ -47,13 +57,13 @@ class SimGripper:
         """Open or close to a width without squeezing (releases what it holds)."""
         lim = self.limits
         self._target = float(np.clip(width_m, 0.0, lim.max_width))
-        self._speed = min(speed_mps or lim.max_speed, lim.max_speed)
+        self._speed = min(speed_mps or lim.max_speed, lim.max_speed) * self.speed_scale
         self._force_goal = 0.0
 
     def grasp(self, width_m: float, speed_mps: float, force_n: float) -> None:
         """Close towards ``width_m``; squeeze with ``force_n`` on contact."""
         self.move(width_m, speed_mps)
-        self._force_goal = min(force_n, self.limits.max_force)
+        self._force_goal = min(force_n, self.limits.max_force) * self.force_scale
 
     def stop(self) -> None:
         self._target = self.width

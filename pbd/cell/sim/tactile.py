@@ -18,12 +18,13 @@ from __future__ import annotations
 
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 
 from pbd.cell.errors import CellError
 from pbd.devices.errors import DeviceError
 from pbd.devices.sim.tactile import TactileSimulator
-from pbd.devices.tactile import TactileSensor
+from pbd.devices.tactile import TactileSample, TactileSensor
 
 SYNC_TIMEOUT_S = 10.0
 """Longest wall-clock wait for the sample of the current simulated instant (generous:
@@ -50,16 +51,22 @@ class SimTactile:
         *,
         seed: int = 0,
         rate_hz: int = 1000,
+        extra_noise_pa: float = 0.0,
     ) -> None:
+        """``extra_noise_pa``: rms taxel noise on top of the simulated sensor's own."""
         self._clock = clock
         self.limit: float | None = None
         """The pressure (Pa) above which the cell stops the gripper, or None."""
         self.simulator = TactileSimulator(force_fn, clock=clock, seed=seed)
+        self.simulator.noise_pa += extra_noise_pa
         self.url = self.simulator.serve("pty", tx_capacity=1 << 20)
         self.sensor = TactileSensor(
             self.url, rate_hz=rate_hz, stall_timeout_s=IDLE_STALL_S, reconnect_after_s=2.0
         )
         self.active = True
+        self._seed = seed
+        self._recent: deque[TactileSample] = deque(maxlen=8)
+        self.sensor.add_callback(self._recent.append)
         self.sensor.start()
         self.period = 1.0 / rate_hz
 
@@ -76,6 +83,11 @@ class SimTactile:
             finally:
                 done.set()
 
+        # How many samples the tare averages depends on the wall clock; tared without
+        # noise, the offsets (the transducer's drift) are the same whichever it averages,
+        # and the noise then goes on from a state that depends on the seed alone, so
+        # simulated runs repeat exactly.
+        noise, self.simulator.noise_pa = self.simulator.noise_pa, 0.0
         worker = threading.Thread(target=run, name="tactile-tare", daemon=True)
         worker.start()
         deadline = time.monotonic() + 10.0
@@ -83,6 +95,8 @@ class SimTactile:
             advance(0.002)
             time.sleep(0.0002)
         worker.join(1.0)
+        self.simulator.noise_pa = noise
+        self.simulator.key_noise_by_time(self._seed)
         if failure or not done.is_set():
             raise TactileUnavailable(f"tactile sensor at {self.url} could not be tared: {failure}")
 
@@ -101,7 +115,11 @@ class SimTactile:
         return self.pressure_at(self._clock())
 
     def pressure_at(self, now: float) -> float:
-        """Peak taxel pressure (Pa) of the sample at simulated time ``now``."""
+        """Peak taxel pressure (Pa) of the sample one period before simulated time ``now``.
+
+        Whether the sample of ``now`` itself has crossed the pty yet is a race against
+        the wall clock; the one before it has always arrived once the wait below is
+        over, so reading that one makes runs repeat."""
         need_us = int((now - 1.5 * self.period) * 1e6)
         self.simulator.server.wake()
         deadline = time.monotonic() + SYNC_TIMEOUT_S
@@ -116,7 +134,9 @@ class SimTactile:
                 sample = self.sensor.wait_sample(0.05, sample.seq if sample else None)
             except DeviceError:
                 sample = self.sensor.latest()
-        return sample.peak_pa
+        cutoff_us = int((now - 0.5 * self.period) * 1e6)
+        settled = [s for s in tuple(self._recent) if need_us <= s.device_time_us <= cutoff_us]
+        return (settled[-1] if settled else sample).peak_pa
 
     def close(self) -> None:
         self.sensor.close()

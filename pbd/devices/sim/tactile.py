@@ -77,6 +77,7 @@ class TactileSimulator(PbdFirmware):
         self.dropped = 0
         self._model, self._serial, self._firmware = model, serial, firmware
         self._rng = np.random.default_rng(seed)
+        self._noise_key: int | None = None
         self._sigma = contact_sigma_m
         self._center = contact_center_m
         self._next_tick = 0.0
@@ -122,6 +123,16 @@ class TactileSimulator(PbdFirmware):
                 "last_seq": self.seq,
                 "commands": self.commands,
             }
+
+    def key_noise_by_time(self, seed: int) -> None:
+        """Draw each sample's noise from (``seed``, its sampling instant) from now on.
+
+        A simulation that fast-forwards idle time skips a wall-clock-dependent number
+        of samples; keyed by time, a sample's noise does not depend on how many came
+        before it, so simulated runs repeat exactly.
+        """
+        with self.lock:
+            self._noise_key = seed
 
     def skip_until(self, now: float) -> None:
         """Take no samples before ``now``: a simulation fast-forwarding idle time.
@@ -204,8 +215,11 @@ class TactileSimulator(PbdFirmware):
 
     def _sample(self, at: float) -> None:
         pressures = self.pressures_for(float(self.contact_force_fn()))
+        rng = self._rng
+        if self._noise_key is not None:
+            rng = np.random.default_rng([self._noise_key, round(at * 1e6)])
         pressures = (
-            pressures + self._drift + self.noise_pa * self._rng.standard_normal(self._cal.channels)
+            pressures + self._drift + self.noise_pa * rng.standard_normal(self._cal.channels)
         )
         raw = np.round(self._cal.to_counts(pressures))
         flags = self.fault_flags

@@ -1,0 +1,88 @@
+"""Certification on the process pool: a fragile task is caught, trials repeat exactly,
+and a worker that dies mid-trial costs a retry, never a task failure."""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+
+from pbd.certify.pool import run_pool
+from pbd.certify.trial import TrialJob, load_spec, run_trial
+
+from .conftest import TRIALS
+from .helpers import GRASP_POINTER
+
+
+def test_a_fragile_grasp_certifies_measurably_lower_and_fails_at_the_grasp(
+    fragile_pool, robust_pool
+):
+    assert robust_pool.trials == fragile_pool.trials == TRIALS
+    assert robust_pool.successes == TRIALS
+    assert fragile_pool.successes <= TRIALS - 2
+    assert fragile_pool.success_rate < robust_pool.success_rate
+    low, high = fragile_pool.confidence_95
+    assert low < fragile_pool.success_rate < high
+    assert fragile_pool.failures, "the failures are grouped"
+    for group in fragile_pool.failures:
+        assert group.pointer == GRASP_POINTER
+        assert group.step == "grasp the tray"
+        assert "--seed" in group.replay and str(group.seeds[0]) in group.replay
+    seeds = sorted(s for g in fragile_pool.failures for s in g.seeds)
+    assert seeds == [e.seed for e in fragile_pool.entries if e.outcome == "failure"]
+    assert fragile_pool.execution.worker_retries == 0
+
+
+def test_a_trial_run_again_gives_the_identical_entry(fragile, spec_file, fragile_pool):
+    task, cell = fragile
+    spec = load_spec(str(spec_file)).model_dump(mode="json", by_alias=True, exclude_none=True)
+    failed = next(e for e in fragile_pool.entries if e.outcome == "failure")
+    again = run_trial(TrialJob(str(task), str(cell), spec, failed.seed)).entry
+    assert again == failed
+
+
+def _pool_workers() -> list[int]:
+    """Pids of this process's multiprocessing workers (not the resource tracker)."""
+    mine, found = os.getpid(), []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+            cmd = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except OSError:
+            continue
+        ppid = int(stat.rsplit(")", 1)[1].split()[1])
+        if ppid == mine and "multiprocessing" in cmd and "resource_tracker" not in cmd:
+            found.append(int(entry.name))
+    return found
+
+
+def test_a_worker_killed_mid_trial_is_retried_not_failed(fragile, spec_file, fragile_pool):
+    task, cell = fragile
+    spec = load_spec(str(spec_file)).model_dump(mode="json", by_alias=True, exclude_none=True)
+    jobs = [TrialJob(str(task), str(cell), spec, seed) for seed in range(4)]
+    first = threading.Event()
+    outcome = {}
+
+    def run() -> None:
+        outcome["run"] = run_pool(jobs, 2, lambda _r: first.set())
+
+    worker = threading.Thread(target=run)
+    worker.start()
+    assert first.wait(240), "no trial finished"
+    victims = _pool_workers()
+    assert victims
+    time.sleep(0.5)  # the next trial is under way in that worker
+    os.kill(victims[0], signal.SIGKILL)
+    worker.join(300)
+    assert not worker.is_alive()
+    result = outcome["run"]
+    assert result.retries >= 1
+    by_seed = {r.entry.seed: r.entry for r in result.results}
+    assert sorted(by_seed) == [0, 1, 2, 3]
+    reference = {e.seed: e for e in fragile_pool.entries}
+    for seed, entry in by_seed.items():
+        assert entry.model_dump() == reference[seed].model_dump(), f"trial {seed} changed"
