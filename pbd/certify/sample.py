@@ -86,8 +86,10 @@ def _moved_instances(
         yaw, tilt = stream.spread(v.yaw_rad), stream.spread(v.tilt_rad)
         tilt_dir = float(stream.rng.uniform(0.0, 2.0 * math.pi))
         absent = float(stream.rng.random()) < v.missing_probability
-        if v.types is not None and inst.type not in v.types:
-            kept.append(inst)
+        if (v.types is not None and inst.type not in v.types) or (
+            not absent and dx == dy == yaw == tilt == 0.0
+        ):
+            kept.append(inst)  # untouched: the file's pose exactly
             continue
         if absent:
             missing += 1

@@ -90,6 +90,17 @@ def trial_engine(
     return engine, draw
 
 
+def replay_engine(task: Path, cell: Path, spec: str, seed: int, **engine_kwargs) -> Engine:
+    """The engine of trial ``seed`` of ``spec`` (a preset or a file), checked as
+    ``pbd certify`` checks it: what ``pbd run --seed S --perturb SPEC`` runs."""
+    perturbation = load_spec(spec)
+    check_inputs(task, cell)
+    engine, _ = trial_engine(
+        task, cell, perturbation, seed, max_sim_time=MAX_SIM_TIME_S, **engine_kwargs
+    )
+    return engine
+
+
 def reason_of(message: str) -> str:
     """A failure message with its numbers left out, so like failures group together."""
     return _NUMBER.sub("N", message)

@@ -109,12 +109,29 @@ def run(
     ] = False,
     host: Annotated[str, typer.Option("--host", help="viewer bind address")] = "127.0.0.1",
     port: Annotated[int, typer.Option("--port", help="viewer port (0: any free)")] = 8080,
+    seed: Annotated[
+        int | None, typer.Option("--seed", min=0, help="replay this seed of `pbd certify`")
+    ] = None,
+    perturb: Annotated[
+        str | None, typer.Option("--perturb", help="with --seed: preset or perturbation file")
+    ] = None,
 ) -> None:
-    """Run a task on a cell. Exit 0 on success, 1 when the task fails or is invalid."""
+    """Run a task on a cell. Exit 0 on success, 1 when the task fails or is invalid.
+
+    ``--seed S --perturb SPEC`` replays trial S of ``pbd certify --spec/--preset SPEC``
+    exactly (``--seed`` alone: the ``nominal`` preset)."""
     _require_file(task)
     _require_file(cell)
+    if perturb is not None and seed is None:
+        fail_usage("--perturb draws trial --seed S: give the seed too")
     try:
-        engine = Engine.load(task, cell, realtime=realtime, auto_confirm=yes)
+        if seed is None:
+            engine = Engine.load(task, cell, realtime=realtime, auto_confirm=yes)
+        else:
+            from pbd.certify.trial import replay_engine
+
+            engine = replay_engine(task, cell, perturb or "nominal", seed,
+                                   realtime=realtime, auto_confirm=yes)  # fmt: skip
     except InvalidFiles as exc:
         print_invalid(exc)
         raise typer.Exit(EXIT_INVALID) from None
