@@ -125,7 +125,7 @@ def build_report(
         successes=successes,
         errors=len(ordered) - len(ran),
         success_rate=successes / len(ran) if ran else None,
-        confidence_95=wilson_interval(successes, len(ran)) if ran else None,
+        confidence_95=list(wilson_interval(successes, len(ran))) if ran else None,
         placement_error_m=distribution([v for e in ran for v in e.placement_error_m]),
         true_placement_error_m=distribution([v for e in ran for v in e.true_placement_error_m]),
         cycle_time_s=distribution([e.cycle_time_s for e in ran if e.outcome == "success"]),

@@ -22,7 +22,7 @@ from pathlib import Path
 from pbd.bt.engine import Engine, RunReport, load_cell
 from pbd.bt.joint_checks import require_fitting_joints
 from pbd.cell.errors import CellError
-from pbd.cell.registry import open_cell
+from pbd.cell.registry import PERTURBABLE, open_cell
 from pbd.certify.sample import TrialDraw, draw_trial
 from pbd.devices.errors import DeviceError
 from pbd.dsl.certification import TrialEntry
@@ -69,10 +69,16 @@ def load_spec(spec: str) -> PerturbationFile:
 
 
 def check_inputs(task: Path, cell: Path) -> None:
-    """Validate the task and the cell once, before any trial (raises InvalidFiles)."""
+    """Validate the task and the cell once, before any trial (raises InvalidFiles; a
+    cell no backend can perturb raises ValueError)."""
     load_task(task)
-    load_cell(cell)
+    cell_file, _, _ = load_cell(cell)
     require_fitting_joints(task, cell)
+    if cell_file.backend not in PERTURBABLE:
+        raise ValueError(
+            f"its backend is {cell_file.backend}, a real cell: trials need a simulated one "
+            f"({', '.join(sorted(PERTURBABLE))})"
+        )
 
 
 def trial_engine(

@@ -96,8 +96,8 @@ class CertificationReport(Strict):
     successes: int = Field(ge=0)
     errors: int = Field(0, ge=0, description="trials that could not run")
     success_rate: float | None = Field(description="successes / trials (null: no trial ran)")
-    confidence_95: tuple[float, float] | None = Field(
-        description="Wilson score interval of the success rate at 95 %"
+    confidence_95: list[float] | None = Field(
+        min_length=2, max_length=2, description="[low, high]: Wilson score interval at 95 %"
     )
     placement_error_m: Distribution = Field(description="perceived, every placement")
     true_placement_error_m: Distribution = Field(description="sim ground truth")
