@@ -70,10 +70,11 @@ def test_a_worker_killed_mid_trial_is_retried_not_failed(fragile, spec_file, fra
     def run() -> None:
         outcome["run"] = run_pool(jobs, 2, lambda _r: first.set())
 
+    before = set(_pool_workers())  # not ours to kill (none, unless another test leaked one)
     worker = threading.Thread(target=run)
     worker.start()
     assert first.wait(240), "no trial finished"
-    victims = _pool_workers()
+    victims = [pid for pid in _pool_workers() if pid not in before]
     assert victims
     time.sleep(0.5)  # the next trial is under way in that worker
     os.kill(victims[0], signal.SIGKILL)
