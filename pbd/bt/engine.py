@@ -20,7 +20,7 @@ from py_trees.common import Status
 
 from pbd.bt.cell_checks import cell_checks
 from pbd.bt.clearance_guard import ClearanceGuard
-from pbd.bt.compiler import Compiler
+from pbd.bt.compiler import Compiler, step_title
 from pbd.bt.context import Event, RunContext
 from pbd.bt.joint_checks import require_fitting_joints
 from pbd.bt.primitives.base import StepRecord
@@ -31,6 +31,7 @@ from pbd.cell.perception import CellPerception
 from pbd.cell.registry import cell_configurations, open_cell, tag_table
 from pbd.devices.errors import DeviceError
 from pbd.dsl.cell import CellFile
+from pbd.dsl.step_registry import StepRegistry
 from pbd.dsl.validate import FileReport, InvalidFiles, load_task, validate_paths
 from pbd.dsl.workspace import ResolvedTask, Workspace
 from pbd.perception.scene_memory import SceneEvent, SceneMemory
@@ -122,11 +123,16 @@ class Engine:
         self._cell_failure = ""
 
     @classmethod
-    def load(cls, task_path: Path, cell_path: Path, **kwargs) -> Engine:
-        """Validate both files (raising :class:`InvalidFiles`) and build the engine."""
-        task, _ = load_task(task_path)
+    def load(
+        cls, task_path: Path, cell_path: Path, *, steps: StepRegistry | None = None, **kwargs
+    ) -> Engine:
+        """Validate both files (raising :class:`InvalidFiles`) and build the engine.
+
+        ``steps``: the step types the task may use (default: the built-in and installed ones).
+        """
+        task, _ = load_task(task_path, steps=steps)
         cell_file, cell_objects, _ = load_cell(cell_path)
-        require_fitting_joints(task_path, cell_path)
+        require_fitting_joints(task_path, cell_path, steps=steps)
         return cls(task, cell_file, cell_objects, cell_dir=cell_path.parent, **kwargs)
 
     # -- observing ----------------------------------------------------------------
@@ -253,7 +259,8 @@ class Engine:
     def failure_message(self) -> str:
         if self._cell_failure:
             running = [r for r in self.records() if r.status == "interrupted"]
-            where = f"step {running[-1].pointer} ({running[-1].label}): " if running else ""
+            last = running[-1] if running else None
+            where = f"step {step_title(last.label, last.pointer)}: " if last else ""
             return f"{where}the cell failed: {self._cell_failure}"
         if self._over_time:
             return f"the run exceeded its simulated-time limit of {self.max_sim_time:g} s"
@@ -261,7 +268,7 @@ class Engine:
         if not failed or self.status != "failure":
             return "stopped by request" if self.status == "stopped" else ""
         last = failed[-1]
-        return f"step {last.pointer} ({last.label}): {last.message}"
+        return f"step {step_title(last.label, last.pointer)}: {last.message}"
 
     def report(self) -> RunReport:
         wall = 0.0

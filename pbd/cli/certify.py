@@ -12,18 +12,12 @@ import typer
 
 from pbd.cell.errors import CellError
 from pbd.cli.common import EXIT_INVALID, EXIT_OK, EXIT_USAGE, fail_usage, print_invalid
+from pbd.cli.output import check_output, write_output
 from pbd.dsl.perturbation import PRESETS
 from pbd.dsl.validate import InvalidFiles
 
 PROGRESS_EVERY_S = 5.0
 """Seconds between progress lines when stderr is not a terminal (logs stay short)."""
-
-
-def write_output(path: Path, text: str) -> None:
-    """Write a report file (the one place this command writes; atomic, never half-written)."""
-    from pbd.cli.run import write_atomic
-
-    write_atomic(path, text)
 
 
 class ProgressLine:
@@ -94,6 +88,8 @@ def certify(
         fail_usage(f"{spec}: no such file")
     if ray is not None and ray != "auto" and not ray.startswith("ray://"):
         fail_usage(f"--ray takes auto or ray://HOST:PORT, found {ray!r}")
+    check_output(json_path, "--json")
+    check_output(html_path, "--html")
     spec_ref = str(spec) if spec is not None else (preset or "nominal")
     try:
         perturbation = load_spec(spec_ref)
@@ -112,11 +108,11 @@ def certify(
     typer.echo(summary(report))
     if json_path is not None:
         data = report.model_dump(mode="json", by_alias=True, exclude={"schema_"})
-        write_output(json_path, json.dumps(data, indent=2) + "\n")
+        write_output(json_path, json.dumps(data, indent=2) + "\n", "the certification report")
     if html_path is not None:
         from pbd.certify.html import render_html
 
-        write_output(html_path, render_html(report))
+        write_output(html_path, render_html(report), "the HTML report")
     if report.success_rate is None:
         raise typer.Exit(EXIT_USAGE)
     raise typer.Exit(EXIT_OK if report.success_rate >= min_success else EXIT_INVALID)

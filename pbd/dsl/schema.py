@@ -2,24 +2,27 @@
 
 from __future__ import annotations
 
-import functools
 import json
-from pathlib import Path
 
 from pydantic import BaseModel
 
 from pbd.dsl.cell import CellFile
 from pbd.dsl.certification import CertificationReport
-from pbd.dsl.files import ObjectLibrary, TaskFile
+from pbd.dsl.files import ObjectLibrary
 from pbd.dsl.perturbation import PerturbationFile
+from pbd.dsl.step_plugins import installed_steps
 
 DRAFT = "https://json-schema.org/draft/2020-12/schema"
 
 
 def schema_models() -> dict[str, type[BaseModel]]:
-    """File name stem -> model, for every schema committed in ``schemas/``."""
+    """File name stem -> model, for every schema committed in ``schemas/``.
+
+    The task schema knows the installed plugins' step types too (editor completion
+    for them); pbd's own ``schemas/`` are written without plugins.
+    """
     return {
-        "task": TaskFile,
+        "task": installed_steps().models.task_file,
         "objects": ObjectLibrary,
         "cell": CellFile,
         "perturbation": PerturbationFile,
@@ -41,20 +44,6 @@ def render_schemas() -> dict[str, str]:
     }
 
 
-def write_schemas(out_dir: Path) -> list[Path]:
-    """Write every schema into ``out_dir`` atomically; return the paths written."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    written = []
-    for name, text in render_schemas().items():
-        target = out_dir / name
-        tmp = target.with_suffix(".tmp")
-        tmp.write_text(text, encoding="utf-8")
-        tmp.replace(target)
-        written.append(target)
-    return written
-
-
-@functools.cache
 def all_field_names() -> list[str]:
     """Every property name any schema knows (for 'did you mean' hints)."""
     names: set[str] = set()
