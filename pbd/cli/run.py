@@ -140,12 +140,21 @@ def run(
     record: Annotated[
         Path | None, typer.Option("--record", help="record the run (rosbag2 MCAP, docs/teach.md)")
     ] = None,
+    seed: Annotated[
+        int | None, typer.Option("--seed", min=0, help="replay this seed of `pbd certify`")
+    ] = None,
+    perturb: Annotated[
+        str | None, typer.Option("--perturb", help="with --seed: preset or perturbation file")
+    ] = None,
 ) -> None:
     """Run a task on a cell.
 
     On a terminal the keys answer and control the run: y / n answer a Confirm
     step, p pauses (p again resumes), s stops. Without a terminal, --yes or
     --view, a Confirm fails at once (nobody can answer it).
+
+    ``--seed S --perturb SPEC`` replays trial S of ``pbd certify --spec/--preset SPEC``
+    exactly (``--seed`` alone: the ``nominal`` preset).
 
     Exit 0 on success; 1 when the task fails, is invalid, or is stopped (s,
     the viewer's Stop, Ctrl-C); 2 for a usage or environment error.
@@ -154,8 +163,16 @@ def run(
     _require_file(cell)
     check_output(report_path, "--json")
     check_output(record, "--record")
+    if perturb is not None and seed is None:
+        fail_usage("--perturb draws trial --seed S: give the seed too")
+    options = {"realtime": realtime, "auto_confirm": yes, "wait_for_start": view}
     try:
-        engine = Engine.load(task, cell, realtime=realtime, auto_confirm=yes, wait_for_start=view)
+        if seed is None:
+            engine = Engine.load(task, cell, **options)
+        else:
+            from pbd.certify.trial import replay_engine
+
+            engine = replay_engine(task, cell, perturb or "nominal", seed, **options)
     except InvalidFiles as exc:
         print_invalid(exc)
         raise typer.Exit(EXIT_INVALID) from None

@@ -7,7 +7,9 @@ import json
 from pydantic import BaseModel
 
 from pbd.dsl.cell import CellFile
+from pbd.dsl.certification import CertificationReport
 from pbd.dsl.files import ObjectLibrary
+from pbd.dsl.perturbation import PerturbationFile
 from pbd.dsl.step_plugins import installed_steps
 
 DRAFT = "https://json-schema.org/draft/2020-12/schema"
@@ -19,7 +21,13 @@ def schema_models() -> dict[str, type[BaseModel]]:
     The task schema knows the installed plugins' step types too (editor completion
     for them); pbd's own ``schemas/`` are written without plugins.
     """
-    return {"task": installed_steps().models.task_file, "objects": ObjectLibrary, "cell": CellFile}
+    return {
+        "task": installed_steps().models.task_file,
+        "objects": ObjectLibrary,
+        "cell": CellFile,
+        "perturbation": PerturbationFile,
+        "certification": CertificationReport,
+    }
 
 
 def schema_of(model: type[BaseModel], stem: str) -> dict:

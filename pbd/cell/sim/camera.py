@@ -21,6 +21,7 @@ from pbd.cell.interfaces import CameraMount, Frame
 from pbd.cell.sim.world import FLOOR_Z, SimWorld
 from pbd.geometry import Matrix
 from pbd.perception.camera import CameraModel
+from pbd.perception.image_model import ImageModel
 from pbd.perception.sim_camera import SimCamera, SimObject, SimScene, SimTable, TagFace
 
 
@@ -40,7 +41,11 @@ class RenderedCamera:
         noise_sigma: float = 0.0,
         blur_sigma_px: float = 0.0,
         seed: int = 0,
+        exposure: float = 1.0,
     ) -> None:
+        """``pose``: where the cell believes the camera is (reported with each frame);
+        ``render_pose``: where it really is (rendered from; default the same); ``props``:
+        things only the camera sees (a calibration board)."""
         self.world = world
         self.model = model
         self.mount = mount
@@ -53,6 +58,7 @@ class RenderedCamera:
             noise_sigma=noise_sigma,
             blur_sigma_px=blur_sigma_px,
             rng=np.random.default_rng(seed),
+            image_model=ImageModel(exposure=exposure) if exposure != 1.0 else None,
         )
         t = world.table
         self._table = SimTable(0.0, (t.size_x, t.size_y), (t.center_x, t.center_y))
