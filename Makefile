@@ -11,7 +11,7 @@ STAMP := $(VENV)/.installed
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[dev,bench,franka]'
+	$(BIN)/pip install --quiet -e '.[dev,bench,franka,ros2,ros2-test]'
 	$(BIN)/python -m pbd.perception.warmup
 	touch $(STAMP)
 

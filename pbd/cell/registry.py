@@ -35,7 +35,13 @@ def _franka(cell: CellFile, objects: dict[str, ObjectType], base_dir: Path) -> C
     return build_franka_cell(cell, objects, base_dir)
 
 
-BACKENDS: dict[str, Builder] = {"sim": _sim, "franka": _franka}
+def _ros2(cell: CellFile, objects: dict[str, ObjectType], base_dir: Path) -> Cell:
+    from pbd.cell.ros2.build import build_ros2_cell
+
+    return build_ros2_cell(cell, objects, base_dir)
+
+
+BACKENDS: dict[str, Builder] = {"sim": _sim, "franka": _franka, "ros2": _ros2}
 """Backend name -> builder (imported on use: a backend's drivers load only when chosen)."""
 
 assert set(BACKENDS) == set(get_args(CellFile.model_fields["backend"].annotation)), (

@@ -109,6 +109,10 @@ def run(
     ] = False,
     host: Annotated[str, typer.Option("--host", help="viewer bind address")] = "127.0.0.1",
     port: Annotated[int, typer.Option("--port", help="viewer port (0: any free)")] = 8080,
+    ros2: Annotated[
+        bool,
+        typer.Option("--ros2", help="publish joint states, TF, events and the tree on ROS 2"),
+    ] = False,
 ) -> None:
     """Run a task on a cell. Exit 0 on success, 1 when the task fails or is invalid."""
     _require_file(task)
@@ -138,11 +142,18 @@ def run(
         viewer = start_viewer(engine.cell, cell, engine.cell_file, host, port, task=engine.task)
         viewer.attach_engine(engine)
         typer.echo(f"viewer: {viewer.url}")
+    bridge = None
+    if ros2:
+        from pbd.cli.ros2 import start_bridge
+
+        bridge = start_bridge(engine)
     try:
         while not engine.finished:
             engine.tick()
             if viewer is not None:
                 viewer.update_if_due()
+            if bridge is not None:
+                bridge.update()
         report = engine.report()
         interrupted = False
     except KeyboardInterrupt:
@@ -157,6 +168,9 @@ def run(
             typer.echo(f"run finished; the viewer stays at {viewer.url} until Ctrl-C")
             serve_until_interrupted(viewer)
         viewer.stop()
+    if bridge is not None:
+        bridge.update()
+        bridge.node.close()
     engine.close()
     if viewer is None:
         typer.echo(summary(report))

@@ -348,6 +348,99 @@ class FrankaSpec(Strict):
     )
 
 
+ROS_NAME = r"^[A-Za-z_][A-Za-z0-9_]*$"
+ROS_TOPIC = r"^/?[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*$"
+
+
+class Ros2GripperSpec(Strict):
+    """A gripper whose finger joints two ros2_control forward controllers drive.
+
+    Each finger joint's position is its finger's distance from the centre (the
+    Panda's convention): the width is their sum, and a width is commanded as
+    ``width / n`` to each of the ``n`` joints, ramped at the commanded speed; the
+    grasp force is the finger joints' effort limit.
+    """
+
+    controller: str = Field(
+        "gripper_controller",
+        pattern=ROS_NAME,
+        description="forward position controller: commands go to /<controller>/commands",
+    )
+    effort_controller: str = Field(
+        "gripper_effort_controller",
+        pattern=ROS_NAME,
+        description="forward controller of the fingers' effort limit (the grasp force), N",
+    )
+    joints: list[Annotated[str, Field(min_length=1)]] = Field(
+        default_factory=lambda: ["panda_finger_joint1", "panda_finger_joint2"],
+        min_length=1,
+        max_length=4,
+        description="finger joints in /joint_states, in the controller's command order",
+    )
+    contact_effort: float = Field(
+        1.0,
+        gt=0,
+        le=1000.0,
+        description="finger effort (N, absolute) at and above which stopped fingers hold an object",
+    )
+
+
+class Ros2CameraSpec(Strict):
+    """The camera's ROS 2 topics (intrinsics are the cell file's ``camera`` block)."""
+
+    image: str = Field(
+        "/camera/image_raw", pattern=ROS_TOPIC, description="sensor_msgs/Image topic"
+    )
+    camera_info: str = Field(
+        "/camera/camera_info", pattern=ROS_TOPIC, description="sensor_msgs/CameraInfo topic"
+    )
+
+
+class Ros2Spec(Strict):
+    """The ``ros2`` backend: a ros2_control robot over ROS 2 (DDS), by velocity."""
+
+    domain_id: int | None = Field(
+        None, ge=0, le=232, description="DDS domain id (default: ROS_DOMAIN_ID, else 0)"
+    )
+    node_name: str = Field("pbd", pattern=ROS_NAME, description="pbd's node in the ROS graph")
+    joint_states: str = Field(
+        "/joint_states", pattern=ROS_TOPIC, description="sensor_msgs/JointState topic"
+    )
+    controller: str = Field(
+        "forward_velocity_controller",
+        pattern=ROS_NAME,
+        description="forward velocity controller: commands go to /<controller>/commands",
+    )
+    joints: list[Annotated[str, Field(min_length=1)]] | None = Field(
+        None,
+        min_length=1,
+        max_length=12,
+        description="arm joints in the controller's command order (default: the robot model's)",
+    )
+    control_rate_hz: float = Field(
+        500.0,
+        ge=10.0,
+        le=2000.0,
+        description="joint-state rate: one velocity command answers each joint state",
+    )
+    state_timeout_ms: float = Field(
+        100.0,
+        gt=0,
+        le=10000.0,
+        description="wall time without a joint state after which pbd commands zero and fails",
+    )
+    lockstep: bool = Field(
+        False,
+        description="the robot is a simulator stepping once per command (never a real robot): "
+        "robot time then passes only while pbd's clock waits",
+    )
+    connect_timeout_s: float = Field(
+        10.0, gt=0, le=600.0, description="how long opening the cell waits for the first state"
+    )
+    gripper: Ros2GripperSpec = Field(default_factory=Ros2GripperSpec)
+    camera: Ros2CameraSpec = Field(default_factory=Ros2CameraSpec)
+
+
 class SceneSpec(Strict):
     """What the simulated cell starts with."""
 
@@ -445,7 +538,7 @@ class CellFile(DocumentBase):
 
     kind: Literal["cell"] = "cell"
     name: str = Field(min_length=1)
-    backend: Literal["sim", "franka"] = Field(
+    backend: Literal["sim", "franka", "ros2"] = Field(
         "sim", description="which backend runs the cell; its settings are the block of that name"
     )
     robot: RobotSpec = Field(default_factory=RobotSpec)
@@ -459,6 +552,7 @@ class CellFile(DocumentBase):
     scene: SceneSpec = Field(default_factory=SceneSpec)
     sim: SimSpec = Field(default_factory=SimSpec, description="settings of the sim backend")
     franka: FrankaSpec | None = Field(None, description="settings of the franka backend")
+    ros2: Ros2Spec | None = Field(None, description="settings of the ros2 backend")
     safety: SafetySpec = Field(default_factory=SafetySpec)
     registrations: dict[str, InputRegistration] = Field(
         default_factory=dict, description="input devices registered to the world, by name"
@@ -472,6 +566,8 @@ class CellFile(DocumentBase):
     def _backend_block(self) -> CellFile:
         if self.backend == "franka" and self.franka is None:
             raise ValueError("backend 'franka' needs a 'franka' block (at least its 'host')")
+        if self.backend == "ros2" and self.ros2 is None:
+            raise ValueError("backend 'ros2' needs a 'ros2' block ({} for ROS 2's defaults)")
         return self
 
     @model_validator(mode="after")

@@ -17,3 +17,4 @@ def backend_rig(request: pytest.FixtureRequest) -> Iterator[Rig]:
         yield rig
     finally:
         rig.cell.close()
+        rig.stop()

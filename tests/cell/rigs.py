@@ -55,6 +55,8 @@ class Rig:
     """world_T_tcp with nothing between the fingers."""
     target_tcp: Matrix
     """A reachable world_T_tcp at least 0.3 m from ``free_tcp`` (a long move)."""
+    stop: Callable[[], None] = lambda: None
+    """Ends what the rig started besides the cell (a peer process), after ``cell.close``."""
 
 
 def width_across_fingers(size: tuple[float, float, float], object_T_tcp: Matrix) -> float:
@@ -66,6 +68,29 @@ def sim_rig() -> Rig:
     """The example Panda cell; the grasp is a tray's taught grasp at its instance pose."""
     cell_file, objects, _ = load_cell(SIM_CELL)
     cell = open_cell(cell_file, objects, SIM_CELL.parent)
+    return tray_rig("sim", cell, 1.0 / cell_file.sim.control_rate_hz)
+
+
+def ros2_rig() -> Rig:
+    """The example Panda cell on the ros2 backend; its robot and camera are rclpy nodes."""
+    from .ros2.rig import Ros2Peer, ros2_cell_data
+
+    peer = Ros2Peer(ros2_cell_data()).start()
+    try:
+        cell = peer.open_cell()
+    except BaseException:
+        peer.stop()
+        raise
+    cell_file, _, _ = load_cell(peer.cell_path)
+    assert cell_file.ros2 is not None
+    rig = tray_rig("ros2", cell, 1.0 / cell_file.ros2.control_rate_hz)
+    rig.stop = peer.stop
+    return rig
+
+
+def tray_rig(backend: str, cell: Cell, control_period: float) -> Rig:
+    """A rig on the example Panda cell's scene (whatever backend runs it)."""
+    cell_file, objects, _ = load_cell(SIM_CELL)
     instance = next(
         i for i in cell_file.scene.instances if f"{i.type}#{i.tag_id}" == GRASPED_INSTANCE
     )
@@ -74,9 +99,9 @@ def sim_rig() -> Rig:
     tray_T_grasp = tray.grasp.grasp.matrix()
     d = tray.dimensions
     return Rig(
-        backend="sim",
+        backend=backend,
         cell=cell,
-        control_period=1.0 / cell_file.sim.control_rate_hz,
+        control_period=control_period,
         home_q=cell.robot.home.copy(),
         grasp_tcp=world_T_tray @ tray_T_grasp,
         approach_tcp=world_T_tray @ tray.grasp.pre_grasp.matrix(),
@@ -131,5 +156,5 @@ def minimal_rig() -> Rig:
     )
 
 
-RIGS: dict[str, Callable[[], Rig]] = {"sim": sim_rig, "minimal": minimal_rig}
+RIGS: dict[str, Callable[[], Rig]] = {"sim": sim_rig, "minimal": minimal_rig, "ros2": ros2_rig}
 """Backend name -> rig builder: every entry runs the whole conformance suite."""

@@ -111,7 +111,12 @@ def squeeze_samples(rig: Rig, force: float) -> tuple[np.ndarray, np.ndarray]:
     cell = rig.cell
     samples: list[tuple[float, float]] = []
     cell.gripper.grasp(0.0, cell.gripper.limits.max_speed / 2, force)
-    status = settle_gripper(rig, lambda s: samples.append((s.force_n, cell.tactile.pressure())))
+    tactile = cell.tactile
+
+    def record(s: GripperStatus) -> None:
+        samples.append((s.force_n, 0.0 if tactile is None else tactile.pressure()))
+
+    status = settle_gripper(rig, record)
     assert detected(rig, status)
     forces, pressures = np.array(samples).T
     return forces, pressures
@@ -392,13 +397,19 @@ def test_tactile_watch_stops_the_squeeze_within_one_sensor_period(rig: Rig) -> N
 
 # -- the camera ------------------------------------------------------------------------------
 def test_camera_frame_has_the_model_size_the_clock_stamp_and_the_camera_pose(rig: Rig) -> None:
+    """A frame is fresh (taken between the call and the return, stamped on the cell's
+    clock: a real camera's stamp is its exposure's, not the return's) and posed where
+    the arm held the camera; the arm stands still, so that pose is the camera's now."""
     cell = rig.cell
     camera = cell.camera
     go(rig, rig.free_tcp)
+    cell.arm.hold()
+    assert wait_until(rig, cell.arm.at_rest, 3.0)
     for _ in range(2):
+        called = cell.clock.now()
         frame = camera.capture()
         assert frame.image.shape[:2] == (camera.model.height, camera.model.width)
-        assert frame.stamp == cell.clock.now()
+        assert called <= frame.stamp <= cell.clock.now()
         assert np.allclose(frame.world_T_camera, camera.pose(), atol=1e-9)
         mount = camera.mount
         assert np.allclose(

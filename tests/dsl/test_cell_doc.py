@@ -22,7 +22,7 @@ MODELS: dict[str, type[BaseModel]] = {
         cell.CellFile, cell.RobotSpec, cell.CameraSpec, cell.GripperSpec, cell.DeviceSpec,
         cell.SceneSpec, cell.TableSpec, cell.InstanceSpec, cell.SimSpec, cell.SafetySpec,
         cell.InputRegistration, cell.FrankaSpec, cell.FrankaMargins, cell.LoadSpec,
-        cell.CollisionSpec,
+        cell.CollisionSpec, cell.Ros2Spec, cell.Ros2GripperSpec, cell.Ros2CameraSpec,
         gripper_geometry.GripperGeometrySpec, gripper_geometry.BoxSize,
     )
 }  # fmt: skip

@@ -1,0 +1,125 @@
+"""A pbd run on ROS 2, read by rclpy (Fast DDS) and by a TF reader: names, types, QoS,
+joint states, events, and TF frames equal to the scene memory."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("cyclonedds", reason="the ros2 extra is not installed: pip install 'pbd[ros2]'")
+pytest.importorskip("rclpy", reason="the ros2-test extra is not installed (rclpy wheels)")
+
+from pbd.bt.engine import Engine
+from pbd.ros2 import loopback
+from pbd.ros2.msgs import TFMessage, matrix_of_transform
+from pbd.ros2.node import Node
+from pbd.ros2.qos import tf_static
+from pbd.ros2.run_bridge import CAMERA_FRAME, WORLD, RunBridge
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+LISTENER = Path(__file__).with_name("listener.py")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from cell.ros2.rig import environ  # noqa: E402
+
+
+class TfReader:
+    """The latest transform of every child frame on /tf and /tf_static."""
+
+    def __init__(self, node: Node) -> None:
+        self.frames: dict[str, tuple[str, np.ndarray]] = {}
+        self.static: dict[str, tuple[str, np.ndarray]] = {}
+        self._lock = threading.Lock()
+        node.subscription("/tf", TFMessage, lambda m: self._take(m, self.frames), qos=None)
+        node.subscription(
+            "/tf_static", TFMessage, lambda m: self._take(m, self.static), tf_static()
+        )
+
+    def _take(self, msg: TFMessage, into: dict) -> None:
+        with self._lock:
+            for t in msg.transforms:
+                into[t.child_frame_id] = (t.header.frame_id, matrix_of_transform(t.transform))
+
+
+def test_a_run_is_on_ros2_as_rclpy_and_tf_see_it(tmp_path: Path) -> None:
+    env = loopback.loopback_env(tmp_path / "dds", loopback.random_domain_id())
+    listener = subprocess.Popen(
+        [sys.executable, str(LISTENER), "120"],
+        env={**os.environ, **env},
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        assert listener.stdout.readline().strip() == b"ready"
+        with environ(env):
+            node = Node("pbd")
+            reader_node = Node("tf_check")
+        tf = TfReader(reader_node)
+        engine = Engine.load(
+            EXAMPLES / "wafer_tray_stacking.json",
+            EXAMPLES / "cells" / "sim_panda.json",
+            auto_confirm=True,
+        )
+        with engine:
+            bridge = RunBridge(node, engine)
+            while len(engine.memory.instances()) < 3 and not engine.finished:
+                engine.tick()
+                bridge.update()
+            for _ in range(10):  # the arm on its way to the first tray
+                engine.tick()
+                bridge.update()
+            engine.stop()
+            bridge.update()
+            estimates = {e.instance_id: e for e in engine.memory.instances()}
+            q = engine.cell.arm.state().q.copy()
+            tree = engine.ascii_tree()
+            for _ in range(100):  # let the last TF arrive
+                if all(i in tf.frames for i in estimates):
+                    break
+                threading.Event().wait(0.05)
+        out, _ = listener.communicate(b"", timeout=60)
+    finally:
+        if listener.poll() is None:
+            listener.kill()
+    node.close()
+    reader_node.close()
+    seen = json.loads(out.decode().strip().splitlines()[-1])
+
+    # the ROS graph, as rclpy sees it
+    assert "pbd" in seen["nodes"]
+    assert seen["topics"]["/tf"] == ["tf2_msgs/msg/TFMessage"]
+    assert seen["topics"]["/tf_static"] == ["tf2_msgs/msg/TFMessage"]
+    assert seen["topics"]["/joint_states"] == ["sensor_msgs/msg/JointState"]
+    assert seen["topics"]["/pbd/events"] == ["std_msgs/msg/String"]
+    assert [p["durability"] for p in seen["tf_static"]] == ["TRANSIENT_LOCAL"]
+    assert [p["reliability"] for p in seen["tf"]] == ["RELIABLE"]
+    # joint states and events, decoded by rclpy
+    last = seen["joint_states"][-1]
+    assert last["name"] == engine.cell.robot.joint_names
+    assert np.allclose(last["position"], q, atol=1e-12)
+    kinds = [json.loads(e)["kind"] for e in seen["events"]]
+    assert kinds[0] == "run_started" and "stopped" in kinds and kinds[-1] == "run_finished"
+    objects = {o["instance"]: o for o in json.loads(seen["objects"])}
+    assert set(objects) == set(estimates)
+    for iid, e in estimates.items():
+        assert objects[iid]["confidence"] == pytest.approx(e.confidence, abs=1e-12)
+    assert seen["tree"] == tree
+    # TF equals the scene memory and the robot's kinematics
+    for iid, e in estimates.items():
+        parent, pose = tf.frames[iid]
+        assert parent == WORLD
+        assert np.allclose(pose, e.pose, atol=1e-9)
+    links = engine.cell.robot.link_poses(q)
+    base = next(iter(links))
+    assert tf.static[base][0] == WORLD
+    assert tf.static[CAMERA_FRAME][0] == engine.cell.camera.mount.frame
+    for name, pose in links.items():
+        if name != base:
+            assert np.allclose(tf.frames[name][1], pose, atol=1e-9), name
