@@ -43,6 +43,8 @@ from pbd.ros2.msgs import (
 from pbd.ros2.node import Node
 
 WORLD = "world"
+OBJECT_REFRESH_S = 1.0
+"""An object frame that did not move is republished this often (s of the ROS clock)."""
 CAMERA_FRAME = "camera_optical_frame"
 
 Stamp = Callable[[], float]
@@ -134,6 +136,7 @@ class RunBridge:
         self._tree = node.publisher("/pbd/tree", String, qos.latched())
         self._last_tree = ""
         self._last_objects = ""
+        self._sent: dict[str, tuple[float, Matrix]] = {}
         links = self.robot.link_poses(self.robot.home)
         self.base_link = next(iter(links))
         t = stamp()
@@ -145,6 +148,15 @@ class RunBridge:
             ]
         )
         run.subscribe(self._on_event)
+
+    def _object_due(self, instance_id: str, pose: Matrix, t: float) -> bool:
+        """Whether an object's frame goes out this tick: it moved, or a second passed
+        (tf2 buffers keep 10 s; serialising unchanged frames costs ~0.2 ms each)."""
+        last = self._sent.get(instance_id)
+        if last is not None and t - last[0] < OBJECT_REFRESH_S and np.array_equal(last[1], pose):
+            return False
+        self._sent[instance_id] = (t, pose.copy())
+        return True
 
     # -- events -------------------------------------------------------------------------
     def _on_event(self, event: Any) -> None:
@@ -169,7 +181,11 @@ class RunBridge:
         base = self.base_link
         frames = [stamped(base, n, m, t) for n, m in links.items() if n != base]
         estimates: list[_Estimate] = list(self.run.memory.instances())
-        frames += [stamped(WORLD, e.instance_id, e.pose, t) for e in estimates if not e.lost]
+        frames += [
+            stamped(WORLD, e.instance_id, e.pose, t)
+            for e in estimates
+            if not e.lost and self._object_due(e.instance_id, e.pose, t)
+        ]
         self.tf.send(frames)
         objects = json.dumps(
             [
