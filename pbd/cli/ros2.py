@@ -30,3 +30,23 @@ def start_bridge(engine: Any):
     bridge = RunBridge(node, engine, joint_states=engine.cell_file.backend != "ros2")
     typer.echo(f"ros2: node /{name} in domain {node.domain_id}")
     return bridge
+
+
+def handheld_source(namespace: str):
+    """``--input ros2:NS``: (source, closer) on a node ``pbd_teach`` in ``ROS_DOMAIN_ID``."""
+    try:
+        from pbd.ros2.node import Node, Ros2Error, dds_topic
+        from pbd.ros2.teleop import HandheldSource
+    except ImportError as exc:
+        fail_usage(f"--input ros2: needs the ROS 2 extra (pip install 'pbd[ros2]'): {exc}")
+    try:
+        dds_topic(namespace or "?")
+        if not namespace.startswith("/"):
+            raise Ros2Error(f"expected a namespace such as /handheld, found {namespace!r}")
+        node = Node("pbd_teach")
+    except Exception as exc:  # a bad name or ROS_DOMAIN_ID, the binding's DDSException
+        fail_usage(f"--input ros2:{namespace}: {exc}")
+    source = HandheldSource(node, namespace)
+    topics = f"{source.pose_topic} and {source.joy_topic}"
+    typer.echo(f"ros2: /pbd_teach listening to {topics}", err=True)
+    return source, node.close

@@ -138,6 +138,10 @@ def _make_source(spec: str, cell, cell_path: Path, objects: dict, net: NetworkOp
         except OSError as exc:
             fail_usage(f"cannot open the SpaceMouse at {node}: {exc.strerror or exc}")
         return mouse, mouse.close
+    if spec.startswith("ros2:"):
+        from pbd.cli.ros2 import handheld_source
+
+        return handheld_source(spec[len("ros2:") :])
     if spec == "viewer":
         from pbd.cli.view import cell_urdf  # the viewer is optional at import time
         from pbd.teach.viewer_input import ViewerInput
@@ -162,7 +166,7 @@ def _make_source(spec: str, cell, cell_path: Path, objects: dict, net: NetworkOp
         return ViewerInput(viewer.teleop), viewer
     fail_usage(
         f"--input {spec!r}: expected keyboard, viewer, udp://HOST:PORT, ws://HOST:PORT, "
-        "wss://HOST:PORT, spacemouse:/dev/hidrawN or script:FILE"
+        "wss://HOST:PORT, spacemouse:/dev/hidrawN, ros2:NAMESPACE or script:FILE"
     )
 
 
@@ -178,7 +182,7 @@ def teach(
         typer.Option(
             "--input",
             help="keyboard | viewer | udp://HOST:PORT | ws://HOST:PORT | wss://HOST:PORT | "
-            "spacemouse:/dev/hidrawN | script:FILE",
+            "spacemouse:/dev/hidrawN | ros2:NAMESPACE (NS/pose, NS/joy) | script:FILE",
         ),
     ] = "keyboard",
     token_file: Annotated[
