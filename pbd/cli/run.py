@@ -146,6 +146,10 @@ def run(
     perturb: Annotated[
         str | None, typer.Option("--perturb", help="with --seed: preset or perturbation file")
     ] = None,
+    ros2: Annotated[
+        bool,
+        typer.Option("--ros2", help="publish joint states, TF, events and the tree on ROS 2"),
+    ] = False,
 ) -> None:
     """Run a task on a cell.
 
@@ -199,12 +203,19 @@ def run(
         viewer.attach_engine(engine)
         typer.echo(f"viewer: {viewer.url}")
         typer.echo("press Start in the viewer" + (" (or Enter here)" if keys else ""))
+    bridge = None
+    if ros2:
+        from pbd.cli.ros2 import start_bridge
+
+        bridge = start_bridge(engine)
     try:
         with keys if keys is not None else contextlib.nullcontext():
             while not engine.finished:
                 engine.tick()
                 if viewer is not None:
                     viewer.update_if_due()
+                if bridge is not None:
+                    bridge.update()
                 if engine.waiting_for_operator:  # a person's pace: no sim time to hurry
                     time.sleep(engine.tick_period)
         report = engine.report()
@@ -221,6 +232,9 @@ def run(
             typer.echo(f"run finished; the viewer stays at {viewer.url} until Ctrl-C")
             serve_until_interrupted(viewer)
         viewer.stop()
+    if bridge is not None:
+        bridge.update()
+        bridge.node.close()
     engine.close()
     if viewer is None:
         typer.echo(summary(report))

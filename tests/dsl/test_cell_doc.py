@@ -23,6 +23,7 @@ MODELS: dict[str, type[BaseModel]] = {
         cell.SceneSpec, cell.TableSpec, cell.InstanceSpec, cell.SimSpec, cell.SafetySpec,
         cell.InputRegistration, cell.FrankaSpec, cell.FrankaMargins, cell.LoadSpec,
         cell.CollisionSpec, cell.MountCalibration, cell.CalibrationBoard,
+        cell.Ros2Spec, cell.Ros2GripperSpec, cell.Ros2CameraSpec,
         gripper_geometry.GripperGeometrySpec, gripper_geometry.BoxSize,
     )
 }  # fmt: skip
