@@ -7,7 +7,7 @@ must still validate), then a rename, so a reader sees the old file or the whole
 new one. The temporary file never survives a failure, and the file gets the mode
 the user's umask asks for (``mkstemp`` alone would leave it 0600).
 :func:`writable_problem` lets a command refuse an unwritable place before it
-starts long work.
+starts long work (the writer itself does not probe: its own temporary file is the test).
 """
 
 from __future__ import annotations
@@ -67,15 +67,16 @@ def write_atomic(
     be written; the temporary file never survives a failure.
     """
     path = Path(path)
-    problem = writable_problem(path)
-    if problem is not None:
-        raise OutputError(f"{path}: {problem}")
+    if path.is_dir():  # os.replace would say only "Is a directory"
+        raise OutputError(f"{path}: is a directory (give a file name)")
     raw = data.encode("utf-8") if isinstance(data, str) else data
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp_name = tempfile.mkstemp(
+            dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix
+        )
     except OSError as exc:
         raise OutputError(f"{path}: {exc.strerror or exc}") from exc
-    fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
     tmp = Path(tmp_name)
     try:
         with os.fdopen(fd, "wb") as handle:
