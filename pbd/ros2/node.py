@@ -125,6 +125,11 @@ class Publisher(Generic[M]):
     def publish(self, message: M) -> None:
         self.writer.write(message)
 
+    def subscribers(self) -> int:
+        """How many subscriptions DDS has matched with this publisher so far (discovery
+        takes a moment: what is published before a reader matches, it never sees)."""
+        return self.writer.get_publication_matched_status().current_count
+
 
 class Subscription(Generic[M]):
     """One ROS 2 subscription: ``callback(message)`` on DDS's receive thread."""

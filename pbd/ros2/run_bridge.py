@@ -159,6 +159,11 @@ class RunBridge:
         return True
 
     # -- events -------------------------------------------------------------------------
+    def event_subscribers(self) -> int:
+        """Subscriptions matched with ``/pbd/events`` so far (events published before a
+        reader matches are not kept for it: the topic is not latched)."""
+        return self._events.subscribers()
+
     def _on_event(self, event: Any) -> None:
         self._events.publish(String(json.dumps(_json_safe(event))))
 

@@ -8,6 +8,7 @@ import os
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -69,6 +70,10 @@ def test_a_run_is_on_ros2_as_rclpy_and_tf_see_it(tmp_path: Path) -> None:
         )
         with engine:
             bridge = RunBridge(node, engine)
+            # discovery first: rclpy only sees the events published once it has matched
+            deadline = time.monotonic() + 30.0
+            while bridge.event_subscribers() < 1 and time.monotonic() < deadline:
+                time.sleep(0.01)
             while len(engine.memory.instances()) < 3 and not engine.finished:
                 engine.tick()
                 bridge.update()
