@@ -229,8 +229,8 @@ def run(
 
         typer.echo(summary(report))
         if not interrupted:
-            typer.echo(f"run finished; the viewer stays at {viewer.url} until Ctrl-C")
-            serve_until_interrupted(viewer)
+            banner = f"run finished; the viewer stays at {viewer.url} until Ctrl-C"
+            serve_until_interrupted(viewer, banner=banner)
         viewer.stop()
     if bridge is not None:
         bridge.update()

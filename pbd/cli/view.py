@@ -76,9 +76,8 @@ def view(
     except (ValueError, OSError) as exc:
         fail_usage(f"cannot build the cell from {cell}: {exc}")
     viewer = start_viewer(sim, cell, cell_file, host, port, task=resolved, token_file=token_file)
-    typer.echo(f"viewer: {viewer.url} (Ctrl-C to stop)")
     try:
-        serve_until_interrupted(viewer)
+        serve_until_interrupted(viewer, banner=f"viewer: {viewer.url} (Ctrl-C to stop)")
     finally:
         viewer.stop()
         sim.close()
@@ -118,9 +117,15 @@ def start_viewer(
     return viewer
 
 
-def serve_until_interrupted(viewer: ViewerServer) -> None:
-    """Keep the view live until Ctrl-C."""
+def serve_until_interrupted(viewer: ViewerServer, banner: str | None = None) -> None:
+    """Keep the view live until Ctrl-C.
+
+    The banner is printed inside the interrupt guard: a Ctrl-C sent as soon as
+    it is read (a script, a quick operator) still ends the view cleanly.
+    """
     try:
+        if banner is not None:
+            typer.echo(banner)
         while True:
             time.sleep(1.0 / REFRESH_HZ)
             viewer.update()
