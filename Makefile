@@ -13,6 +13,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[dev,bench,franka,cluster,ros2,ros2-test]'
 	$(BIN)/python -m pbd.perception.warmup
+	$(BIN)/python -m pbd.control.warmup
 	touch $(STAMP)
 
 ## run: the main job on the embedded default

@@ -4,7 +4,9 @@
   (median of ``--runs``): simulated time over wall time, with the wall time split
   into behaviour-tree ticks, cell advances (control steps) and tactile reads measured
   in the same runs, so each share is a ratio and not a raw time. The peer: the same
-  runs with BLAS limited to one thread (``threadpoolctl``).
+  runs with BLAS limited to one thread (``threadpoolctl``). The compiled perception
+  and control kernels are loaded first, as ``pbd run`` does before it starts (the
+  time is reported as ``kernel_warm_up_s``); bar: ≥ 20x real time.
 - ``tick_overhead``: what one node costs per tick, on the stacking tree (tree tick
   time divided by the nodes on the running path, cell advance excluded) and on
   wide trees of N idle nodes ticked every tick: bare py_trees leaves (the peer)
@@ -41,8 +43,10 @@ sys.path.insert(0, str(ROOT))
 from pbd.bt.compiler import Compiler  # noqa: E402
 from pbd.bt.engine import Engine  # noqa: E402
 from pbd.bt.primitives.wait import WaitBehaviour  # noqa: E402
+from pbd.control.warmup import warm_up as warm_control  # noqa: E402
 from pbd.dsl import steps as s  # noqa: E402
 from pbd.dsl.validate import load_task  # noqa: E402
+from pbd.perception.warmup import warm_up as warm_perception  # noqa: E402
 
 EXAMPLES = ROOT / "examples"
 TASK = EXAMPLES / "wafer_tray_stacking.json"
@@ -264,6 +268,7 @@ def main() -> None:
     parser.add_argument("--ticks", type=int, default=500, help="ticks of the wide trees")
     args = parser.parse_args()
     blas = [i for i in threadpool_info() if i.get("user_api") == "blas"]
+    warm_up_s = warm_perception() + warm_control()  # as `pbd run` does before it starts
     stacking, tick = bench_stacking(args.runs)
     # the peer: the same runs with one BLAS thread (the control layer's matrices are tiny;
     # on a shared machine extra BLAS threads mostly contend)
@@ -278,11 +283,13 @@ def main() -> None:
         / stacking["sim_over_wall_median"],
         "tick_overhead": tick,
         "compile_1000": bench_compile(1000, 3),
+        "kernel_warm_up_s": warm_up_s,
         "bars": {
             "placement_le_1mm": max(
                 stacking["worst_placement_mm"], stacking_1["worst_placement_mm"]
             )
-            <= 1.0
+            <= 1.0,
+            "real_time_ge_20x": stacking["sim_over_wall_median"] >= 20.0,
         },
         "machine": {
             "cpus": os.cpu_count(),

@@ -25,7 +25,7 @@ from pbd.bt.engine import load_cell
 from pbd.cell.errors import CellError
 from pbd.cell.handeye import capture_views
 from pbd.cell.registry import cell_configurations, open_cell
-from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage, print_invalid, warm_perception
+from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage, print_invalid, warm_kernels
 from pbd.cli.output import check_output, write_output
 from pbd.dsl.cell import MountCalibration
 from pbd.dsl.edit import EditRejected, write_camera_mount
@@ -139,7 +139,7 @@ def camera_command(
         fail_usage(f"--grid must be 2..16, got {grid}")
     check_output(out, "--out")
     files = _images(images)
-    warm_perception()
+    warm_kernels()
     views, size = [], None
     for f in files:
         img = cv2.imread(str(f), cv2.IMREAD_GRAYSCALE)
@@ -257,7 +257,7 @@ def hand_eye_command(
         print_invalid(exc)
         raise typer.Exit(EXIT_INVALID) from None
     board = _hand_eye_board(cell_file, rows, cols, tag_size, spacing, family, first_id)
-    warm_perception()
+    warm_kernels()
 
     def progress(message: str) -> None:
         typer.echo(f"hand-eye: {message}", err=True)

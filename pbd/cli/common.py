@@ -12,7 +12,8 @@ from typing import NoReturn
 
 import typer
 
-from pbd.perception.warmup import warm_up
+from pbd.control.warmup import warm_up as warm_control
+from pbd.perception.warmup import warm_up as warm_perception_kernels
 
 EXIT_OK = 0
 EXIT_INVALID = 1
@@ -38,13 +39,20 @@ def stdout_is_terminal() -> bool:
     return sys.stdout.isatty()
 
 
-def warm_perception() -> None:
-    """Load the compiled perception kernels before a command starts its work, and say
-    so on stderr when that means compiling them (the first use after installing)."""
-    notice = threading.Timer(1.0, lambda: typer.echo(
-        "pbd: compiling the perception kernels (once after installing, 5-10 s)...", err=True))
+def warm_kernels() -> None:
+    """Load the compiled perception and control kernels before a command starts its
+    work, and say so on stderr when that means compiling them (the first use after
+    installing)."""
+    notice = threading.Timer(
+        1.0,
+        lambda: typer.echo(
+            "pbd: compiling the perception and control kernels (once after installing, 5-10 s)...",
+            err=True,
+        ),
+    )
     notice.start()
     try:
-        warm_up()
+        warm_perception_kernels()
+        warm_control()
     finally:
         notice.cancel()

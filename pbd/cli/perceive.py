@@ -24,7 +24,7 @@ from pbd.cell.errors import CellError
 from pbd.cell.interfaces import Cell, GoalRejected, JointGoal, PoseGoal
 from pbd.cell.perception import describe_viewpoint
 from pbd.cell.registry import cell_configurations, cell_robot, open_cell, tag_table
-from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage, print_invalid, warm_perception
+from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage, print_invalid, warm_kernels
 from pbd.cli.output import check_output, write_output
 from pbd.dsl.cell import CellFile
 from pbd.dsl.files import TaskFile
@@ -142,7 +142,7 @@ def perceive(
             f"{source} is {frame.shape[1]}x{frame.shape[0]} but the camera model is "
             f"{model.width}x{model.height}"
         )
-    warm_perception()
+    warm_kernels()
     result = Perceiver(model, tag_table(objects)).perceive(frame, world_T_camera)
     if as_json:
         doc = {"source": source, "world_T_camera": pose_to_dict(world_T_camera)}

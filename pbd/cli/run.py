@@ -24,7 +24,7 @@ from pbd.cli.common import (
     fail_usage,
     print_invalid,
     stdout_is_terminal,
-    warm_perception,
+    warm_kernels,
 )
 from pbd.cli.operator_keys import KEYS_HELP, PAUSED_HELP, TerminalKeys
 from pbd.cli.output import check_output, write_output
@@ -182,7 +182,7 @@ def run(
         raise typer.Exit(EXIT_INVALID) from None
     except (ValueError, OSError, CellError) as exc:
         fail_usage(f"cannot build the cell from {cell}: {exc}")
-    warm_perception()
+    warm_kernels()
     if record is not None:
         from pbd.teach.run_recording import record_run
 

@@ -22,7 +22,7 @@ import typer
 from pbd.bt.engine import load_cell
 from pbd.cell.errors import CellError
 from pbd.cell.registry import open_cell
-from pbd.cli.common import EXIT_INVALID, EXIT_OK, EXIT_USAGE, fail_usage, warm_perception
+from pbd.cli.common import EXIT_INVALID, EXIT_OK, EXIT_USAGE, fail_usage, warm_kernels
 from pbd.cli.output import check_output
 from pbd.cli.pairing import session_secret, show_pairing, stream_pairing_url
 from pbd.control.loop import single_threaded_blas
@@ -248,7 +248,7 @@ def teach(
         fail_usage(f"cannot build the cell from {cell}: {exc}")
     closers = [sim.close]
     try:
-        warm_perception()  # before the input opens: a paired sender is served at once
+        warm_kernels()  # before the input opens: a paired sender is served at once
         source, extra = _make_source(input_, sim, cell, types, net)
         if extra is not None:
             closers.insert(0, extra if callable(extra) else extra.stop)

@@ -41,8 +41,9 @@ from typing import Any
 import daqp
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import blas, lapack
+from scipy.linalg import lapack
 
+from pbd.control.least_norm import all_within, least_norm_step
 from pbd.control.robot import RobotModel
 
 Vector = NDArray[np.float64]
@@ -50,9 +51,6 @@ Vector = NDArray[np.float64]
 log = logging.getLogger(__name__)
 
 _dgesvd = lapack.dgesvd
-_dposv = lapack.dposv
-_dsyrk = blas.dsyrk
-_dgemv = blas.dgemv
 
 _INF = 1e30
 # Deliberate tolerances: at 1 kHz a joint moves ~1e-3 rad per step, so the
@@ -163,7 +161,7 @@ class _BoundsBuffer:
         """Whether every joint is far enough from its limits for ``+-v_max`` bounds."""
         if dt != self._dt:
             self._set_dt(dt)
-        return bool((q <= self._inner_hi).all() and (q >= self._inner_lo).all())
+        return all_within(q, self._inner_lo, self._inner_hi)
 
     def compute(self, q: Vector, dt: float, lower: Vector, upper: Vector) -> None:
         """Write the bounds for ``q`` into ``lower`` and ``upper`` (length n)."""
@@ -247,8 +245,8 @@ class DifferentialIK:
         self._f[0] = -scale_weight
         self._A = np.zeros((n, 1 + self._k))
         self._row = np.zeros(n)
-        self._rhs = np.zeros((6, 7), order="F")
-        self._rhs[:, 1:] = np.eye(6)
+        self._v_p = np.zeros(n)
+        self._neg_v_max = -self._v_max
         self._upper = np.empty(1 + n)
         self._lower = np.empty(1 + n)
         self._upper[0], self._lower[0] = 1.0, 0.0
@@ -299,10 +297,10 @@ class DifferentialIK:
             if fast is not None:
                 qdot, sigma_bound = fast
                 if bounds.far(q, dt):  # bounds are +-v_max: no need to build them
-                    inside = bool((np.abs(qdot) <= self._v_max).all())
+                    inside = all_within(qdot, self._neg_v_max, self._v_max)
                 else:
                     bounds.compute(q, dt, lo, hi)
-                    inside = not ((qdot > hi).any() or (qdot < lo).any())
+                    inside = all_within(qdot, lo, hi)
                 if inside:
                     return IKSolution(qdot, 1.0, sigma_bound, False, 1, False)
                 shortcut = False  # a bound is touched: the QP must decide
@@ -379,30 +377,21 @@ class DifferentialIK:
 
         Far from singularities (no damping) the optimum is Eq. 2 exactly,
         ``J^+ xdot + N v_p = v_p + J^T (J J^T)^-1 (xdot - J v_p)``: one 6x6
-        Cholesky solve (``dposv``, which also returns the inverse for the
-        bound below). ``1 / trace((J J^T)^-1)`` is a guaranteed lower bound
-        of ``sigma_min^2``; only when it clears the damping threshold is the
-        shortcut taken (else None: the SVD path decides). Returns the joint
-        velocity and that lower bound of ``sigma_min``.
+        Cholesky solve (:func:`least_norm_step`, compiled). ``1 / trace((J J^T)^-1)``
+        is a guaranteed lower bound of ``sigma_min^2``; only when it clears the
+        damping threshold is the shortcut taken (else None: the SVD path
+        decides). Returns the joint velocity and that lower bound of ``sigma_min``.
         """
-        rhs = self._rhs  # [b | I]: one dposv gives (J J^T)^-1 b and (J J^T)^-1
-        posture = self._k and q_posture is not None
-        if posture:
-            v_p = q_posture - q
+        v_p = self._v_p
+        if self._k and q_posture is not None:
+            np.subtract(q_posture, q, out=v_p)
             v_p *= self.posture_gain
-            rhs[:, 0] = _dgemv(-1.0, J, v_p, beta=1.0, y=twist)  # xdot - J v_p
         else:
-            rhs[:, 0] = twist
-        _, sol, info = _dposv(_dsyrk(1.0, J), rhs, overwrite_a=1)  # upper triangles
-        if info != 0:
+            v_p[:] = 0.0
+        qdot = np.empty(self._n)
+        lam_low = least_norm_step(J, twist, v_p, qdot)
+        if lam_low < self._threshold2:  # also 0.0: J J^T not positive definite
             return None
-        lam_low = 1.0 / sol.trace(offset=1)  # trace of the inverse block
-        if lam_low < self._threshold2:
-            return None
-        if posture:
-            qdot = _dgemv(1.0, J, sol[:, 0], beta=1.0, y=v_p, trans=1)  # v_p + J^T y
-        else:
-            qdot = _dgemv(1.0, J, sol[:, 0], trans=1)
         return qdot, math.sqrt(lam_low)
 
     def _stage(self, w_s: float, s_floor: float) -> tuple[Vector | None, int]:

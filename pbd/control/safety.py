@@ -19,6 +19,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 Vector = NDArray[np.float64]
@@ -58,19 +59,29 @@ class SafetyLimits:
 class SafetyFilter:
     """Turns a desired TCP twist into one within the limits, step by step.
 
-    Written on Python floats: on 6-vectors, numpy's per-call overhead (and a
-    threaded BLAS) would cost more than the arithmetic, at 1 kHz.
+    The per-step filter is a compiled kernel (:func:`_filter_twist`): on 6-vectors at
+    500-1000 Hz, numpy's per-call overhead or Python float code would cost more than
+    the arithmetic. :meth:`scale` runs a few times per goal and stays Python.
     """
 
     def __init__(self, limits: SafetyLimits) -> None:
         self.limits = limits
         self._lo = tuple(float(v) for v in limits.workspace_min)
         self._hi = tuple(float(v) for v in limits.workspace_max)
-        self._output = [0.0] * 6
+        self._box = np.array([self._lo, self._hi])
+        self._rates = np.array(
+            [
+                limits.max_linear_speed,
+                limits.max_angular_speed,
+                limits.max_linear_accel,
+                limits.max_angular_accel,
+            ]
+        )
+        self._output = np.zeros(6)
 
     def reset(self, twist: Vector | None = None) -> None:
         """The twist the next output starts from (default: at rest)."""
-        self._output = [0.0] * 6 if twist is None else [float(v) for v in twist]
+        self._output[:] = 0.0 if twist is None else np.asarray(twist, dtype=float)
 
     def wall_bounds(self, position: Vector, dt: float) -> tuple[list[float], list[float]]:
         """Largest linear speed (m/s) allowed towards the low and the high wall of each axis."""
@@ -84,35 +95,8 @@ class SafetyFilter:
 
     def __call__(self, desired: Vector, position: Vector, dt: float) -> Vector:
         """The twist to command: speed limit, box, then the acceleration limit."""
-        lim = self.limits
-        vx, vy, vz, wx, wy, wz = desired.tolist()
-        lin = math.sqrt(vx * vx + vy * vy + vz * vz)
-        ang = math.sqrt(wx * wx + wy * wy + wz * wz)
-        k = 1.0  # one factor for both parts: the direction is kept
-        if lin > lim.max_linear_speed:
-            k = lim.max_linear_speed / lin
-        if ang * k > lim.max_angular_speed:
-            k = lim.max_angular_speed / ang
-        w = [vx * k, vy * k, vz * k, wx * k, wy * k, wz * k]
-        v_lo, v_hi = self.wall_bounds(position, dt)
-        for i in range(3):
-            w[i] = min(max(w[i], -v_lo[i]), v_hi[i])
-        out = self._output
-        for start, acc in ((0, lim.max_linear_accel), (3, lim.max_angular_accel)):
-            d0, d1, d2 = (
-                w[start] - out[start],
-                w[start + 1] - out[start + 1],
-                w[start + 2] - out[start + 2],
-            )
-            norm = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-            step = acc * dt
-            r = step / norm if norm > step else 1.0
-            out[start] += d0 * r
-            out[start + 1] += d1 * r
-            out[start + 2] += d2 * r
-        for i in range(3):  # the rate limit may lag a wall constraint; the box wins
-            out[i] = min(max(out[i], -v_lo[i]), v_hi[i])
-        return np.array(out)
+        _filter_twist(_vector(desired), _vector(position), self._box, self._rates, dt, self._output)
+        return self._output.copy()
 
     def scale(self, twist: Vector, position: Vector, dt: float, fraction: float = 1.0) -> float:
         """Factor in [0, 1] that brings a twist within the speed and box limits.
@@ -137,3 +121,48 @@ class SafetyFilter:
             if abs(v * s) > bound:
                 s = bound / abs(v)
         return max(0.0, min(1.0, s))
+
+
+def _vector(values: Vector) -> Vector:
+    """A contiguous float vector: the one layout the kernel is compiled (and cached) for."""
+    return np.ascontiguousarray(values, dtype=np.float64)
+
+
+@njit(cache=True)
+def _filter_twist(
+    desired: Vector, position: Vector, box: Vector, rates: Vector, dt: float, out: Vector
+) -> None:
+    """One step of the filter: ``out`` (the last command) moves to the limited twist.
+
+    ``box`` is ``[workspace_min, workspace_max]``; ``rates`` is the linear and angular
+    speed, then the linear and angular acceleration limit.
+    """
+    lin = math.sqrt(desired[0] ** 2 + desired[1] ** 2 + desired[2] ** 2)
+    ang = math.sqrt(desired[3] ** 2 + desired[4] ** 2 + desired[5] ** 2)
+    k = 1.0  # one factor for both parts: the direction is kept
+    if lin > rates[0]:
+        k = rates[0] / lin
+    if ang * k > rates[1]:
+        k = rates[1] / ang
+    wanted = desired * k
+    v_lo, v_hi = np.empty(3), np.empty(3)
+    a2 = 2.0 * rates[2]
+    for i in range(3):  # towards a wall d away: at most sqrt(2 a d) and d / dt
+        d_lo, d_hi = max(position[i] - box[0, i], 0.0), max(box[1, i] - position[i], 0.0)
+        v_lo[i] = min(math.sqrt(a2 * d_lo), d_lo / dt)
+        v_hi[i] = min(math.sqrt(a2 * d_hi), d_hi / dt)
+        wanted[i] = min(max(wanted[i], -v_lo[i]), v_hi[i])
+    for start in (0, 3):
+        step = rates[2 + start // 3] * dt
+        d0, d1, d2 = (
+            wanted[start] - out[start],
+            wanted[start + 1] - out[start + 1],
+            wanted[start + 2] - out[start + 2],
+        )
+        norm = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        r = step / norm if norm > step else 1.0
+        out[start] += d0 * r
+        out[start + 1] += d1 * r
+        out[start + 2] += d2 * r
+    for i in range(3):  # the rate limit may lag a wall constraint; the box wins
+        out[i] = min(max(out[i], -v_lo[i]), v_hi[i])

@@ -73,4 +73,6 @@ class SimArm:
         period's real length under control jitter; ``dt`` without it)."""
         self.qdot = np.asarray(self.controller.step(self.q, self.qdot, dt), dtype=float)
         moved = dt if true_dt is None else true_dt
-        self.q = np.clip(self.q + self.qdot * moved, self.model.q_min, self.model.q_max)
+        q = self.q + self.qdot * moved  # a new array: states handed out keep their values
+        np.minimum(q, self.model.q_max, out=q)
+        self.q = np.maximum(q, self.model.q_min, out=q)

@@ -1,0 +1,36 @@
+"""Compile the control kernels before the first control step needs them.
+
+The IK's shortcut and the safety filter are numba kernels cached beside their
+modules: the first use after installing compiles them (a few seconds), every later
+process loads them (tens of ms).
+``make`` runs ``python -m pbd.control.warmup`` once after installing, and the commands
+that drive an arm call :func:`warm_up` before they start, so a run's first control
+steps never stall on a compile.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from pbd.control.least_norm import all_within, least_norm_step
+from pbd.control.safety import SafetyFilter, SafetyLimits
+
+
+def warm_up() -> float:
+    """Run the kernels once with the types a control step gives them (Pinocchio's
+    Jacobian is Fortran-ordered, a caller's may be C-ordered); returns the seconds it
+    took."""
+    start = time.perf_counter()
+    jac = np.hstack([np.eye(6), np.zeros((6, 1))])
+    qdot = np.empty(7)
+    for layout in (np.asfortranarray(jac), np.ascontiguousarray(jac)):
+        least_norm_step(layout, np.ones(6), np.zeros(7), qdot)
+    all_within(qdot, np.full(7, -2.0), np.full(7, 2.0))
+    SafetyFilter(SafetyLimits())(np.ones(6), np.zeros(3), 0.001)
+    return time.perf_counter() - start
+
+
+if __name__ == "__main__":
+    print(f"control kernels ready ({warm_up():.1f} s)")
