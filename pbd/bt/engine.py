@@ -40,6 +40,7 @@ from pbd.dsl.cell import CellFile
 from pbd.dsl.step_registry import StepRegistry
 from pbd.dsl.validate import FileReport, InvalidFiles, load_task, validate_paths
 from pbd.dsl.workspace import ResolvedTask, Workspace
+from pbd.geometry import Matrix
 from pbd.operator import (
     AutoYes,
     Command,
@@ -384,6 +385,15 @@ class Engine:
     def tree_rows(self) -> list[TreeRow]:
         """Every node of the tree with its status now (for a live tree view)."""
         return tree_rows(self.root)
+
+    def target_frames(self) -> dict[str, Matrix]:
+        """The world poses the running steps aim at, by taught frame name (``grasp``,
+        ``object``, ``place``, ...; :attr:`Primitive.targets`)."""
+        frames: dict[str, Matrix] = {}
+        for leaf in self.compiler.primitives:
+            if leaf.status is Status.RUNNING:
+                frames.update(leaf.targets())
+        return frames
 
     def ascii_tree(self) -> str:
         return py_trees.display.unicode_tree(self.root, show_status=True)

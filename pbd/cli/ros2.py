@@ -8,45 +8,65 @@ import typer
 
 from pbd.cli.common import fail_usage
 
+MISSING = "needs the ROS 2 extra (pip install 'pbd[ros2]')"
+
+
+def _node(cell_file: Any, suffix: str, what: str):
+    """A node named after the cell file's ``ros2.node_name`` (default ``pbd``) with
+    ``suffix``, in the block's domain or ``ROS_DOMAIN_ID``; exits 2 when it cannot join."""
+    try:
+        from pbd.ros2.node import Node
+    except ImportError as exc:
+        fail_usage(f"{what} {MISSING}: {exc}")
+    spec = cell_file.ros2
+    name = ("pbd" if spec is None else spec.node_name) + suffix
+    try:
+        return Node(name, domain_id=None if spec is None else spec.domain_id)
+    except Exception as exc:  # the binding's DDSException, a bad ROS_DOMAIN_ID
+        fail_usage(f"{what}: cannot join ROS 2: {exc}")
+
 
 def start_bridge(engine: Any):
     """The run bridge on a node ``pbd`` (the cell file's ``ros2.node_name``; with
-    ``_run`` appended on the ros2 backend, whose cell has that node already), in the
-    block's domain or ``ROS_DOMAIN_ID``; exits 2 when the ROS 2 extra is missing."""
-    try:
-        from pbd.ros2.node import Node
-        from pbd.ros2.run_bridge import RunBridge
-    except ImportError as exc:
-        fail_usage(f"--ros2 needs the ROS 2 extra (pip install 'pbd[ros2]'): {exc}")
-    spec = engine.cell_file.ros2
-    name = "pbd" if spec is None else spec.node_name
-    if engine.cell_file.backend == "ros2":
-        name += "_run"
-    domain = None if spec is None else spec.domain_id
-    try:
-        node = Node(name, domain_id=domain)
-    except Exception as exc:  # the binding's DDSException, a bad ROS_DOMAIN_ID
-        fail_usage(f"cannot join ROS 2: {exc}")
-    bridge = RunBridge(node, engine, joint_states=engine.cell_file.backend != "ros2")
-    typer.echo(f"ros2: node /{name} in domain {node.domain_id}")
+    ``_run`` appended on the ros2 backend, whose cell has that node already)."""
+    from pbd.ros2.run_bridge import RunBridge
+
+    on_ros2 = engine.cell_file.backend == "ros2"
+    node = _node(engine.cell_file, "_run" if on_ros2 else "", "--ros2")
+    bridge = RunBridge(node, engine, joint_states=not on_ros2)
+    typer.echo(f"ros2: node /{node.name} in domain {node.domain_id}")
     return bridge
 
 
-def handheld_source(namespace: str):
-    """``--input ros2:NS``: (source, closer) on a node ``pbd_teach`` in ``ROS_DOMAIN_ID``."""
+def teach_node(cell_file: Any, what: str):
+    """The teach session's node ``pbd_teach`` (``<ros2.node_name>_teach``), shared by
+    ``--ros2`` and ``--input ros2:NS``."""
+    return _node(cell_file, "_teach", what)
+
+
+def start_teach_bridge(node: Any, session: Any, cell_file: Any):
+    """The teach bridge on ``node``: it publishes after every tick of ``session``."""
+    from pbd.ros2.teach_bridge import TeachBridge
+
+    bridge = TeachBridge(node, session, joint_states=cell_file.backend != "ros2")
+    typer.echo(f"ros2: node /{node.name} in domain {node.domain_id}", err=True)
+    return bridge
+
+
+def handheld_source(namespace: str, node: Any):
+    """``--input ros2:NS``: the source listening to ``NS/pose`` and ``NS/joy`` on ``node``."""
     try:
-        from pbd.ros2.node import Node, Ros2Error, dds_topic
+        from pbd.ros2.node import Ros2Error, dds_topic
         from pbd.ros2.teleop import HandheldSource
     except ImportError as exc:
-        fail_usage(f"--input ros2: needs the ROS 2 extra (pip install 'pbd[ros2]'): {exc}")
+        fail_usage(f"--input ros2: {MISSING}: {exc}")
     try:
         dds_topic(namespace or "?")
         if not namespace.startswith("/"):
             raise Ros2Error(f"expected a namespace such as /handheld, found {namespace!r}")
-        node = Node("pbd_teach")
-    except Exception as exc:  # a bad name or ROS_DOMAIN_ID, the binding's DDSException
+    except Ros2Error as exc:
         fail_usage(f"--input ros2:{namespace}: {exc}")
     source = HandheldSource(node, namespace)
     topics = f"{source.pose_topic} and {source.joy_topic}"
-    typer.echo(f"ros2: /pbd_teach listening to {topics}", err=True)
-    return source, node.close
+    typer.echo(f"ros2: /{node.name} listening to {topics}", err=True)
+    return source

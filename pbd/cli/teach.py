@@ -111,8 +111,9 @@ def _network_source(spec: str, net: NetworkOptions):
     return src, src.close
 
 
-def _make_source(spec: str, cell, cell_path: Path, objects: dict, net: NetworkOptions):
-    """(source, closer, viewer-or-None) for ``--input``."""
+def _make_source(spec: str, cell, cell_path: Path, objects: dict, net: NetworkOptions, ros2_node):
+    """(source, closer, viewer-or-None) for ``--input`` (``ros2_node``: the session's
+    ROS 2 node, for ``ros2:NS``)."""
     if net.tls_cert is not None and not spec.startswith("wss://"):
         fail_usage("--tls-cert and --tls-key are for --input wss://HOST:PORT")
     if spec == "keyboard":
@@ -142,7 +143,7 @@ def _make_source(spec: str, cell, cell_path: Path, objects: dict, net: NetworkOp
     if spec.startswith("ros2:"):
         from pbd.cli.ros2 import handheld_source
 
-        return handheld_source(spec[len("ros2:") :])
+        return handheld_source(spec[len("ros2:") :], ros2_node), None
     if spec == "viewer":
         from pbd.cli.view import cell_urdf  # the viewer is optional at import time
         from pbd.teach.viewer_input import ViewerInput
@@ -219,6 +220,13 @@ def teach(
         str | None, typer.Option("--demonstration", help="id recorded in the provenance")
     ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="print a JSON report at the end")] = False,
+    ros2: Annotated[
+        bool,
+        typer.Option(
+            "--ros2",
+            help="publish joint states, TF (taught frames too), objects and events on ROS 2",
+        ),
+    ] = False,
 ) -> None:
     """Teleoperate CELL and teach the objects of LIB (keys: see docs/teach.md)."""
     if ctx.invoked_subcommand is not None:
@@ -249,7 +257,13 @@ def teach(
     closers = [sim.close]
     try:
         warm_perception()  # before the input opens: a paired sender is served at once
-        source, extra = _make_source(input_, sim, cell, types, net)
+        ros2_node = None
+        if ros2 or input_.startswith("ros2:"):
+            from pbd.cli.ros2 import teach_node
+
+            ros2_node = teach_node(cell_file, "--ros2" if ros2 else f"--input {input_}")
+            closers.insert(0, ros2_node.close)
+        source, extra = _make_source(input_, sim, cell, types, net, ros2_node)
         if extra is not None:
             closers.insert(0, extra if callable(extra) else extra.stop)
         world_T_input = None
@@ -275,6 +289,10 @@ def teach(
         session.on_registered = lambda reg: save_registration(cell, reg_name, reg)
         if extra is not None and hasattr(extra, "update"):
             session.tick_listeners.append(lambda s: extra.update())
+        if ros2:
+            from pbd.cli.ros2 import start_teach_bridge
+
+            start_teach_bridge(ros2_node, session, cell_file)
         if record is not None:
             recorder = Recorder(
                 record,

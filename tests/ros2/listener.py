@@ -16,6 +16,7 @@ import time
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from ros_graph import graph  # beside this script
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
@@ -54,17 +55,7 @@ def main() -> None:
     for _ in range(20):  # what is still in flight
         executor.spin_once(timeout_sec=0.05)
 
-    def qos_of(topic: str) -> list[dict]:
-        return [
-            {"node": i.node_name, "durability": i.qos_profile.durability.name,
-             "reliability": i.qos_profile.reliability.name, "type": i.topic_type}
-            for i in node.get_publishers_info_by_topic(topic)
-        ]  # fmt: skip
-
-    got["nodes"] = [name for name, _ in node.get_node_names_and_namespaces()]
-    got["topics"] = {name: types for name, types in node.get_topic_names_and_types()}
-    got["tf"] = qos_of("/tf")
-    got["tf_static"] = qos_of("/tf_static")
+    got.update(graph(node))
     print(json.dumps(got), flush=True)
     rclpy.try_shutdown()
 

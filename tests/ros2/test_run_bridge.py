@@ -1,5 +1,6 @@
 """A pbd run on ROS 2, read by rclpy (Fast DDS) and by a TF reader: names, types, QoS,
-joint states, events, and TF frames equal to the scene memory."""
+joint states, events, and TF frames equal to the scene memory and the running step's
+targets."""
 
 from __future__ import annotations
 
@@ -19,33 +20,15 @@ pytest.importorskip("rclpy", reason="the ros2-test extra is not installed (rclpy
 
 from pbd.bt.engine import Engine
 from pbd.ros2 import loopback
-from pbd.ros2.msgs import TFMessage, matrix_of_transform
 from pbd.ros2.node import Node
-from pbd.ros2.qos import tf_static
-from pbd.ros2.run_bridge import CAMERA_FRAME, WORLD, RunBridge
+from pbd.ros2.run_bridge import RunBridge
+from pbd.ros2.tf import CAMERA_FRAME, TAUGHT_PREFIX, WORLD
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 LISTENER = Path(__file__).with_name("listener.py")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from cell.ros2.rig import environ  # noqa: E402
-
-
-class TfReader:
-    """The latest transform of every child frame on /tf and /tf_static."""
-
-    def __init__(self, node: Node) -> None:
-        self.frames: dict[str, tuple[str, np.ndarray]] = {}
-        self.static: dict[str, tuple[str, np.ndarray]] = {}
-        self._lock = threading.Lock()
-        node.subscription("/tf", TFMessage, lambda m: self._take(m, self.frames), qos=None)
-        node.subscription(
-            "/tf_static", TFMessage, lambda m: self._take(m, self.static), tf_static()
-        )
-
-    def _take(self, msg: TFMessage, into: dict) -> None:
-        with self._lock:
-            for t in msg.transforms:
-                into[t.child_frame_id] = (t.header.frame_id, matrix_of_transform(t.transform))
+from ros2.tf_reader import TfReader  # noqa: E402
 
 
 def test_a_run_is_on_ros2_as_rclpy_and_tf_see_it(tmp_path: Path) -> None:
@@ -77,16 +60,21 @@ def test_a_run_is_on_ros2_as_rclpy_and_tf_see_it(tmp_path: Path) -> None:
             while len(engine.memory.instances()) < 3 and not engine.finished:
                 engine.tick()
                 bridge.update()
-            for _ in range(10):  # the arm on its way to the first tray
+            while "grasp" not in engine.target_frames() and not engine.finished:
                 engine.tick()
                 bridge.update()
+            for _ in range(10):  # the arm on its way to the first tray's pre-grasp
+                engine.tick()
+                bridge.update()
+            targets = engine.target_frames()
             engine.stop()
             bridge.update()
             estimates = {e.instance_id: e for e in engine.memory.instances()}
             q = engine.cell.arm.state().q.copy()
             tree = engine.ascii_tree()
+            taught = [TAUGHT_PREFIX + name for name in targets]
             for _ in range(100):  # let the last TF arrive
-                if all(i in tf.frames for i in estimates):
+                if all(i in tf.frames for i in [*estimates, *taught]):
                     break
                 threading.Event().wait(0.05)
         out, _ = listener.communicate(b"", timeout=60)
@@ -121,6 +109,15 @@ def test_a_run_is_on_ros2_as_rclpy_and_tf_see_it(tmp_path: Path) -> None:
         parent, pose = tf.frames[iid]
         assert parent == WORLD
         assert np.allclose(pose, e.pose, atol=1e-9)
+    # the running Grasp's targets: the taught frames resolved at the perceived tray
+    assert set(targets) == {"object", "pre_grasp", "grasp", "post_grasp"}
+    tray = next(e for e in estimates.values() if np.allclose(e.pose, targets["object"]))
+    grasp = engine.ctx.objects[tray.object_type].grasp
+    for name, pose in targets.items():
+        parent, seen_pose = tf.frames[TAUGHT_PREFIX + name]
+        assert parent == WORLD
+        assert np.allclose(seen_pose, pose, atol=1e-9), name
+    assert np.allclose(targets["grasp"], tray.pose @ grasp.grasp.matrix(), atol=1e-12)
     links = engine.cell.robot.link_poses(q)
     base = next(iter(links))
     assert tf.static[base][0] == WORLD

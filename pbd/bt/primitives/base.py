@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
 import py_trees
 from py_trees.common import Status
 
@@ -78,6 +79,10 @@ class Primitive(py_trees.behaviour.Behaviour):
         self.line = line
         self.label = label
         self.phases: list[Phase] = []
+        self.targets: Callable[[], dict[str, np.ndarray]] = dict
+        """The world poses this execution aims at, by taught frame name (``grasp``: the
+        TCP at the grasp, ``object``: the object's pose they were computed from); set by
+        :meth:`plan`, read by the ROS 2 bridge (docs/ros2.md)."""
         self.record: StepRecord | None = None
         self.records: list[StepRecord] = []
         self._index = 0
@@ -119,6 +124,7 @@ class Primitive(py_trees.behaviour.Behaviour):
         )
         self.records.append(self.record)
         self.ctx.emit("step_started", self.pointer, self.record.label)
+        self.targets = dict
         try:
             self.phases = self.plan()
             if self.phases:

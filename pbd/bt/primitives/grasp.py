@@ -71,6 +71,11 @@ class GraspBehaviour(Primitive):
         def tcp(index: int) -> np.ndarray:
             return target["object"] @ taught[index]
 
+        self.targets = lambda: {
+            "object": target["object"],
+            **{name: tcp(i) for i, name in enumerate(("pre_grasp", "grasp", "post_grasp"))},
+        }
+
         # the gripper clamps a command above its maximum: "full force" is what it can give
         force = min(self.step.force or params.gripper.force, gripper.limits.max_force)
         pressure = params.pressure

@@ -35,6 +35,7 @@ class MoveBehaviour(Primitive):
         pose = step.pose if step.pose is not None else self.task.poses[step.to]
         target = pose_to_world(self.ctx, pose)
         require_clearance(self.ctx, "moving the TCP", target)
+        self.targets = lambda: {"move": target}
         tol = step.tolerance
         return [
             self.motion(

@@ -76,6 +76,8 @@ class PlaceBehaviour(Primitive):
             for p in (params.pre_place, params.place, params.post_place)
         )
         intended = world_T_target @ params.place.matrix()
+        frames = {"target": world_T_target, "pre_place": pre, "place": at, "post_place": post}
+        self.targets = lambda: frames
         support = target_instance or TABLE
         require_clearance(ctx, "moving to pre-place", pre, support=support)
         require_clearance(ctx, "placing", at, start=pre, support=support)

@@ -1,0 +1,159 @@
+"""What a run and a teach session both publish on ROS 2 (the table is in docs/ros2.md).
+
+- ``/joint_states`` (sensor_msgs/JointState): the arm; not on the ``ros2`` backend,
+  whose robot's joint_state_broadcaster publishes it already;
+- ``/tf`` (tf2_msgs/TFMessage): the robot's links from its base link, every object
+  instance the scene memory holds (``world`` -> the instance id), and the taught
+  frames of the current step (``world`` -> ``taught/<name>``);
+- ``/tf_static`` (latched): ``world`` -> the robot's base link, the camera mount's
+  frame -> ``camera_optical_frame``;
+- ``/pbd/objects`` (std_msgs/String, JSON, latched): the instances with confidence,
+  held, lost and last seen, whenever that changes;
+- ``/pbd/events`` (std_msgs/String, JSON): what the run or the session tells.
+
+:class:`CellBridge` reads the cell and the scene memory through duck-typed objects
+(``pbd.cell.interfaces.Cell``, ``pbd.perception.scene_memory.SceneMemory``), so this
+package stays free of the cell package, the task language and the tree. Stamps are
+the ROS clock of this machine (wall time), as ROS tools expect.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import asdict, is_dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from pbd.geometry import Matrix
+from pbd.ros2 import qos
+from pbd.ros2.msgs import Header, JointState, String, time_of
+from pbd.ros2.node import Node
+from pbd.ros2.tf import CAMERA_FRAME, TAUGHT_PREFIX, WORLD, Stamp, TfBroadcaster, Throttle, stamped
+
+
+class _Estimate(Protocol):
+    instance_id: str
+    object_type: str
+    pose: np.ndarray
+    confidence: float
+    last_seen: float
+    held: bool
+    lost: bool
+
+
+def json_safe(value: Any) -> Any:
+    """``value`` as JSON can hold it: dataclasses as objects, arrays as lists, NaN as null."""
+    if is_dataclass(value) and not isinstance(value, type):
+        return json_safe(asdict(value))
+    if isinstance(value, dict):
+        return {str(k): json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_safe(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if value is None or isinstance(value, bool | int | float | str):
+        return value
+    return str(value)
+
+
+class CellBridge:
+    """Publishes a cell, its scene memory and the taught frames; :meth:`update` once a tick."""
+
+    def __init__(
+        self,
+        node: Node,
+        cell: Any,
+        memory: Any,
+        *,
+        joint_states: bool = True,
+        stamp: Stamp = time.time,
+    ) -> None:
+        self.node = node
+        self.cell = cell
+        self.memory = memory
+        self.stamp = stamp
+        self.robot = cell.robot
+        self.tf = TfBroadcaster(node)
+        self._joints = node.publisher("/joint_states", JointState) if joint_states else None
+        self._objects = node.publisher("/pbd/objects", String, qos.latched())
+        self._events = node.publisher("/pbd/events", String, qos.default(100))
+        self._last_objects = ""
+        self._throttle = Throttle()
+        links = self.robot.link_poses(self.robot.home)
+        self.base_link = next(iter(links))
+        t = stamp()
+        mount = cell.camera.mount
+        self.tf.send_static(
+            [
+                stamped(WORLD, self.base_link, cell.arm.world_T_base, t),
+                stamped(mount.frame, CAMERA_FRAME, mount.frame_T_camera, t),
+            ]
+        )
+
+    # -- events -------------------------------------------------------------------------
+    def event_subscribers(self) -> int:
+        """Subscriptions matched with ``/pbd/events`` so far (events published before a
+        reader matches are not kept for it: the topic is not latched)."""
+        return self._events.subscribers()
+
+    def publish_event(self, event: Any) -> None:
+        """One event on ``/pbd/events``, as JSON (see :func:`json_safe`)."""
+        self._events.publish(String(json.dumps(json_safe(event))))
+
+    # -- per tick -----------------------------------------------------------------------
+    def update(self, taught: Mapping[str, Matrix] | None = None) -> None:
+        """Joint states, TF (links, objects, ``taught`` frames in world), and the objects
+        when they changed."""
+        t = self.stamp()
+        state = self.cell.arm.state()
+        if self._joints is not None:
+            self._joints.publish(
+                JointState(
+                    Header(time_of(t), ""),
+                    list(self.robot.joint_names),
+                    [float(v) for v in state.q],
+                    [float(v) for v in state.dq],
+                    [],
+                )
+            )
+        links = self.robot.link_poses(state.q)
+        base = self.base_link
+        frames = [stamped(base, n, m, t) for n, m in links.items() if n != base]
+        estimates: list[_Estimate] = list(self.memory.instances())
+        due = self._throttle.due
+        frames += [
+            stamped(WORLD, e.instance_id, e.pose, t)
+            for e in estimates
+            if not e.lost and due(e.instance_id, e.pose, t)
+        ]
+        named = {TAUGHT_PREFIX + name: pose for name, pose in (taught or {}).items()}
+        frames += [stamped(WORLD, f, pose, t) for f, pose in named.items() if due(f, pose, t)]
+        self.tf.send(frames)
+        self._publish_objects(estimates)
+
+    def _publish_objects(self, estimates: list[_Estimate]) -> None:
+        objects = json.dumps(
+            [
+                {
+                    "instance": e.instance_id,
+                    "type": e.object_type,
+                    "frame": e.instance_id,
+                    "confidence": float(e.confidence),
+                    "held": bool(e.held),
+                    "lost": bool(e.lost),
+                    "last_seen": json_safe(float(e.last_seen)),
+                }
+                for e in estimates
+            ]
+        )
+        if objects != self._last_objects:
+            self._last_objects = objects
+            self._objects.publish(String(objects))
