@@ -2,9 +2,10 @@
 
 - ``/joint_states`` (sensor_msgs/JointState): the arm; not on the ``ros2`` backend,
   whose robot's joint_state_broadcaster publishes it already;
-- ``/tf`` (tf2_msgs/TFMessage): the robot's links from its base link, every object
-  instance the scene memory holds (``world`` -> the instance id), and the taught
-  frames of the current step (``world`` -> ``taught/<name>``);
+- ``/tf`` (tf2_msgs/TFMessage): the robot's links (and its flange and TCP frames) from
+  its base link, every object instance the scene memory holds (``world`` -> the
+  instance id), and the taught frames of the current step (``world`` ->
+  ``taught/<name>``);
 - ``/tf_static`` (latched): ``world`` -> the robot's base link, the camera mount's
   frame -> ``camera_optical_frame``;
 - ``/pbd/objects`` (std_msgs/String, JSON, latched): the instances with confidence,
@@ -89,6 +90,12 @@ class CellBridge:
         self._throttle = Throttle()
         links = self.robot.link_poses(self.robot.home)
         self.base_link = next(iter(links))
+        self.model_frames = [
+            f for f in dict.fromkeys((self.robot.flange_frame, self.robot.tcp_frame))
+            if f not in links
+        ]  # fmt: skip
+        """The robot model's frames that are no URDF link (``tool``, ``tcp`` on a built-in
+        robot): the camera hangs from the flange frame, and the TCP is what is taught."""
         t = stamp()
         mount = cell.camera.mount
         self.tf.send_static(
@@ -125,6 +132,7 @@ class CellBridge:
                 )
             )
         links = self.robot.link_poses(state.q)
+        links.update({f: self.robot.frame_pose(state.q, f) for f in self.model_frames})
         base = self.base_link
         frames = [stamped(base, n, m, t) for n, m in links.items() if n != base]
         estimates: list[_Estimate] = list(self.memory.instances())

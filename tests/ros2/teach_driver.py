@@ -96,7 +96,10 @@ class Driver:
 
     # -- the play -----------------------------------------------------------------------
     def discover(self) -> None:
-        """pbd's subscriptions matched, its joint states arriving."""
+        """pbd's subscriptions matched, its joint states arriving, and its events too:
+        the clutch is engaged (and released, and engaged again) until pbd says so on
+        ``/pbd/events`` (an answer published before its writer matched this reader would
+        never come). The controller does not move meanwhile: no re-latch offsets it."""
         self.hold_until(
             lambda: (
                 self.poses.get_subscription_count() > 0
@@ -106,6 +109,21 @@ class Driver:
             ),
             "pbd teach on ROS 2",
         )
+
+        def engaged() -> bool:
+            with self.lock:
+                return any(e["kind"] in ("engaged", "relatched") for e in self.events)
+
+        end = min(time.monotonic() + 30.0, self.deadline)
+        while not engaged():
+            if time.monotonic() > end:
+                raise Played("pbd never told the clutch engaged on /pbd/events")
+            self.clutch = not self.clutch
+            for _ in range(20 if self.clutch else 5):
+                self.send()
+                if engaged():
+                    break
+        self.clutch = True
 
     def at_rest(self) -> bool:
         with self.lock:
@@ -129,9 +147,14 @@ class Driver:
         self.hold_until(answered, f"pbd's answer to {button}")
 
     def play(self, lines: list[dict]) -> None:
-        self.pose, self.clutch = lines[0]["pose"], lines[0]["clutch"]
+        """Engaged where the script engages first (it starts with the clutch released and
+        engages before moving), then the rest of the script."""
+        start = next(i for i, line in enumerate(lines) if line["clutch"])
+        self.pose, self.clutch = lines[start]["pose"], False
+        if any(line["pose"] != self.pose for line in lines[:start]):
+            raise Played("the script moves before it engages the clutch")
         self.discover()
-        for line in lines:
+        for line in lines[start:]:
             moved = line["pose"] != self.pose or line["clutch"] != self.clutch
             self.pose, self.clutch = line["pose"], line["clutch"]
             for button in line.get("buttons", []):

@@ -71,6 +71,7 @@ def test_a_run_is_on_ros2_as_rclpy_and_tf_see_it(tmp_path: Path) -> None:
             bridge.update()
             estimates = {e.instance_id: e for e in engine.memory.instances()}
             q = engine.cell.arm.state().q.copy()
+            camera, tcp = engine.cell.camera.pose(), engine.cell.arm.tcp_pose()
             tree = engine.ascii_tree()
             taught = [TAUGHT_PREFIX + name for name in targets]
             for _ in range(100):  # let the last TF arrive
@@ -125,3 +126,11 @@ def test_a_run_is_on_ros2_as_rclpy_and_tf_see_it(tmp_path: Path) -> None:
     for name, pose in links.items():
         if name != base:
             assert np.allclose(tf.frames[name][1], pose, atol=1e-9), name
+    # the camera's chain is whole: world -> base link -> ... -> its mount frame -> optical
+    mount, base_T_mount = tf.frames[engine.cell.camera.mount.frame]
+    assert mount == base
+    chain = tf.static[base][1] @ base_T_mount @ tf.static[CAMERA_FRAME][1]
+    assert np.allclose(chain, camera, atol=1e-9)
+    tcp_parent, base_T_tcp = tf.frames[engine.cell.robot.tcp_frame]
+    assert tcp_parent == base
+    assert np.allclose(tf.static[base][1] @ base_T_tcp, tcp, atol=1e-9)

@@ -94,11 +94,13 @@ def test_a_session_driven_by_rclpy_teaches_a_grasp_that_validates(session) -> No
     assert result.exit_code == 0, result.output
     lib = json.loads(session["library"].read_text())
     grasp = next(o for o in lib["objects"] if o["name"] == "wafer_tray")["grasp"]
+    # a stalled stream re-latches the clutch (the arm then lags the controller for good)
+    stalls = [e for e in played["events"] if e["kind"] in ("hold", "jump_rejected", "relatched")]
     for name, shown in TAUGHT_GRASP.items():  # object_T_tcp the handheld steered to
         taught = grasp[name]
         assert taught["frame"] == "object"
         position = [taught["position"][k] for k in "xyz"]
-        assert np.allclose(position, shown[:3, 3], atol=0.002), (name, position)
+        assert np.allclose(position, shown[:3, 3], atol=0.002), (name, position, stalls)
         q = taught["orientation"]
         rotation = geometry.quat_to_matrix(q["x"], q["y"], q["z"], q["w"])
         assert geometry.rotation_angle(rotation, shown[:3, :3]) < 0.01, name
@@ -118,6 +120,7 @@ def test_the_taught_frames_are_on_tf_and_in_the_ros_graph(session) -> None:
     world_T_object = taught["object"][1]
     assert np.allclose(world_T_object[:3, 3], session["tray"][:3, 3], atol=0.002)
     assert "wafer_tray#1" in frames  # the scene memory's instance beside it
+    assert frames["tcp"][0] == "panda_link0"  # and the TCP, from the robot's base link
     lib = json.loads(session["library"].read_text())
     grasp = next(o for o in lib["objects"] if o["name"] == "wafer_tray")["grasp"]
     for name in ("pre_grasp", "grasp", "post_grasp"):
