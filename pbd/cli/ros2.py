@@ -8,8 +8,6 @@ import typer
 
 from pbd.cli.common import fail_usage
 
-MISSING = "needs the ROS 2 extra (pip install 'pbd[ros2]')"
-
 
 def _node(cell_file: Any, suffix: str, what: str):
     """A node named after the cell file's ``ros2.node_name`` (default ``pbd``) with
@@ -17,7 +15,7 @@ def _node(cell_file: Any, suffix: str, what: str):
     try:
         from pbd.ros2.node import Node
     except ImportError as exc:
-        fail_usage(f"{what} {MISSING}: {exc}")
+        fail_usage(f"{what} needs the ROS 2 extra (pip install 'pbd[ros2]'): {exc}")
     spec = cell_file.ros2
     name = ("pbd" if spec is None else spec.node_name) + suffix
     try:
@@ -55,11 +53,9 @@ def start_teach_bridge(node: Any, session: Any, cell_file: Any):
 
 def handheld_source(namespace: str, node: Any):
     """``--input ros2:NS``: the source listening to ``NS/pose`` and ``NS/joy`` on ``node``."""
-    try:
-        from pbd.ros2.node import Ros2Error, dds_topic
-        from pbd.ros2.teleop import HandheldSource
-    except ImportError as exc:
-        fail_usage(f"--input ros2: {MISSING}: {exc}")
+    from pbd.ros2.node import Ros2Error, dds_topic  # the node exists: the extra is there
+    from pbd.ros2.teleop import HandheldSource
+
     try:
         dds_topic(namespace or "?")
         if not namespace.startswith("/"):

@@ -12,13 +12,13 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import numpy as np
 import py_trees
 from py_trees.common import Status
 
 from pbd.bt.context import RunContext
 from pbd.cell.interfaces import GoalRejected, JointGoal, PoseGoal
 from pbd.dsl.files import TaskFile
+from pbd.geometry import Matrix
 
 
 class StepFailure(Exception):
@@ -79,7 +79,7 @@ class Primitive(py_trees.behaviour.Behaviour):
         self.line = line
         self.label = label
         self.phases: list[Phase] = []
-        self.targets: Callable[[], dict[str, np.ndarray]] = dict
+        self.targets: Callable[[], dict[str, Matrix]] = dict
         """The world poses this execution aims at, by taught frame name (``grasp``: the
         TCP at the grasp, ``object``: the object's pose they were computed from); set by
         :meth:`plan`, read by the ROS 2 bridge (docs/ros2.md)."""
