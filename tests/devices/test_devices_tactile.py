@@ -32,7 +32,9 @@ def rig(request):
     force = Force()
     sim = TactileSimulator(force, seed=1)
     url = sim.serve(where)
-    sensor = TactileSensor(url)
+    # A 0.5 s stall timeout (not the default 50 ms): these tests are not about stalls, and
+    # on a loaded machine the reader can be descheduled for longer than 50 ms.
+    sensor = TactileSensor(url, stall_timeout_s=0.5)
     yield sim, sensor, force
     sensor.close()
     sim.stop()
