@@ -27,6 +27,7 @@ backend (:class:`ArucoTagDetector`) uses sub-pixel refinement instead.
 
 from __future__ import annotations
 
+import ctypes
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import ClassVar, Protocol
@@ -86,14 +87,93 @@ class _SafeDetector(pupil_apriltags.Detector):
             destroy.restype = None
             destroy(tf)
 
+    def detections(self, gray: np.ndarray) -> list[tuple[str, int, int, float, np.ndarray]]:
+        """``(family, tag id, hamming, decision margin, corners)`` of every tag in a
+        contiguous 8-bit image, corners (4, 2) as pupil reports them.
+
+        What pupil's ``detect`` returns, without its overheads: the C image is a view of
+        ``gray`` (pupil copies the frame into a new C image), and only these fields are
+        read (pupil copies each tag's homography and centre into a Python object too).
+        Measured: up to 0.1 ms a 640x480 frame."""
+        if gray.ndim != 2 or gray.dtype != np.uint8 or not gray.flags.c_contiguous:
+            raise ValueError("detections needs a contiguous 8-bit grey image (see as_gray)")
+        height, width = gray.shape
+        image = pupil_apriltags.bindings._ImageU8(
+            width, height, width, gray.ctypes.data_as(ctypes.POINTER(ctypes.c_uint8)))
+        lib = self.libc
+        lib.apriltag_detector_detect.restype = ctypes.POINTER(pupil_apriltags.bindings._ZArray)
+        found = lib.apriltag_detector_detect(self.tag_detector_ptr, ctypes.byref(image))
+        try:
+            n = found.contents.size
+            pointers = (ctypes.POINTER(pupil_apriltags.bindings._ApriltagDetection) * n
+                        ).from_address(found.contents.data) if n else ()
+            out = []
+            for ptr in pointers:
+                det = ptr.contents
+                out.append((det.family.contents.name.decode(), det.id,
+                            det.hamming, det.decision_margin,
+                            np.ctypeslib.as_array(det.p).copy()))
+            return out
+        finally:
+            lib.apriltag_detections_destroy.restype = None
+            lib.apriltag_detections_destroy(found)
+
+
+class _QuadThreshParams(ctypes.Structure):
+    """libapriltag's ``apriltag_quad_thresh_params`` (apriltag.h), which pupil-apriltags
+    does not expose."""
+
+    _fields_ = [
+        ("min_cluster_pixels", ctypes.c_int),
+        ("max_nmaxima", ctypes.c_int),
+        ("critical_rad", ctypes.c_float),
+        ("cos_critical_rad", ctypes.c_float),
+        ("max_line_fit_mse", ctypes.c_float),
+        ("min_white_black_diff", ctypes.c_int),
+        ("deglitch", ctypes.c_int),
+    ]
+
+
+class _DetectorHead(ctypes.Structure):
+    """The head of libapriltag's ``apriltag_detector`` (apriltag.h), up to ``qtp``."""
+
+    _fields_ = [
+        ("nthreads", ctypes.c_int),
+        ("quad_decimate", ctypes.c_float),
+        ("quad_sigma", ctypes.c_float),
+        ("refine_edges", ctypes.c_int),
+        ("decode_sharpening", ctypes.c_double),
+        ("debug", ctypes.c_int),
+        ("qtp", _QuadThreshParams),
+    ]
+
+
+def _quad_thresh_params(detector: _SafeDetector) -> _QuadThreshParams:
+    """The live quad-threshold parameters of a pupil detector, checked against the
+    library's defaults first, so that a different struct layout fails loudly instead of
+    writing into the wrong field."""
+    ptr = ctypes.cast(detector.tag_detector_ptr, ctypes.POINTER(_DetectorHead))
+    qtp = ptr.contents.qtp
+    if (qtp.min_cluster_pixels, qtp.max_nmaxima, qtp.min_white_black_diff) != (5, 10, 5):
+        raise RuntimeError("libapriltag's detector struct is not the layout pbd knows "
+                           "(apriltag 3.1): cannot set its quad-threshold parameters")
+    return qtp
+
 
 class AprilTagDetector:
-    """pupil-apriltags backend with the measured half-pixel corner correction."""
+    """pupil-apriltags backend with the measured half-pixel corner correction.
+
+    ``min_white_black_diff`` is libapriltag's threshold-stage contrast floor (grey
+    levels, its default 5): a region whose local max - min is below it is left out of
+    the quad search. On noisy frames the default lets the noise through as thousands of
+    speckle components that the clustering stage then sorts; a higher floor skips them
+    (see :class:`~pbd.perception.perceive.Perceiver` for the measurement).
+    """
 
     #: pupil-apriltags reports corners with pixel centres at (0.5, 0.5): measured +0.50 px.
     CORNER_OFFSET_PX = 0.5
     # pupil's corner order is (TR, TL, BL, BR) as the tag is read: reorder to TL, TR, BR, BL.
-    _ORDER = (1, 0, 3, 2)
+    _ORDER = np.array([1, 0, 3, 2])
 
     def __init__(
         self,
@@ -105,6 +185,7 @@ class AprilTagDetector:
         decode_sharpening: float = 0.25,
         max_hamming: int = 1,
         min_decision_margin: float = 15.0,
+        min_white_black_diff: int = 5,
     ) -> None:
         unknown = set(families) - set(TAG_DICTIONARIES)
         if unknown:
@@ -113,6 +194,9 @@ class AprilTagDetector:
             # Measured: the AprilTag library finds nothing at e.g. 1.25 (only 1.5 is special).
             raise ValueError(f"quad_decimate must be 1.5 or a whole number >= 1, got "
                              f"{quad_decimate}")
+        if not 0 <= min_white_black_diff <= 255:
+            raise ValueError(f"min_white_black_diff must be a grey level 0-255, got "
+                             f"{min_white_black_diff}")
         self.max_hamming = max_hamming
         self.min_decision_margin = min_decision_margin
         self._detector = _SafeDetector(
@@ -123,17 +207,15 @@ class AprilTagDetector:
             refine_edges=1,
             decode_sharpening=decode_sharpening,
         )
+        if min_white_black_diff != 5:
+            _quad_thresh_params(self._detector).min_white_black_diff = min_white_black_diff
 
     def detect(self, gray: np.ndarray) -> list[TagDetection]:
-        out = []
-        for d in self._detector.detect(as_gray(gray)):
-            if d.hamming > self.max_hamming or d.decision_margin < self.min_decision_margin:
-                continue
-            family = d.tag_family.decode() if isinstance(d.tag_family, bytes) else d.tag_family
-            corners = np.asarray(d.corners, dtype=float)[list(self._ORDER)] - self.CORNER_OFFSET_PX
-            out.append(TagDetection(family, int(d.tag_id), corners, int(d.hamming),
-                                    float(d.decision_margin)))
-        return out
+        return [TagDetection(family, tag_id, corners[self._ORDER] - self.CORNER_OFFSET_PX,
+                             hamming, margin)
+                for family, tag_id, hamming, margin, corners
+                in self._detector.detections(as_gray(gray))
+                if hamming <= self.max_hamming and margin >= self.min_decision_margin]
 
 
 class ArucoTagDetector:

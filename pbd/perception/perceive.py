@@ -13,9 +13,9 @@ import time
 from collections import Counter
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import Any
 
-import cv2
 import numpy as np
 
 from pbd.geometry import Matrix, invert, matrix_to_quat
@@ -45,6 +45,10 @@ CANDIDATE_SEARCH = ("always", "without_priors", "never")
 RESCUE_MAX_PX = 64.0
 RESCUE_MIN_PX = 8.0
 RESCUE_MARGIN, RESCUE_MARGIN_PX = 0.25, 3.0  # the white ring (span / 8) and a few pixels
+#: Threshold-stage contrast floors (grey levels) of the fast pass (decimated, blurred: the
+#: blur already damps the noise) and of the full-resolution windows (see ``Perceiver``).
+FAST_PASS_MIN_CONTRAST = 10
+ROI_MIN_CONTRAST = 25
 log = logging.getLogger(__name__)
 
 
@@ -63,6 +67,16 @@ class TagMount:
     object_T_tag: np.ndarray = field(default_factory=lambda: np.eye(4))
     family: str = "tag36h11"
     upright: bool = True
+
+    @cached_property
+    def tag_T_object(self) -> Matrix:
+        """``object_T_tag`` inverted, once: every sighting of the tag needs it."""
+        return invert(self.object_T_tag)
+
+    @cached_property
+    def corners_in_object(self) -> np.ndarray:
+        """The tag's corners (TL, TR, BR, BL, (4, 3)) in the object frame, once."""
+        return square_points(self.size_m) @ self.object_T_tag[:3, :3].T + self.object_T_tag[:3, 3]
 
 
 class TagTable:
@@ -163,8 +177,8 @@ class Perceiver:
 
     The default detector is pupil-apriltags at ``quad_decimate=1.5, quad_sigma=0.8``:
     measured on the benchmark's renders, decimation halves the quad search at full
-    recall on clean images to 1 m, and the light blur keeps noisy images as fast as clean ones
-    (unblurred, noise makes the quad search 5-10x slower). Neither costs accuracy:
+    recall on clean images to 1 m, and the light blur damps the noise (unblurred, noise
+    makes the quad search 5-10x slower). Neither costs accuracy:
     ``refine`` refits every detected tag's edges on the full-resolution pixels
     (:mod:`.refine`). What the fast pass misses (small, blurred, low-contrast tags:
     on camera-like renders it finds under half of the 20 px tags) is searched again at
@@ -181,6 +195,16 @@ class Perceiver:
       (``benchmarks/perception.py``, ``first_look``): the recall of AprilTag at full
       resolution at every tag size from 16 px, in about half its time on camera-like
       frames (see ``docs/perception.md`` for the figures and the designs measured).
+
+    Both default detectors leave regions fainter than a contrast floor out of their quad
+    search (``FAST_PASS_MIN_CONTRAST``, ``ROI_MIN_CONTRAST``; libapriltag's own floor is 5
+    grey levels). At 5, noise on flat ground passes the threshold stage as thousands of
+    speckle components that the clustering then sorts: measured, a window around a
+    tag on a noisy frame took 1 ms at 5 and 0.04 ms at 25, and the fast pass on noisy
+    frames 2.8-3.4 ms at 5 and 2.2-2.3 ms at 10 (a clean frame 2.1 ms either way). The
+    tags and corners found are the same (every frame of the benchmark, with priors and
+    without): a tag fainter than the floor fails ``AprilTagDetector``'s decision margin of
+    15 levels anyway.
 
     ``response_gamma`` is the camera's encoding exponent (1 for a linear sensor and for
     the sim; about 2.2 for webcams and sRGB video): the edge refit models a linear step,
@@ -204,9 +228,10 @@ class Perceiver:
         self.tag_table = tag_table
         families = tag_table.families or ("tag36h11",)
         self.detector = detector if detector is not None else AprilTagDetector(
-            families, quad_decimate=1.5, quad_sigma=0.8)
+            families, quad_decimate=1.5, quad_sigma=0.8,
+            min_white_black_diff=FAST_PASS_MIN_CONTRAST)
         self.roi_detector = roi_detector if roi_detector is not None else AprilTagDetector(
-            families)
+            families, min_white_black_diff=ROI_MIN_CONTRAST)
         if response_gamma <= 0.0:
             raise ValueError(f"response_gamma must be positive, got {response_gamma}")
         self.response_gamma = response_gamma
@@ -296,8 +321,7 @@ class Perceiver:
     def _refine(self, image: np.ndarray, detections: list[TagDetection]) -> list[TagDetection]:
         """Refit every tag's edges; a quad its own pixels refuse is detected again at full
         resolution around where it was, and dropped if the pixels refuse that one too."""
-        linear = image if self._linearise is None else cv2.LUT(image, self._linearise)
-        refined, status = _refit(linear, detections)
+        refined, status = _refit(image, detections, self._linearise)
         out = []
         for det, corners, st in zip(detections, refined, status, strict=True):
             if st != REFUSED:
@@ -305,7 +329,7 @@ class Perceiver:
                 continue
             again = self._search(image, det.corners, det.family, det.tag_id)
             if again is not None:
-                [corners2], [st2] = _refit(linear, [again])
+                [corners2], [st2] = _refit(image, [again], self._linearise)
                 if st2 != REFUSED:
                     out.append(replace(again, corners=corners2))
                     continue
@@ -400,9 +424,8 @@ class Perceiver:
         seeds, obj_pts, img_pts = [], [], []
         for tps in groups:
             seed = max(tps, key=lambda t: t.margin)
-            seeds.append(seed.cam_T_tag @ invert(seed.mount.object_T_tag))
-            obj_pts.append(np.vstack([square_points(t.mount.size_m) @ t.mount.object_T_tag[:3, :3].T
-                                      + t.mount.object_T_tag[:3, 3] for t in tps]))
+            seeds.append(seed.cam_T_tag @ seed.mount.tag_T_object)
+            obj_pts.append(np.vstack([t.mount.corners_in_object for t in tps]))
             img_pts.append(np.vstack([t.detection.corners for t in tps]))
         refined = refine_object_poses(seeds, obj_pts, img_pts, self.camera, up_cam=up_cam,
                                       upright=[all(t.mount.upright for t in tps)
@@ -425,10 +448,12 @@ def _box(corners: np.ndarray) -> tuple[float, float, float, float]:
     return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
 
 
-def _refit(image: np.ndarray, detections: Sequence[TagDetection]
-           ) -> tuple[list[np.ndarray], list[str]]:
+def _refit(image: np.ndarray, detections: Sequence[TagDetection],
+           response: np.ndarray | None) -> tuple[list[np.ndarray], list[str]]:
+    """Edge refit of ``detections``, the pixels read through ``response`` (the inverse
+    camera curve, or None for a linear camera)."""
     cells = [TAG_DICTIONARIES[d.family][1] + 2 for d in detections]
-    return refine_corners(image, [d.corners for d in detections], cells)
+    return refine_corners(image, [d.corners for d in detections], cells, response=response)
 
 
 def perceive(image: np.ndarray, camera: CameraModel, world_T_camera: np.ndarray,

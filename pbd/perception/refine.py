@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -44,6 +45,7 @@ _INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
 _INV_SQRT_2 = 1.0 / math.sqrt(2.0)
 _SQUARE = np.array([[-1.0, 1.0], [1.0, 1.0], [1.0, -1.0], [-1.0, -1.0]], np.float32)
 _MIDS = (_SQUARE + np.roll(_SQUARE, -1, axis=0)) / 2.0
+_IDENTITY = np.arange(256, dtype=np.uint8)
 
 
 def refine_corners(
@@ -54,16 +56,27 @@ def refine_corners(
     max_band_px: float = 2.5,
     max_pixels_per_edge: int = 120,
     max_shift_px: float = 1.0,
+    response: np.ndarray | None = None,
 ) -> tuple[list[np.ndarray], list[str]]:
     """Refined (4, 2) corners per quad (``cells``: black-square width in cells, 8 for
     36h11) and a status per quad: ``"refined"``; ``"too_small"`` (cells too small or
     edges out of the image to fit: corners returned unchanged); ``"refused"`` (the
     pixels disagree with the quad by more than ``max_shift_px``: corners unchanged,
-    and the quad is suspect)."""
+    and the quad is suspect).
+
+    ``response`` (256 grey levels, uint8) maps each pixel before the fit, e.g. a gamma
+    camera's inverse curve: the same fit as on ``cv2.LUT(gray, response)``, but only
+    the few thousand pixels the edges read are mapped, not the whole frame."""
     img = np.ascontiguousarray(gray)
     if img.ndim != 2 or img.dtype != np.uint8:
         raise ValueError(f"refine_corners needs an 8-bit grey image, got {img.dtype} "
                          f"of shape {img.shape}")
+    lut = _IDENTITY if response is None else np.ascontiguousarray(response)
+    if lut.shape != (256,) or lut.dtype != np.uint8:
+        raise ValueError(f"response must be 256 uint8 grey levels, got {lut.dtype} "
+                         f"of shape {lut.shape}")
+    if not lut.flags.writeable:
+        lut = lut.copy()  # a read-only array is another type to numba: a compile mid-run
     out = [np.asarray(q, dtype=float).copy() for q in quads]
     if not out:
         return out, []
@@ -73,10 +86,9 @@ def refine_corners(
     inner, outer = np.empty_like(q), np.empty_like(q)
     for t, (quad, n_cells) in enumerate(zip(q, cells, strict=True)):
         hom = cv2.getPerspectiveTransform(_SQUARE, quad.astype(np.float32))
-        probes = np.concatenate((_MIDS * (1.0 - 2.0 / n_cells), _MIDS * (1.0 + 2.0 / n_cells)))
-        probed = cv2.perspectiveTransform(probes[None].astype(np.float32), hom)[0]
+        probed = cv2.perspectiveTransform(_probes(n_cells), hom)[0]
         inner[t], outer[t] = probed[:4], probed[4:]
-    corners, codes = _refine_quads(img, q, inner, outer, max_band_px,
+    corners, codes = _refine_quads(img, lut, q, inner, outer, max_band_px,
                                    max(max_pixels_per_edge // _ACROSS, 4), max_shift_px)
     status = [_STATUS[c] for c in codes]
     for t, st in enumerate(status):
@@ -85,11 +97,22 @@ def refine_corners(
     return out, status
 
 
+@lru_cache(maxsize=8)
+def _probes(n_cells: int) -> np.ndarray:
+    """Edge midpoints of the first data cell and of the white ring's outer edge, in the
+    unit square of a tag ``n_cells`` wide: the same for every tag of a family."""
+    probes = np.concatenate((_MIDS * (1.0 - 2.0 / n_cells), _MIDS * (1.0 + 2.0 / n_cells)))
+    probes = probes[None].astype(np.float32)
+    probes.flags.writeable = False
+    return probes
+
+
 @njit(cache=True)
-def _refine_quads(img: np.ndarray, quads: np.ndarray, inner: np.ndarray, outer: np.ndarray,
-                  max_band_px: float, n_along: int, max_shift_px: float
+def _refine_quads(img: np.ndarray, lut: np.ndarray, quads: np.ndarray, inner: np.ndarray,
+                  outer: np.ndarray, max_band_px: float, n_along: int, max_shift_px: float
                   ) -> tuple[np.ndarray, np.ndarray]:
-    """Fit every edge of every quad; corners (T, 4, 2) and a status code per quad."""
+    """Fit every edge of every quad (pixels read through ``lut``); corners (T, 4, 2) and
+    a status code per quad."""
     n_tags = quads.shape[0]
     corners = quads.copy()
     codes = np.zeros(n_tags, np.int64)
@@ -100,7 +123,7 @@ def _refine_quads(img: np.ndarray, quads: np.ndarray, inner: np.ndarray, outer: 
             centre[i] = (quads[t, 0, i] + quads[t, 1, i] + quads[t, 2, i] + quads[t, 3, i]) / 4.0
         fitted = believed = 0
         for j in range(4):
-            state = _fit_quad_edge(img, quads[t, j], quads[t, (j + 1) % 4], centre,
+            state = _fit_quad_edge(img, lut, quads[t, j], quads[t, (j + 1) % 4], centre,
                                    inner[t, j], outer[t, j], max_band_px, n_along,
                                    max_shift_px, lines[j])
             fitted += state >= 1
@@ -124,9 +147,10 @@ def _refine_quads(img: np.ndarray, quads: np.ndarray, inner: np.ndarray, outer: 
 
 
 @njit(cache=True)
-def _fit_quad_edge(img: np.ndarray, a: np.ndarray, b: np.ndarray, centre: np.ndarray,
-                   inner: np.ndarray, outer: np.ndarray, max_band_px: float, n_along: int,
-                   max_shift_px: float, line: np.ndarray) -> int:
+def _fit_quad_edge(img: np.ndarray, lut: np.ndarray, a: np.ndarray, b: np.ndarray,
+                   centre: np.ndarray, inner: np.ndarray, outer: np.ndarray,
+                   max_band_px: float, n_along: int, max_shift_px: float, line: np.ndarray
+                   ) -> int:
     """Fit the edge from corner ``a`` to ``b`` into ``line``: 0 too few pixels to fit,
     1 fitted but refused, 2 fitted and believed.
 
@@ -164,7 +188,7 @@ def _fit_quad_edge(img: np.ndarray, a: np.ndarray, b: np.ndarray, centre: np.nda
         rx, ry = lin[i] % w - mx, lin[i] // w - my
         d = rx * nx + ry * ny
         if -band_in <= d <= band_out and abs(rx * tx + ry * ty) <= half_len:
-            x[n], y[n], v[n] = rx, ry, img[lin[i] // w, lin[i] % w]
+            x[n], y[n], v[n] = rx, ry, lut[img[lin[i] // w, lin[i] % w]]
             n += 1
     if n < _MIN_PIXELS:
         return 0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 
@@ -134,3 +135,46 @@ def test_refinement_refuses_a_quad_off_by_two_pixels(camera):
     assert status == "refused" and corners == pytest.approx(off)
     [corners], [status] = refine_corners(img, [truth + 0.4], [8])
     assert status == "refined" and np.abs(corners - truth).max() < 0.05
+
+
+def test_the_lean_detections_read_what_pupil_reports(camera):
+    """The detector reads libapriltag's results itself (no copy of the frame, no Python
+    object per tag): the same ids, hamming, margins and corners as pupil's ``detect``."""
+    sim = SimCamera(camera, tag_supersample_px=768, noise_sigma=2.0,
+                    rng=np.random.default_rng(3))
+    tags = [TagFace(i, TAG, transform(axis_angle([1, 0, 0], np.pi) @ axis_angle([0, 0, 1], i),
+                                      ((i - 1.5) * 0.06, 0.01 * i, 0.35))) for i in range(4)]
+    img = sim.render(SimScene(tags=tags), np.eye(4))
+    detector = AprilTagDetector()._detector
+    lean = detector.detections(img)
+    pupil = detector.detect(img)
+    assert len(lean) == len(pupil) == 4
+    for (family, tag_id, hamming, margin, corners), d in zip(lean, pupil, strict=True):
+        assert (family, tag_id, hamming, margin) == (
+            d.tag_family.decode(), d.tag_id, d.hamming, d.decision_margin)
+        assert np.array_equal(corners, d.corners)
+
+
+def test_the_threshold_contrast_floor_reaches_the_library(camera):
+    """``min_white_black_diff``: a region whose local contrast is under the floor is left
+    out of the quad search, so a tag fainter than the floor is not found."""
+    sim = SimCamera(camera, contrast=0.25)  # black and white ~60 grey levels apart
+    pose = transform(axis_angle([1, 0, 0], np.pi), (0.0, 0.0, 0.3))
+    img = sim.render(SimScene(tags=[TagFace(5, TAG, pose)]), np.eye(4))
+    assert [d.tag_id for d in AprilTagDetector(min_white_black_diff=25).detect(img)] == [5]
+    assert AprilTagDetector(min_white_black_diff=120).detect(img) == []
+    with pytest.raises(ValueError, match="min_white_black_diff"):
+        AprilTagDetector(min_white_black_diff=300)
+
+
+def test_refinement_reads_pixels_through_a_response_curve(camera):
+    """``response`` maps the pixels the fit reads: the same fit as on the mapped frame."""
+    [(img, _tag_id, truth)] = list(random_views(camera, 1, seed=11, blur=0.8))
+    curve = np.clip(np.rint(255.0 * (np.arange(256) / 255.0) ** 2.2), 0, 255).astype(np.uint8)
+    quads = [truth + 0.3]
+    mapped = refine_corners(cv2.LUT(img, curve), quads, [8])
+    read_through = refine_corners(img, quads, [8], response=curve)
+    assert read_through[1] == mapped[1] == ["refined"]
+    assert np.array_equal(read_through[0][0], mapped[0][0])
+    with pytest.raises(ValueError, match="response"):
+        refine_corners(img, quads, [8], response=curve.astype(float))

@@ -238,3 +238,30 @@ def test_a_quad_its_pixels_refuse_is_detected_again_not_trusted(camera):
             errors.append(np.linalg.norm(o.pose[:3, 3] - obj.world_T_object[:3, 3]))
     assert fast_off >= 1  # the situation does occur
     assert len(errors) >= 5 and max(errors) < 0.008
+
+
+def test_the_contrast_floors_change_the_speed_not_what_is_found(camera):
+    """The fast pass and the windows leave regions fainter than their floors (noise on
+    flat ground) out of the quad search: on noisy, blurred, faint frames at 1 m they find
+    the same tags, at the same corners, as with the library's own floor, with priors (the
+    windows around predicted tags) and without (the first look's candidate windows)."""
+    rng = np.random.default_rng(5)
+    sim = SimCamera(camera, blur_sigma_px=1.0, noise_sigma=3.0, contrast=0.5, rng=rng)
+    table = TagTable([mount(i, f"tray#{i}") for i in range(4)])
+    floors = Perceiver(camera, table)
+    library = Perceiver(camera, table, AprilTagDetector(quad_decimate=1.5, quad_sigma=0.8),
+                        roi_detector=AprilTagDetector())
+    scene = SimScene(table=SimTable(), objects=[
+        box(i, (i % 2 - 0.5) * 0.12, (i // 2 - 0.5) * 0.1, rng.uniform(-3, 3)) for i in range(4)])
+    priors = {f"tray#{o.tags[0].tag_id}": o.world_T_object for o in scene.objects}
+    found = 0
+    for _ in range(6):
+        pose = look_down(*rng.normal(0.0, 0.005, 2), 1.03, (*rng.normal(size=2), 0.0),
+                         rng.uniform(0.0, 0.2))
+        img = sim.render(scene, pose)
+        for p in (priors, None):
+            ours, theirs = (x.find_tags(img, pose, p) for x in (floors, library))
+            assert [(d.tag_id, d.corners.tolist()) for d in ours] == [
+                (d.tag_id, d.corners.tolist()) for d in theirs]
+            found += len(ours)
+    assert found >= 40  # of 48
