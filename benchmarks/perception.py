@@ -9,7 +9,10 @@ the prior for the two-solution ambiguity), as it does on the cell.
 Reported per method and image size: ``ms_per_frame`` (median, detection + pose of
 all tags of a frame; for ours also ``stage_ms_median``, the perceiver's own split into
 detection, edge refit and pose, and ``first_frame_ms``, the untimed first frame of a
-process, which loads the compiled kernels); per condition and distance: translation error of the tag
+process, which loads the compiled kernels; ``ms_per_frame_with_priors`` from a scene's
+second frame on, and the same frames' ``cpu_ms_per_frame_with_priors``, process time,
+which the other loads of a shared machine disturb less); per condition and distance:
+translation error of the tag
 centre (median, p95, mm), rotation error (median, deg), recall, the rate of
 flipped solutions (an estimate nearer the mirror IPPE solution of the true corners
 than the truth, where the two differ by more than 5°; overall and while tracking,
@@ -21,6 +24,12 @@ Renders use a fine tag supersampling (``tag_supersample_px=1024``) so the render
 own quantisation (<0.01 px) stays far below what is measured.
 
     python benchmarks/perception.py --json        # one JSON object on stdout
+    python benchmarks/perception.py --json --only priors   # 640x480 tracking only (~1 min)
+
+``--only priors`` runs just the 640x480 tracking frames, every method and condition, on
+the same frames as the full run (they come first from the same seed): the with-priors
+figure and its peers, for comparing a change before and after. It writes no results
+file unless ``--out`` is given.
 """
 
 from __future__ import annotations
@@ -451,11 +460,12 @@ def first_look_bar(fl: dict) -> dict:
             "cpu_time_ratio_le_0.6": bool(cpu <= 0.6)}
 
 
-def run(frames_per_scene: int, scenes: int, seed: int) -> dict:
+def run(frames_per_scene: int, scenes: int, seed: int, only: str | None = None) -> dict:
     rng = np.random.default_rng(seed)
     results: dict = {"methods": {}}
     timing: dict = {}
-    for size_name, (w, h, hfov) in SIZES.items():
+    sizes = SIZES if only is None else {"640x480": SIZES["640x480"]}
+    for size_name, (w, h, hfov) in sizes.items():
         camera = CameraModel.ideal(w, h, np.radians(hfov))
         methods = [PbdMethod(camera), PupilRaw(camera), PupilDefaults(camera),
                    ArucoRaw(camera, cv2.aruco.CORNER_REFINE_NONE, "opencv_aruco"),
@@ -485,10 +495,11 @@ def run(frames_per_scene: int, scenes: int, seed: int) -> dict:
                                  for o in scene.objects}
                         mirrors = {i: mirror_pose(camera, t) for i, t in truth.items()}
                         for m in methods:
-                            t0 = time.perf_counter()
+                            t0, c0 = time.perf_counter(), time.process_time()
                             got = m.run(img, pose, float(f))
                             timing[(m.name, size_name)].append(
-                                (cond_name, f, time.perf_counter() - t0))
+                                (cond_name, f, time.perf_counter() - t0,
+                                 time.process_time() - c0))
                             a = acc[m.name]
                             a["false"] += sum(1 for i in got if i not in truth)
                             for tag_id, c_T_tag in truth.items():
@@ -524,9 +535,10 @@ def run(frames_per_scene: int, scenes: int, seed: int) -> dict:
         for m in methods:
             rows = timing[(m.name, size_name)]
 
-            def median_ms(keep, rows=rows) -> float:
-                return round(float(np.median([dt for c, f, dt in rows if keep(c, f)])) * 1e3, 3)
-            ts = np.array([dt for c, f, dt in rows if c in ("clean", "degraded")]) * 1e3
+            def median_ms(keep, rows=rows, cpu=False) -> float:
+                return round(float(np.median([ct if cpu else dt for c, f, dt, ct in rows
+                                              if keep(c, f)])) * 1e3, 3)
+            ts = np.array([dt for c, f, dt, _ in rows if c in ("clean", "degraded")]) * 1e3
             entry = results["methods"][m.name][size_name]
             # Clean and degraded frames, as before the camera-like condition was added.
             entry["ms_per_frame"] = round(float(np.median(ts)), 3)
@@ -535,12 +547,17 @@ def run(frames_per_scene: int, scenes: int, seed: int) -> dict:
                 c: median_ms(lambda cc, f, c=c: cc == c) for c in CONDITIONS}
             # From a scene's second frame on: the pipeline has its memory's priors.
             entry["ms_per_frame_with_priors"] = median_ms(lambda c, f: f > 0)
+            # The same frames' CPU time (process time, all threads): what a loaded machine
+            # disturbs least.
+            entry["cpu_ms_per_frame_with_priors"] = median_ms(lambda c, f: f > 0, cpu=True)
             entry["ms_per_frame_first_look"] = median_ms(lambda c, f: f == 0)
             if isinstance(m, PbdMethod):
                 entry["first_frame_ms"] = round(m.warmup_ms, 1)
                 entry["stage_ms_median"] = {
                     stage: round(float(np.median([f[stage] for f in m.stage_ms])), 3)
                     for stage in m.stage_ms[0]}
+    if only is not None:
+        return results
     cam = CameraModel.ideal(640, 480, np.radians(60.0))
     results["corner_offsets_640x480"] = corner_offsets(cam, rng, 40)
     results["corner_offsets_640x480_camera_like"] = corner_offsets(cam, rng, 40, CAMERA_LIKE)
@@ -578,7 +595,7 @@ def bars(results: dict) -> dict:
     clean = pbd["clean"]
     worst_flip = max(s[c]["1.0m"]["flip_rate_tracking"]
                      for s in results["methods"]["pbd"].values() for c in CONDITIONS)
-    return {
+    out = {
         "ms_per_frame_640x480_le_6": bool(pbd["ms_per_frame"] <= 6.0),
         "ms_per_frame_with_priors_640x480_le_6": bool(pbd["ms_per_frame_with_priors"] <= 6.0),
         "translation_median_0.5m_le_0.3mm": bool(
@@ -587,8 +604,10 @@ def bars(results: dict) -> dict:
         "flip_rate_tracking_1.0m_le_1pct": bool(worst_flip <= 0.01),
         "no_false_ids_pbd": _false_ids(results["methods"]["pbd"]) == 0,
         "false_ids_per_method": {k: _false_ids(v) for k, v in results["methods"].items()},
-        "first_look": first_look_bar(results["first_look_640x480"]),
     }
+    if "first_look_640x480" in results:
+        out["first_look"] = first_look_bar(results["first_look_640x480"])
+    return out
 
 
 def main() -> None:
@@ -597,11 +616,15 @@ def main() -> None:
     parser.add_argument("--scenes", type=int, default=6, help="scenes per configuration")
     parser.add_argument("--frames", type=int, default=5, help="frames per scene")
     parser.add_argument("--seed", type=int, default=2026)
-    parser.add_argument("--out", type=Path,
-                        default=Path(__file__).parent / "results" / "perception.json")
+    parser.add_argument("--only", choices=("priors",),
+                        help="quick mode: only the 640x480 tracking frames (see above)")
+    parser.add_argument("--out", type=Path, help="results file (default "
+                        "benchmarks/results/perception.json; none with --only)")
     args = parser.parse_args()
+    if args.out is None and args.only is None:
+        args.out = Path(__file__).parent / "results" / "perception.json"
     t0 = time.perf_counter()
-    results = run(args.frames, args.scenes, args.seed)
+    results = run(args.frames, args.scenes, args.seed, args.only)
     doc = {
         "benchmark": "perception",
         "python": platform.python_version(),
@@ -609,6 +632,7 @@ def main() -> None:
         "pupil_apriltags": getattr(pupil_apriltags, "__version__", "unknown"),
         "numba": numba.__version__,
         "config": {"scenes": args.scenes, "frames_per_scene": args.frames, "seed": args.seed,
+                   "only": args.only,
                    "tag_size_m": TAG, "tags_per_frame": len(IDS),
                    "distances_m": list(DISTANCES),
                    "conditions": {k: {n: dataclasses.asdict(v) if isinstance(v, ImageModel) else v
@@ -626,8 +650,9 @@ def main() -> None:
         "bars": bars(results),
         "wall_s": round(time.perf_counter() - t0, 1),
     }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(doc, indent=2) + "\n")
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(doc, indent=2) + "\n")
     if args.json:
         print(json.dumps(doc))
     else:
