@@ -30,7 +30,8 @@ def scene_coverage(image: np.ndarray) -> float:
 def test_chromium_renders_the_cell(viewer: ViewerServer, tmp_path: Path) -> None:
     browser = Chromium(tmp_path / "profile", viewer.url)
     try:
-        image = browser.wait_for_render(lambda im: scene_coverage(im) > 0.15)
+        # up to 2 min: software WebGL on a loaded 2-core machine can take most of one
+        image = browser.wait_for_render(lambda im: scene_coverage(im) > 0.15, timeout=120.0)
         connected = bool(viewer.server.get_clients())
     finally:
         browser.close()
