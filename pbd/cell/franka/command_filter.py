@@ -5,14 +5,20 @@ rejects a commanded signal whose velocity, acceleration or jerk exceeds the
 interface limits. Ruckig's velocity interface turns each requested velocity
 into the time-optimal jerk-limited path toward it, one 1 ms cycle at a time,
 so the command sent is continuous up to its jerk by construction.
+
+It runs every robot cycle, so it works on plain lists of floats: numpy's
+per-call overhead on a 7-vector costs more than Ruckig's own update.
 """
 
 from __future__ import annotations
 
-import numpy as np
+from collections.abc import Sequence
+
 from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ruckig
 
 from pbd.cell.franka.limits import CYCLE_S, JointLimits
+
+_OK = (Result.Working, Result.Finished)
 
 
 class JerkLimitedFilter:
@@ -28,34 +34,41 @@ class JerkLimitedFilter:
         self._inp.max_velocity = list(limits.dq_max)
         self._inp.max_acceleration = list(limits.ddq_max)
         self._inp.max_jerk = list(limits.dddq_max)
-        self._dq_max = np.asarray(limits.dq_max)
+        self.dq_max: tuple[float, ...] = tuple(float(v) for v in limits.dq_max)
+        self._zeros = [0.0] * n
         self.reset()
 
     def reset(self) -> None:
         """Start from rest (a new motion starts at zero velocity and acceleration)."""
-        n = len(self.limits.dq_max)
-        self.velocity = np.zeros(n)
-        self.acceleration = np.zeros(n)
-        self._inp.current_position = [0.0] * n
-        self._inp.current_velocity = [0.0] * n
-        self._inp.current_acceleration = [0.0] * n
-        self._inp.target_acceleration = [0.0] * n
+        n = len(self.dq_max)
+        self.velocity: list[float] = [0.0] * n
+        self.acceleration: list[float] = [0.0] * n
+        self._inp.current_position = self._zeros
+        self._inp.current_velocity = self._zeros
+        self._inp.current_acceleration = self._zeros
+        self._inp.target_acceleration = self._zeros
 
-    def step(self, target: np.ndarray) -> np.ndarray:
-        """The command for the next cycle on the way to ``target`` (rad/s)."""
+    def step(self, target: Sequence[float], bound: Sequence[float] | None = None) -> list[float]:
+        """The command for the next cycle on the way to ``target`` (rad/s).
+
+        The target is clipped to the velocity limit, or to ``bound`` (per joint,
+        non-negative, at most the limit) when given.
+        """
         inp = self._inp
-        inp.target_velocity = list(np.clip(target, -self._dq_max, self._dq_max))
-        result = self._otg.update(inp, self._out)
-        if result not in (Result.Working, Result.Finished):
-            raise RuntimeError(f"command filter failed: {result}")
+        bound = self.dq_max if bound is None else bound
+        inp.target_velocity = [
+            -b if v < -b else (b if v > b else v) for v, b in zip(target, bound, strict=True)
+        ]
         out = self._out
-        self.velocity = np.array(out.new_velocity)
-        self.acceleration = np.array(out.new_acceleration)
-        inp.current_position = [0.0] * len(self.velocity)  # positions are not tracked
-        inp.current_velocity = out.new_velocity
-        inp.current_acceleration = out.new_acceleration
-        return self.velocity
+        result = self._otg.update(inp, out)
+        if result not in _OK:
+            raise RuntimeError(f"command filter failed: {result}")
+        out.pass_to_input(inp)
+        inp.current_position = self._zeros  # positions are not tracked
+        self.velocity = velocity = out.new_velocity
+        self.acceleration = out.new_acceleration
+        return velocity
 
     def at_rest(self) -> bool:
         """Whether the command is zero in velocity and acceleration (a motion may end)."""
-        return not np.any(self.velocity) and not np.any(self.acceleration)
+        return not any(self.velocity) and not any(self.acceleration)

@@ -8,7 +8,9 @@ jerk-limited filter makes them a signal libfranka accepts; ``writeOnce``
 sends it; the state is published to shared memory. One libfranka motion
 spans the session: it starts at rest, holds with zero velocity between
 goals, and ends (``motion_finished``) only once the filtered command is back
-at zero velocity and acceleration.
+at zero velocity and acceleration. The cycle's own bookkeeping works on
+plain lists of floats (libfranka's state arrives as lists): on 7-vectors
+numpy's per-call overhead costs more than the arithmetic.
 
 The engine's process talks to this one through a pipe (goals in; faults,
 recordings and recovery results out). A robot error (reflex, lost
@@ -18,7 +20,6 @@ waits for ``recover`` (libfranka's automatic error recovery) or ``close``.
 
 from __future__ import annotations
 
-import math
 import select
 import time
 from dataclasses import dataclass, field
@@ -31,15 +32,14 @@ from pbd.cell.franka.command_filter import JerkLimitedFilter
 from pbd.cell.franka.limits import CYCLE_S, LIMITS
 from pbd.cell.franka.shared import SharedBlock
 from pbd.cell.interfaces import JointGoal
-from pbd.control.loop import ControlLoop
+from pbd.control.loop import single_threaded_blas
 from pbd.control.safety import SafetyLimits
 
-# -- the shared state block -------------------------------------------------------
-TIME, Q, DQ, O_T_EE, WRENCH, CMD, CYCLES, MISSED, MAX_GAP, FAULT, MOTION, STEP_US, DQ_RAW = (
+# -- the shared state block: what the engine's process reads, in the order written -----
+TIME, Q, DQ, O_T_EE, WRENCH, CMD = (
     0, slice(1, 8), slice(8, 15), slice(15, 31), slice(31, 37), slice(37, 44),
-    44, 45, 46, 47, 48, 49, slice(50, 57),
 )  # fmt: skip
-STATE_SIZE = 57
+STATE_SIZE = 44
 DQ_WINDOW = 10
 """Cycles the published joint velocity is averaged over. franky-sim's joint-velocity
 servo rings on the light wrist joint (period 2 ms, ±0.08 rad/s at rest, measured);
@@ -108,7 +108,6 @@ class Link:
         self.config = config
         self.conn = conn
         self.block = SharedBlock(STATE_SIZE, shm_name)
-        self.state = np.zeros(STATE_SIZE)
         self.model = load_robot(
             config.model,
             _path(config.model_dir),
@@ -119,16 +118,19 @@ class Link:
         world_T_base = np.array(config.world_T_base).reshape(4, 4)
         self.q = np.zeros(self.model.nq)
         self.dq = np.zeros(self.model.nq)
-        self.dq_raw = np.zeros(self.model.nq)
-        self._window = np.zeros((DQ_WINDOW, self.model.nq))
-        self._window_sum = np.zeros(self.model.nq)
-        self._cycles = 0
+        self._window: list[list[float]] = [[0.0] * self.model.nq] * DQ_WINDOW
+        """The last DQ_WINDOW measured joint velocities (slots replaced, never mutated)."""
+        self._window_sum = [0.0] * self.model.nq
+        self._slot = 0
+        self._at_rest = [0.0] * self.model.nq
         self._poller = select.poll()  # one registered poll: far cheaper per cycle than
         self._poller.register(conn.fileno(), select.POLLIN)  # Connection.poll's selector
         self.controller = ArmController(
             self.model, world_T_base, config.safety, lambda: (self.q, self.dq)
         )
         self.filter = JerkLimitedFilter(LIMITS[config.robot].scaled(*config.margin))
+        self._deadline_s = config.deadline_s
+        self._velocities = pf.JointVelocities
         realtime = pf.RealtimeConfig.kEnforce
         if config.realtime == "ignore":
             realtime = pf.RealtimeConfig.kIgnore
@@ -140,7 +142,7 @@ class Link:
         self.recover_requested = False
         self.recording = False
         self.record_t: list[float] = []
-        self.record_dq: list[np.ndarray] = []
+        self.record_dq: list[list[float]] = []
         self.timing: list[tuple[float, float, float]] = []
         """Per cycle while recording: wall time at readOnce's return, robot gap (s),
         and pbd's own computation in the cycle (s) — what benchmarks/franka.py reads."""
@@ -158,12 +160,12 @@ class Link:
     def info(self) -> dict[str, object]:
         """The robot's state at connection: mode, errors, joints."""
         s = self.robot.read_once()
-        self.q, self.dq = np.array(s.q), np.array(s.dq)
-        self.dq_raw = self.dq
-        self._window[:] = self.dq
-        self._window_sum = self.dq * DQ_WINDOW
+        dq = list(s.dq)
+        self.q, self.dq = np.array(s.q), np.array(dq)
+        self._window = [dq] * DQ_WINDOW
+        self._window_sum = [v * DQ_WINDOW for v in dq]
         self.time = s.time.to_sec()
-        self._publish(s, np.zeros(self.model.nq))
+        self._publish(s, list(s.q), dq, self._at_rest)
         return {
             "robot_mode": str(s.robot_mode.name),
             "current_errors": str(s.current_errors),
@@ -191,8 +193,6 @@ class Link:
     def _fault(self, text: str) -> None:
         """Report a fault once; the robot holds until ``recover``."""
         self.faulted = True
-        self.state[FAULT] = 1.0
-        self.block.write(self.state)
         self.conn.send(("fault", text))
 
     def _motion(self) -> None:
@@ -200,28 +200,32 @@ class Link:
         self.controller.hold()
         self._ctrl = self.robot.start_joint_velocity_control(self.pf.ControllerMode.JointImpedance)
         self._first = True
-        self.state[MOTION] = 1.0
-        loop = ControlLoop(self._cycle, 1.0 / CYCLE_S, _RobotPaced())
-        loop.run(duration=math.inf)
+        with single_threaded_blas():  # threaded BLAS stalls for ms on shared cores
+            while self._cycle():
+                pass
         self._ctrl = None
-        self.state[MOTION] = 0.0
-        self.block.write(self.state)
         self.stopping = False
 
-    def _cycle(self, _t: float, _dt: float) -> bool:
+    def _cycle(self) -> bool:
+        """One robot cycle; False once the motion has finished (at rest)."""
         robot_state, duration = self._ctrl.readOnce()
         gap = duration.to_sec()
         t0 = time.perf_counter()
-        self.q, self.dq_raw = np.array(robot_state.q), np.array(robot_state.dq)
-        slot = self._cycles % DQ_WINDOW
-        self._window_sum += self.dq_raw - self._window[slot]
-        self._window[slot] = self.dq_raw
-        self._cycles += 1
-        self.dq = self._window_sum / DQ_WINDOW
+        q = robot_state.q
+        dq_raw = robot_state.dq
+        self.q = q_now = np.array(q)
+        slot = self._slot
+        old, self._window[slot] = self._window[slot], dq_raw
+        self._slot = (slot + 1) % DQ_WINDOW
+        total = self._window_sum
+        for i, (new, before) in enumerate(zip(dq_raw, old, strict=True)):
+            total[i] += new - before
+        dq = [v / DQ_WINDOW for v in total]
+        self.dq = dq_now = np.array(dq)
         self.time = robot_state.time.to_sec()
         if self._first:
             self._first, gap = False, CYCLE_S
-        if gap > self.config.deadline_s and not self.faulted:
+        if gap > self._deadline_s and not self.faulted:
             # the robot still runs on the last command: stop it within the limits first
             self.stopping = True
             self._fault(describe(DeadlineMissed(
@@ -231,41 +235,36 @@ class Link:
         self._serve(block=False)
         cycles = max(1, round(gap / CYCLE_S))
         stopping = self.closing or self.stopping
+        controller = self.controller
         target = (
-            np.zeros(self.model.nq)
-            if stopping
-            else self.controller.step(self.q, self.dq, cycles * CYCLE_S)
+            self._at_rest if stopping else controller.step(q_now, dq_now, cycles * CYCLE_S).tolist()
         )
-        goal = self.controller.goal
+        goal = controller.goal
+        bound = None
         if isinstance(goal, JointGoal):
-            cap = JOINT_GAIN * np.abs(goal.q - self.q)
-            target = np.clip(target, -cap, cap)
+            # |target| <= min(JOINT_GAIN |q_goal - q|, dq_max): both symmetric clips at once
+            bound = [
+                min(JOINT_GAIN * abs(g - x), m)
+                for g, x, m in zip(goal.q.tolist(), q, self.filter.dq_max, strict=True)
+            ]
+        step = self.filter.step
         for _ in range(cycles):
-            command = self.filter.step(target)
+            command = step(target, bound)
         finished = stopping and self.filter.at_rest()
-        out = self.pf.JointVelocities(command.tolist())
+        out = self._velocities(command)
         if finished:
             out.motion_finished = True
         self._ctrl.writeOnce(out)
         if self.recording:
             self.record_t.append(self.time)
-            self.record_dq.append(command.copy())
+            self.record_dq.append(command)
             self.timing.append((t0, gap, time.perf_counter() - t0))
-        self.state[CYCLES] += 1
-        self.state[MISSED] += cycles - 1
-        self.state[MAX_GAP] = max(self.state[MAX_GAP], gap)
-        self.state[STEP_US] = (time.perf_counter() - t0) * 1e6
-        self._publish(robot_state, command)
+        self._publish(robot_state, q, dq, command)
         return not finished
 
-    def _publish(self, s, command: np.ndarray) -> None:
-        st = self.state
-        st[TIME] = self.time
-        st[Q], st[DQ], st[DQ_RAW] = self.q, self.dq, self.dq_raw
-        st[O_T_EE] = s.O_T_EE
-        st[WRENCH] = s.O_F_ext_hat_K
-        st[CMD] = command
-        self.block.write(st)
+    def _publish(self, s, q: list[float], dq: list[float], command: list[float]) -> None:
+        """One consistent snapshot of the state block (the layout of TIME ... CMD)."""
+        self.block.write([self.time, *q, *dq, *s.O_T_EE, *s.O_F_ext_hat_K, *command])
 
     # -- commands from the engine's process ---------------------------------------
     def _serve(self, block: bool) -> None:
@@ -287,7 +286,7 @@ class Link:
                 self.recording = bool(message[1])
                 self.record_t, self.record_dq, self.timing = [], [], []
             elif kind == "commands":
-                dq = np.array(self.record_dq).reshape(-1, self.model.nq)
+                dq = np.array(self.record_dq, dtype=float).reshape(-1, self.model.nq)
                 conn.send(("commands", np.array(self.record_t), dq))
             elif kind == "timing":
                 conn.send(("timing", np.array(self.timing).reshape(-1, 3)))
@@ -310,22 +309,10 @@ class Link:
             self.conn.send(("recovered", describe(exc, self.config.host)))
             return
         self.faulted = False
-        self.state[FAULT] = 0.0
-        self.block.write(self.state)
         self.conn.send(("recovered", None))
 
     def close(self) -> None:
         self.block.close()
-
-
-class _RobotPaced:
-    """The loop's clock: wall time, with the robot's packet as the tick (no sleeping)."""
-
-    def now(self) -> float:
-        return time.perf_counter()
-
-    def sleep_until(self, t: float) -> None:
-        """``readOnce`` in the step waits for the robot; nothing to sleep here."""
 
 
 def _path(text: str):

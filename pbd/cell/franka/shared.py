@@ -7,6 +7,7 @@ copy, so it never gets half of one cycle and half of the next.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from multiprocessing import resource_tracker, shared_memory
 
 import numpy as np
@@ -32,7 +33,7 @@ class SharedBlock:
             self._array[:] = 0.0
         self._seq = 0
 
-    def write(self, values: np.ndarray) -> None:
+    def write(self, values: Sequence[float] | np.ndarray) -> None:
         """Publish ``values`` (the whole block) as one consistent snapshot."""
         a = self._array
         self._seq += 1
