@@ -9,11 +9,14 @@ poses are measured on the cell; here they come from the cell files.
 
 from __future__ import annotations
 
+import importlib.util
+import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from pbd import geometry
 from pbd.bt.engine import load_cell
@@ -21,6 +24,7 @@ from pbd.cell.interfaces import CameraMount, Cell, GripperLimits, Table
 from pbd.cell.registry import open_cell
 from pbd.control.robot import RobotModel
 from pbd.control.safety import SafetyLimits
+from pbd.dsl.cell import CellFile
 from pbd.geometry import Matrix
 from pbd.perception.camera import CameraModel
 
@@ -57,6 +61,23 @@ class Rig:
     """A reachable world_T_tcp at least 0.3 m from ``free_tcp`` (a long move)."""
     stop: Callable[[], None] = lambda: None
     """Ends what the rig started besides the cell (a peer process), after ``cell.close``."""
+    settle_s: float | None = None
+    """How long a stopping arm may take beyond its deceleration to read as at rest, s
+    (a real arm's servo lag and measurement filter); None: five control periods."""
+    gripper_accuracy: float = 0.0
+    """How far settled fingers may be from a commanded width or an object's beyond the
+    suite's own bounds, m: 0 for an ideal gripper; a servo's deadband, soft contacts."""
+    wait_resolution_s: float | None = None
+    """How far past a ``clock.wait``'s end the clock may read when the caller looks, s
+    (a robot's clock runs on its own; its waits poll); None: one control period."""
+
+    @property
+    def settle(self) -> float:
+        return 5 * self.control_period if self.settle_s is None else self.settle_s
+
+    @property
+    def wait_resolution(self) -> float:
+        return self.control_period if self.wait_resolution_s is None else self.wait_resolution_s
 
 
 def width_across_fingers(size: tuple[float, float, float], object_T_tcp: Matrix) -> float:
@@ -85,6 +106,54 @@ def ros2_rig() -> Rig:
     assert cell_file.ros2 is not None
     rig = tray_rig("ros2", cell, 1.0 / cell_file.ros2.control_rate_hz)
     rig.stop = peer.stop
+    return rig
+
+
+FRANKA_MODULES = ("pylibfranka", "ruckig", "franky_sim", "mujoco")
+
+
+def franka_rig() -> Rig:
+    """The example Panda cell on the franka backend, against franky-sim: its trays are
+    boxes in MuJoCo's scene, its camera MuJoCo's hand camera, its Hand franky-sim's."""
+    missing = [m for m in FRANKA_MODULES if importlib.util.find_spec(m) is None]
+    if missing:
+        pytest.skip(
+            f"the franka extra is not installed ({', '.join(missing)}): pip install -e '.[franka]'"
+        )
+    from .franka.franky_rig import FrankySim, scene_command
+    from .franka.mujoco_camera import MujocoHandCamera
+
+    sim_cell, objects, _ = load_cell(SIM_CELL)
+    sim = FrankySim(scene_command(sim_cell, objects), ready_port=1400).start()
+    try:
+        data = json.loads(SIM_CELL.read_text(encoding="utf-8"))
+        data.pop("$schema", None)
+        data["backend"] = "franka"
+        # a simulator on a shared machine: no real-time kernel, and the client may be
+        # paused for tens of ms of robot time
+        data["franka"] = {"host": sim.host, "realtime": "ignore", "deadline_ms": 1000.0}
+        data["gripper"]["max_speed"] = 0.05  # franky-sim's Hand
+        data["objects"] = [{"include": str(EXAMPLES / "objects" / "trays.json")}]
+        cell_file = CellFile.model_validate(data)
+        cell = open_cell(cell_file, objects, SIM_CELL.parent)
+    except BaseException:
+        sim.stop()
+        raise
+    try:
+        cell.camera.source = MujocoHandCamera(sim.host)  # type: ignore[attr-defined]
+    except BaseException:
+        cell.close()
+        sim.stop()
+        raise
+    rig = tray_rig("franka", cell, 1e-3)  # libfranka's 1 kHz cycle
+    rig.stop = sim.stop
+    # measured on franky-sim: a stop reads as at rest ~60 ms after its deceleration ends
+    # (the impedance servo's lag, the 10 ms mean of the measured velocity)
+    rig.settle_s = 0.12
+    # franky-sim's Hand is a P servo without integral (it stops up to ~1 mm short of a
+    # width), and MuJoCo's soft contacts let a 20 N squeeze press a tray ~1.3 mm
+    rig.gripper_accuracy = 0.002
+    rig.wait_resolution_s = cell.clock.poll_s  # type: ignore[attr-defined]
     return rig
 
 
@@ -156,5 +225,10 @@ def minimal_rig() -> Rig:
     )
 
 
-RIGS: dict[str, Callable[[], Rig]] = {"sim": sim_rig, "minimal": minimal_rig, "ros2": ros2_rig}
+RIGS: dict[str, Callable[[], Rig]] = {
+    "sim": sim_rig,
+    "minimal": minimal_rig,
+    "ros2": ros2_rig,
+    "franka": franka_rig,
+}
 """Backend name -> rig builder: every entry runs the whole conformance suite."""

@@ -5,12 +5,18 @@ only as ``cell.arm``, ``cell.gripper``, ``cell.camera``, ``cell.tactile``,
 ``cell.clock``, ``cell.table``, ``cell.safety`` and ``cell.robot``. Bounds come
 from the cell's declared limits or from samples the test takes, never from a
 backend's internals. A backend counts as done when it passes.
+
+A real arm's measurements are never exactly still and its clock runs on its own, so
+what "stays where it is" means is sampled at rest (:func:`stillness`: zero on a
+simulated arm, which keeps every bound exact there), and every sample of a moving
+arm is one consistent :meth:`~pbd.cell.interfaces.Arm.state`.
 """
 
 from __future__ import annotations
 
 import itertools
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
@@ -51,6 +57,40 @@ def wait_until(rig: Rig, done: Callable[[], bool], timeout: float) -> bool:
             return False
         clock.wait(rig.control_period)
     return True
+
+
+@dataclass(frozen=True)
+class Stillness:
+    """How much a resting arm's readings move: 0 on a simulated arm, noise on a real one."""
+
+    q: float
+    """Largest spread of one joint's position, rad."""
+    dq: float
+    """Largest joint speed read, rad/s."""
+    camera: float
+    """Largest spread of one entry of the camera's pose."""
+
+
+def stillness(rig: Rig, seconds: float = 0.2) -> Stillness:
+    """Sample the resting arm for ``seconds`` of cell time, one control period apart."""
+    cell = rig.cell
+    states, poses = [], []
+    for _ in range(max(3, round(seconds / rig.control_period))):
+        states.append(cell.arm.state())
+        poses.append(cell.camera.pose())
+        cell.clock.wait(rig.control_period)
+    q = np.array([s.q for s in states])
+    dq = np.array([s.dq for s in states])
+    return Stillness(
+        float(np.max(np.ptp(q, axis=0))),
+        float(np.max(np.abs(dq))),
+        float(np.max(np.ptp(np.array(poses), axis=0))),
+    )
+
+
+def state_tcp(rig: Rig, q: np.ndarray) -> np.ndarray:
+    """world_T_tcp at the joints ``q`` of one state (the cell's own kinematics)."""
+    return rig.cell.arm.world_T_base @ rig.cell.robot.fk(q)
 
 
 def near(a: Matrix, b: Matrix, metres: float) -> bool:
@@ -127,7 +167,7 @@ def detected(rig: Rig, status: GripperStatus) -> bool:
     declares no object detection) they stopped at its width."""
     if rig.cell.gripper.limits.object_detection:
         return status.object_detected
-    return abs(status.width_m - rig.object_width) <= 1e-3
+    return abs(status.width_m - rig.object_width) <= 1e-3 + rig.gripper_accuracy
 
 
 def needs_force_control(rig: Rig) -> None:
@@ -203,6 +243,7 @@ def test_hold_while_moving_decelerates_within_the_joint_limits_and_comes_to_rest
     cell = rig.cell
     arm, a_max = cell.arm, cell.robot.a_max
     go(rig, rig.free_tcp)
+    still = stillness(rig)
     arm.set_goal(PoseGoal(rig.target_tcp))
     cell.clock.wait(0.5)
     before = arm.state()
@@ -217,16 +258,18 @@ def test_hold_while_moving_decelerates_within_the_joint_limits_and_comes_to_rest
         return arm.at_rest()
 
     stop_time = float(np.max(np.abs(before.dq) / a_max))
-    assert wait_until(rig, sample_until_rest, stop_time + 5 * rig.control_period)
+    assert wait_until(rig, sample_until_rest, stop_time + rig.settle)
+    noise = 2.0 * still.dq  # two readings, each off by up to the resting arm's
     for prev, cur in itertools.pairwise(states):
         dt = cur.time - prev.time
-        assert np.all(np.abs(cur.dq - prev.dq) <= a_max * dt * (1 + 1e-6) + 1e-9), (
+        assert np.all(np.abs(cur.dq - prev.dq) <= a_max * dt * (1 + 1e-6) + 1e-9 + noise), (
             f"deceleration beyond the joint limits at t={cur.time:.3f} s"
         )
     rest = arm.state()
-    assert not np.any(rest.dq)
+    assert arm.at_rest()  # the cell's own rest: exactly zero on a simulated arm
     cell.clock.wait(0.2)
-    assert np.allclose(arm.state().q, rest.q, atol=1e-9)  # it holds where it came to rest
+    # it holds where it came to rest
+    assert np.allclose(arm.state().q, rest.q, atol=1e-9 + still.q)
     assert arm.progress().arrived
 
 
@@ -239,6 +282,7 @@ def test_pose_goal_outside_the_workspace_is_rejected_and_the_arm_stays(
     go(rig, rig.free_tcp)
     arm.hold()
     assert wait_until(rig, arm.at_rest, 3.0)
+    still = stillness(rig)
     q = arm.state().q
     target = rig.free_tcp.copy()
     if where == "beyond x max":
@@ -252,7 +296,7 @@ def test_pose_goal_outside_the_workspace_is_rejected_and_the_arm_stays(
         arm.set_goal(PoseGoal(target))
     assert arm.goal is None
     cell.clock.wait(0.2)
-    assert np.array_equal(arm.state().q, q)
+    assert np.max(np.abs(arm.state().q - q)) <= still.q
     assert arm.at_rest()
 
 
@@ -262,11 +306,13 @@ def tcp_speeds_of_move(rig: Rig, goal: PoseGoal | JointGoal) -> np.ndarray:
     go(rig, rig.free_tcp)
     arm.set_goal(goal)
     speeds = []
-    last = (arm.state().time, arm.tcp_pose()[:3, 3])
+    state = arm.state()
+    last = (state.time, state_tcp(rig, state.q)[:3, 3])
 
     def sample() -> bool:
         nonlocal last
-        now = (arm.state().time, arm.tcp_pose()[:3, 3])
+        state = arm.state()  # one reading: a real arm's clock moves between two
+        now = (state.time, state_tcp(rig, state.q)[:3, 3])
         if now[0] > last[0]:
             speeds.append(float(np.linalg.norm(now[1] - last[1])) / (now[0] - last[0]))
         last = now
@@ -313,7 +359,7 @@ def test_gripper_opens_to_a_width(rig: Rig) -> None:
         gripper.move(width, gripper.limits.max_speed)
         assert gripper.status().moving
         status = settle_gripper(rig)
-        assert abs(status.width_m - width) <= 5e-4
+        assert abs(status.width_m - width) <= 5e-4 + rig.gripper_accuracy
         assert not status.moving
         assert not status.object_detected
         assert status.fault is None
@@ -326,7 +372,7 @@ def test_gripper_closes_on_the_object(rig: Rig) -> None:
     gripper.grasp(0.0, gripper.limits.max_speed / 2, force)
     status = settle_gripper(rig)
     assert detected(rig, status)
-    assert abs(status.width_m - rig.object_width) <= 1e-3
+    assert abs(status.width_m - rig.object_width) <= 1e-3 + rig.gripper_accuracy
     assert 0.0 < status.force_n <= force + 1e-6
     assert status.force_n <= gripper.limits.max_force + 1e-6
     assert not status.moving
@@ -350,7 +396,7 @@ def test_gripper_closes_fully_on_nothing(rig: Rig) -> None:
     gripper.grasp(0.0, gripper.limits.max_speed, rig.squeeze_force)
     status = settle_gripper(rig)
     assert not status.object_detected
-    assert status.width_m <= 1e-3
+    assert status.width_m <= 1e-3 + rig.gripper_accuracy
     assert not status.moving
 
 
@@ -408,15 +454,21 @@ def test_camera_frame_has_the_model_size_the_clock_stamp_and_the_camera_pose(rig
     go(rig, rig.free_tcp)
     cell.arm.hold()
     assert wait_until(rig, cell.arm.at_rest, 3.0)
+    still = stillness(rig)
     for _ in range(2):
+        before = camera.pose()
         called = cell.clock.now()
         frame = camera.capture()
         assert frame.image.shape[:2] == (camera.model.height, camera.model.width)
         assert called <= frame.stamp <= cell.clock.now()
-        assert np.allclose(frame.world_T_camera, camera.pose(), atol=1e-9)
+        after = camera.pose()
+        drift = float(np.max(np.abs(after - before)))  # the resting arm, while it rendered
+        assert np.allclose(frame.world_T_camera, before, atol=1e-9 + drift + still.camera)
         mount = camera.mount
         assert np.allclose(
-            camera.pose(), cell.arm.frame_pose(mount.frame) @ mount.frame_T_camera, atol=1e-9
+            camera.pose(),
+            cell.arm.frame_pose(mount.frame) @ mount.frame_T_camera,
+            atol=1e-9 + still.camera,
         )
         assert len(np.unique(frame.image)) > 1  # something is in view: the table, at least
         cell.clock.wait(0.1)
@@ -430,10 +482,11 @@ def test_clock_wait_advances_now_by_dt_and_time_never_goes_backwards(rig: Rig, d
     for _ in range(3):
         start = clock.now()
         clock.wait(dt)
-        assert abs(clock.now() - start - dt) <= rig.control_period + 1e-9
+        assert abs(clock.now() - start - dt) <= rig.wait_resolution + 1e-9
         stamps += [arm.state().time, clock.now()]
     assert all(b >= a for a, b in itertools.pairwise(stamps))
-    assert arm.state().time == clock.now()
+    before = clock.now()
+    assert before <= arm.state().time <= clock.now()  # the state is stamped on this clock
 
 
 # -- closing ---------------------------------------------------------------------------------

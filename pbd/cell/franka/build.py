@@ -8,6 +8,7 @@ from pbd.cell.errors import CellError
 from pbd.cell.franka.arm import FrankaArm, FrankaClock
 from pbd.cell.franka.camera import SourceCamera, open_source
 from pbd.cell.franka.cell import FrankaCell
+from pbd.cell.franka.limits import keep_within
 from pbd.cell.franka.link import LinkConfig
 from pbd.cell.franka.robot_link import RobotLink
 from pbd.cell.interfaces import CameraMount, GripperLimits, GripperStatus
@@ -67,6 +68,8 @@ def build_franka_cell(cell: CellFile, objects: dict[str, ObjectType], base_dir: 
     assert f is not None
     spec = cell.robot
     robot = cell_robot(cell, base_dir)
+    config = link_config(cell, base_dir)
+    keep_within(robot, config.command_limits())  # the limits the arm keeps, as in the link
     world_T_base = spec.base.matrix()
     safety = safety_limits(cell)
     c = cell.camera
@@ -74,7 +77,7 @@ def build_franka_cell(cell: CellFile, objects: dict[str, ObjectType], base_dir: 
         source = None if c.device is None else open_source(c.device, base_dir, c.width, c.height)
     except SourceError as exc:
         raise CellError(str(exc)) from exc
-    link = RobotLink(link_config(cell, base_dir))
+    link = RobotLink(config)
     try:
         g = cell.gripper
         limits = GripperLimits(g.max_width, g.max_speed, g.max_force)

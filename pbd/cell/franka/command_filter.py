@@ -48,16 +48,12 @@ class JerkLimitedFilter:
         self._inp.current_acceleration = self._zeros
         self._inp.target_acceleration = self._zeros
 
-    def step(self, target: Sequence[float], bound: Sequence[float] | None = None) -> list[float]:
-        """The command for the next cycle on the way to ``target`` (rad/s).
-
-        The target is clipped to the velocity limit, or to ``bound`` (per joint,
-        non-negative, at most the limit) when given.
-        """
+    def step(self, target: Sequence[float]) -> list[float]:
+        """The command for the next cycle on the way to ``target`` (rad/s, clipped to the
+        velocity limit)."""
         inp = self._inp
-        bound = self.dq_max if bound is None else bound
         inp.target_velocity = [
-            -b if v < -b else (b if v > b else v) for v, b in zip(target, bound, strict=True)
+            -m if v < -m else (m if v > m else v) for v, m in zip(target, self.dq_max, strict=True)
         ]
         out = self._out
         result = self._otg.update(inp, out)

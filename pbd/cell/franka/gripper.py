@@ -6,7 +6,9 @@ returns at once (the drivers' contract) and reads the Hand's state from a
 shared block. A Franka grasp succeeds when the settled width lies within
 ``[width - epsilon_inner, width + epsilon_outer]``; commanding exactly the
 object's width would report success without squeezing, so a grasp always
-commands ``SQUEEZE_M`` below the width it expects.
+commands ``SQUEEZE_M`` below the width it expects. While idle the Hand's width
+is read every ``IDLE_POLL_S``; fingers still creeping after a command has
+returned (a simulated Hand's servo settles slowly) count as moving.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import threading
 import time
+from dataclasses import replace
 from multiprocessing.connection import Connection
 from typing import Any
 
@@ -24,15 +27,18 @@ from pbd.cell.franka.errors import FrankaFault, FrankaUnavailable
 from pbd.cell.franka.shared import SharedBlock
 from pbd.cell.interfaces import GripperLimits, GripperStatus
 
-WIDTH, MAX_WIDTH, BUSY, GRASPED, FORCE, DONE, ALIVE = range(7)
-SIZE = 7
+WIDTH, MAX_WIDTH, BUSY, GRASPED, FORCE, DONE, ALIVE, CREEPING = range(8)
+SIZE = 8
 SQUEEZE_M = 0.005
 """How far below the expected width a grasp commands, so the fingers really press."""
 WIDTH_TOLERANCE_M = 0.005
 MIN_OBJECT_M = 0.002
 """A grasp that closed below this width held nothing."""
 CONNECT_TIMEOUT_S = 60.0
-IDLE_POLL_S = 0.05
+IDLE_POLL_S = 0.005
+"""How often the idle Hand's width is read (s): the suite waits 20 ms of steady status."""
+CREEP_SPEED = 0.002
+"""Finger speed (m/s) above which an idle Hand still counts as moving."""
 
 
 def serve(conn: Connection, host: str, home: bool, shm_name: str) -> None:
@@ -52,12 +58,17 @@ def serve(conn: Connection, host: str, home: bool, shm_name: str) -> None:
         return
     state[WIDTH], state[MAX_WIDTH], state[ALIVE] = s.width, s.max_width, 1.0
     block.write(state)
-    conn.send(("ready", {"server_version": int(hand.server_version()), "width": s.width}))
+    version = int(hand.server_version())
+    conn.send(("ready", {"server_version": version, "width": s.width, "max_width": s.max_width}))
+    last = time.monotonic()
     try:
         while True:
             if not conn.poll(IDLE_POLL_S):
                 s = hand.read_once()
-                state[WIDTH] = s.width
+                now = time.monotonic()
+                speed = abs(s.width - state[WIDTH]) / max(now - last, 1e-6)
+                last = now
+                state[WIDTH], state[CREEPING] = s.width, float(speed > CREEP_SPEED)
                 block.write(state)
                 continue
             kind, *args = conn.recv()
@@ -77,7 +88,8 @@ def serve(conn: Connection, host: str, home: bool, shm_name: str) -> None:
             elif kind == "stop":
                 hand.stop()
             s = hand.read_once()
-            state[WIDTH], state[BUSY] = s.width, 0.0
+            last = time.monotonic()
+            state[WIDTH], state[BUSY], state[CREEPING] = s.width, 0.0, 1.0  # until a read says
             state[DONE] += 1
             block.write(state)
     except Exception as exc:
@@ -105,6 +117,10 @@ class FrankaHand:
             self.close()
             raise FrankaUnavailable(payload)
         self.info: dict[str, Any] = payload
+        # the Hand measured its stroke when homing: a wider command is clamped to it
+        stroke = float(payload["max_width"])
+        if 0.0 < stroke < limits.max_width:
+            self.limits = replace(limits, max_width=stroke)
         self._reader = threading.Thread(target=self._read, name="franka-hand-events", daemon=True)
         self._reader.start()
 
@@ -161,7 +177,7 @@ class FrankaHand:
         s = self.block.read()
         return GripperStatus(
             width_m=float(s[WIDTH]),
-            moving=bool(s[BUSY]) or int(s[DONE]) < self._sent,
+            moving=bool(s[BUSY]) or bool(s[CREEPING]) or int(s[DONE]) < self._sent,
             object_detected=bool(s[GRASPED]),
             force_n=float(s[FORCE]),
             fault=self.fault,

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pbd.control.robot import RobotModel
+
 CYCLE_S = 1e-3
 """libfranka's control period: one command per millisecond of robot time."""
 
@@ -55,6 +57,18 @@ LIMITS: dict[str, JointLimits] = {
     ),
 }
 """The published limits by robot generation (the cell file's ``franka.robot``)."""
+
+
+def keep_within(model: RobotModel, limits: JointLimits) -> None:
+    """Lower the model's joint velocity and acceleration limits to the command filter's.
+
+    The shared controller plans with the model's limits (a hold decelerates at
+    ``a_max``): above the filter's it would plan motions the filter then stretches,
+    and the cell would declare limits its arm does not keep. Call before a
+    controller is built on the model (the IK copies the limits).
+    """
+    np.minimum(model.v_max, limits.dq_max, out=model.v_max)
+    np.minimum(model.a_max, limits.ddq_max, out=model.a_max)
 
 
 @dataclass(frozen=True)

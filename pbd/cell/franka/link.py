@@ -29,7 +29,7 @@ import numpy as np
 
 from pbd.cell.arm_control import ArmController
 from pbd.cell.franka.command_filter import JerkLimitedFilter
-from pbd.cell.franka.limits import CYCLE_S, LIMITS
+from pbd.cell.franka.limits import CYCLE_S, LIMITS, JointLimits, keep_within
 from pbd.cell.franka.shared import SharedBlock
 from pbd.cell.interfaces import JointGoal
 from pbd.control.loop import single_threaded_blas
@@ -77,6 +77,10 @@ class LinkConfig:
     torque_thresholds: tuple[float, ...] | None = None
     force_thresholds: tuple[float, ...] | None = None
 
+    def command_limits(self) -> JointLimits:
+        """What the command filter keeps to: the published limits times the margins."""
+        return LIMITS[self.robot].scaled(*self.margin)
+
 
 class DeadlineMissed(RuntimeError):
     """The loop sent no command for longer than the configured deadline."""
@@ -115,6 +119,8 @@ class Link:
             joints=None if config.joints is None else list(config.joints),
             tool_T_tcp=None if config.tool_T_tcp is None else np.reshape(config.tool_T_tcp, (4, 4)),
         )
+        limits = config.command_limits()
+        keep_within(self.model, limits)
         world_T_base = np.array(config.world_T_base).reshape(4, 4)
         self.q = np.zeros(self.model.nq)
         self.dq = np.zeros(self.model.nq)
@@ -128,7 +134,7 @@ class Link:
         self.controller = ArmController(
             self.model, world_T_base, config.safety, lambda: (self.q, self.dq)
         )
-        self.filter = JerkLimitedFilter(LIMITS[config.robot].scaled(*config.margin))
+        self.filter = JerkLimitedFilter(limits)
         self._deadline_s = config.deadline_s
         self._velocities = pf.JointVelocities
         realtime = pf.RealtimeConfig.kEnforce
@@ -236,20 +242,20 @@ class Link:
         cycles = max(1, round(gap / CYCLE_S))
         stopping = self.closing or self.stopping
         controller = self.controller
-        target = (
-            self._at_rest if stopping else controller.step(q_now, dq_now, cycles * CYCLE_S).tolist()
-        )
         goal = controller.goal
-        bound = None
+        if stopping:
+            target = self._at_rest
+        else:
+            # a hold ramps down from the velocity last commanded, not the measured one: a
+            # real arm's measurement carries servo ripple, which the ramp would feed back
+            # (and so never command rest)
+            dq_from = dq_now if goal is not None else np.array(self.filter.velocity)
+            target = controller.step(q_now, dq_from, cycles * CYCLE_S).tolist()
         if isinstance(goal, JointGoal):
-            # |target| <= min(JOINT_GAIN |q_goal - q|, dq_max): both symmetric clips at once
-            bound = [
-                min(JOINT_GAIN * abs(g - x), m)
-                for g, x, m in zip(goal.q.tolist(), q, self.filter.dq_max, strict=True)
-            ]
+            target = self._near_goal(goal, q_now, target)
         step = self.filter.step
         for _ in range(cycles):
-            command = step(target, bound)
+            command = step(target)
         finished = stopping and self.filter.at_rest()
         out = self._velocities(command)
         if finished:
@@ -261,6 +267,22 @@ class Link:
             self.timing.append((t0, gap, time.perf_counter() - t0))
         self._publish(robot_state, q, dq, command)
         return not finished
+
+    def _near_goal(self, goal: JointGoal, q: np.ndarray, target: list[float]) -> list[float]:
+        """Each joint at most JOINT_GAIN |q_goal - q| fast, and the TCP no faster than the
+        controller asked: clipping joints one by one turns the joint velocity, and with it
+        can speed the TCP up (measured: 0.149 m/s from a command of 0.125)."""
+        bounds = zip(goal.q.tolist(), q.tolist(), self.filter.dq_max, strict=True)
+        capped = []
+        for v, (g, x, m) in zip(target, bounds, strict=True):
+            b = min(JOINT_GAIN * abs(g - x), m)
+            capped.append(-b if v < -b else (b if v > b else v))
+        if capped == target:
+            return target
+        jac = self.model.jacobian(q)
+        asked, sent = jac @ np.array(target), jac @ np.array(capped)
+        k = min(1.0, _ratio(asked[:3], sent[:3]), _ratio(asked[3:], sent[3:]))
+        return [v * k for v in capped]
 
     def _publish(self, s, q: list[float], dq: list[float], command: list[float]) -> None:
         """One consistent snapshot of the state block (the layout of TIME ... CMD)."""
@@ -313,6 +335,12 @@ class Link:
 
     def close(self) -> None:
         self.block.close()
+
+
+def _ratio(asked: np.ndarray, sent: np.ndarray) -> float:
+    """How far ``sent`` must shrink to be no longer than ``asked`` (1: it is not longer)."""
+    a, b = float(np.linalg.norm(asked)), float(np.linalg.norm(sent))
+    return a / b if b > a else 1.0
 
 
 def _path(text: str):
