@@ -13,7 +13,10 @@ Per loop: the cycle period as the client sees it (wall time between two
 ``readOnce`` returns: median, p99, max), the client's own computation in the
 cycle (``step``: pbd's control step, or the bare loop's command), and the
 share of cycles that missed the 1 ms deadline (the robot's time advanced by
-more than one cycle between two commands). The simulator runs slower than
+more than one cycle between two commands). ``step`` runs from ``readOnce``'s
+return to ``writeOnce``'s; on a loaded machine it is several times the same
+code's time in a tight loop (the process sleeps in ``readOnce`` every cycle and
+wakes to cold caches). The simulator runs slower than
 real time on a shared machine, so the period is the server's; compare the two
 loops, measured side by side. Prints one JSON object (``--json`` accepted);
 results also go to ``benchmarks/results/franka.json``.
@@ -124,6 +127,11 @@ def main() -> None:
         "pbd": pbd,
         "pbd_adds_to_median_period_us": round(
             pbd["period"]["median_us"] - bare["period"]["median_us"], 1
+        ),
+        # pbd's own CPU per cycle beyond the bare loop's (both steps end after writeOnce):
+        # less bound to the simulator's speed than the period, which the server sets
+        "pbd_adds_to_median_step_us": round(
+            pbd["step"]["median_us"] - bare["step"]["median_us"], 1
         ),
         "bars": {"adds_at_most_us": 100.0, "misses_no_more_than_bare": True},
     }

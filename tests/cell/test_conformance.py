@@ -234,9 +234,11 @@ def test_joint_goal_arrives(rig: Rig) -> None:
     assert np.max(np.abs(arm.state().q - goal.q)) <= goal.tolerance
     assert arm.progress().arrived
     # the TCP is where the measured joints put it (a real arm holds within the tolerance,
-    # not on the goal itself)
-    tcp = arm.world_T_base @ rig.cell.robot.fk(arm.state().q)
-    assert np.allclose(arm.tcp_pose(), tcp, atol=1e-6)
+    # not on the goal itself; its readings move between two reads)
+    before = state_tcp(rig, arm.state().q)
+    pose = arm.tcp_pose()
+    after = state_tcp(rig, arm.state().q)
+    assert np.allclose(pose, before, atol=1e-6 + float(np.max(np.abs(after - before))))
 
 
 def test_hold_while_moving_decelerates_within_the_joint_limits_and_comes_to_rest(rig: Rig) -> None:
