@@ -494,6 +494,9 @@ def test_clock_wait_advances_now_by_dt_and_time_never_goes_backwards(rig: Rig, d
 # -- closing ---------------------------------------------------------------------------------
 @pytest.mark.parametrize("backend", sorted(RIGS))
 def test_close_is_idempotent(backend: str) -> None:
-    cell = RIGS[backend]().cell
-    cell.close()
-    cell.close()
+    rig = RIGS[backend]()
+    try:
+        rig.cell.close()
+        rig.cell.close()
+    finally:
+        rig.stop()  # the rig's peer process (franky-sim, the ros2 peer) outlives the cell
