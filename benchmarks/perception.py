@@ -86,7 +86,10 @@ CONDITIONS = {
 # First look (no priors, a fresh pipeline per frame): tags of these sides on screen.
 FIRST_LOOK_PX = (12, 16, 20, 30, 50)
 FIRST_LOOK_CONDITIONS: dict[str, ImageModel | None] = {
-    "clean": None, "camera_like": CAMERA_LIKE, "camera_like_video": CAMERA_LIKE_VIDEO}
+    "clean": None,
+    "camera_like": CAMERA_LIKE,
+    "camera_like_video": CAMERA_LIKE_VIDEO,
+}
 FIRST_LOOK_TAGS = 12
 FIRST_LOOK_FRAMES = 8
 FIRST_LOOK_HEIGHT_M = 0.6
@@ -125,15 +128,18 @@ class PbdMethod:
         if gamma != self.perceiver.response_gamma:
             self.perceiver = Perceiver(self.camera, self.table, response_gamma=gamma)
 
-    def run(self, img: np.ndarray, world_T_camera: np.ndarray, stamp: float
-            ) -> dict[int, np.ndarray]:
+    def run(
+        self, img: np.ndarray, world_T_camera: np.ndarray, stamp: float
+    ) -> dict[int, np.ndarray]:
         priors = {e.instance_id: e.pose for e in self.memory.instances()}
         result = self.perceiver.perceive(img, world_T_camera, stamp, priors)
         self.stage_ms.append(result.timings_ms)
         self.memory.update(result.observations, stamp)
         cam_T_world = invert(world_T_camera)
-        out = {int(o.instance_id.split("#")[1]): cam_T_world @ o.pose @ TOP
-               for o in result.observations}
+        out = {
+            int(o.instance_id.split("#")[1]): cam_T_world @ o.pose @ TOP
+            for o in result.observations
+        }
         for d in result.unknown:
             out[d.tag_id] = np.eye(4)
         return out
@@ -153,8 +159,9 @@ class PupilRaw:
 
     def run(self, img, world_T_camera, stamp) -> dict[int, np.ndarray]:
         out = {}
-        for d in self.detector.detect(img, estimate_tag_pose=True, camera_params=self.params,
-                                      tag_size=TAG):
+        for d in self.detector.detect(
+            img, estimate_tag_pose=True, camera_params=self.params, tag_size=TAG
+        ):
             out[int(d.tag_id)] = transform(d.pose_R @ PUPIL_TO_OURS, np.ravel(d.pose_t))
         return out
 
@@ -189,9 +196,13 @@ class ArucoRaw:
         if ids is None:
             return out
         for c, i in zip(corners, ids.ravel(), strict=True):
-            ok, rvec, tvec = cv2.solvePnP(square_points(TAG), c.reshape(4, 1, 2),
-                                          self.camera.matrix, self.camera.dist_coeffs,
-                                          flags=cv2.SOLVEPNP_IPPE_SQUARE)
+            ok, rvec, tvec = cv2.solvePnP(
+                square_points(TAG),
+                c.reshape(4, 1, 2),
+                self.camera.matrix,
+                self.camera.dist_coeffs,
+                flags=cv2.SOLVEPNP_IPPE_SQUARE,
+            )
             if ok:
                 out[int(i)] = transform(cv2.Rodrigues(rvec)[0], tvec.ravel())
         return out
@@ -206,8 +217,9 @@ def mirror_pose(camera: CameraModel, cam_T_tag: np.ndarray) -> np.ndarray:
     """The other IPPE solution for the tag's true (noise-free) corners: where a flip lands."""
     corners = camera.project(square_points(TAG) @ cam_T_tag[:3, :3].T + cam_T_tag[:3, 3])
     candidates = tag_candidates(corners, TAG, camera)
-    return max(candidates, key=lambda c: rotation_angle(c.cam_T_tag[:3, :3],
-                                                        cam_T_tag[:3, :3])).cam_T_tag
+    return max(
+        candidates, key=lambda c: rotation_angle(c.cam_T_tag[:3, :3], cam_T_tag[:3, :3])
+    ).cam_T_tag
 
 
 def is_flipped(est: np.ndarray, truth: np.ndarray, mirror: np.ndarray) -> int:
@@ -227,11 +239,17 @@ def make_scene(rng: np.random.Generator, distance: float, hfov_deg: float):
         x = (k % 2 - 0.5) * spread + rng.uniform(-0.003, 0.003)
         y = (k // 2 - 0.5) * max(0.07, spread * 0.75) + rng.uniform(-0.003, 0.003)
         yaw = rng.uniform(-np.pi, np.pi)
-        objects.append(SimObject(BOX, transform(axis_angle([0, 0, 1], yaw), (x, y, 0.0)),
-                                 [TagFace(tag_id, TAG, TOP)]))
+        objects.append(
+            SimObject(
+                BOX, transform(axis_angle([0, 0, 1], yaw), (x, y, 0.0)), [TagFace(tag_id, TAG, TOP)]
+            )
+        )
     tilt_axis = np.array([*rng.normal(size=2), 0.0])
-    rot = (axis_angle([0, 0, 1], rng.uniform(-np.pi, np.pi))
-           @ axis_angle(tilt_axis, rng.uniform(0.0, np.radians(15))) @ axis_angle([1, 0, 0], np.pi))
+    rot = (
+        axis_angle([0, 0, 1], rng.uniform(-np.pi, np.pi))
+        @ axis_angle(tilt_axis, rng.uniform(0.0, np.radians(15)))
+        @ axis_angle([1, 0, 0], np.pi)
+    )
     # Aim the optical axis at the centre of the tags, ``distance`` away along it.
     eye = np.array([0.0, 0.0, BOX[2]]) - rot[:, 2] * distance
     return SimScene(table=SimTable(), objects=objects), transform(rot, eye)
@@ -239,21 +257,24 @@ def make_scene(rng: np.random.Generator, distance: float, hfov_deg: float):
 
 def jitter(rng: np.random.Generator, pose: np.ndarray) -> np.ndarray:
     """Small in-hand camera motion between frames: ~2 mm, ~0.5°."""
-    delta = transform(axis_angle(rng.normal(size=3), np.radians(rng.uniform(0, 0.5))),
-                      rng.normal(0.0, 0.002, 3))
+    delta = transform(
+        axis_angle(rng.normal(size=3), np.radians(rng.uniform(0, 0.5))), rng.normal(0.0, 0.002, 3)
+    )
     return pose @ delta
 
 
-def corner_offsets(camera: CameraModel, rng: np.random.Generator, n: int,
-                   image_model: ImageModel | None = None) -> dict:
+def corner_offsets(
+    camera: CameraModel, rng: np.random.Generator, n: int, image_model: ImageModel | None = None
+) -> dict:
     """Mean corner offset, radial offset and rms of each backend against rendered truth
     (with an ``image_model``: under its camera effects, motion blur included)."""
     sim = SimCamera(camera, tag_supersample_px=1024, rng=rng, image_model=image_model)
     backends = {
         "pupil_apriltags_raw": SafeDetector(families="tag36h11"),
         "aruco_no_refinement": ArucoRaw(camera, cv2.aruco.CORNER_REFINE_NONE, "").detector,
-        "aruco_apriltag_refinement": ArucoRaw(camera, cv2.aruco.CORNER_REFINE_APRILTAG,
-                                              "").detector,
+        "aruco_apriltag_refinement": ArucoRaw(
+            camera, cv2.aruco.CORNER_REFINE_APRILTAG, ""
+        ).detector,
         "aruco_subpix_refinement": ArucoRaw(camera, cv2.aruco.CORNER_REFINE_SUBPIX, "").detector,
         "pbd_corrected": AprilTagDetector(),
         "pbd_corrected_and_refit": None,
@@ -267,19 +288,21 @@ def corner_offsets(camera: CameraModel, rng: np.random.Generator, n: int,
     pbd_det = AprilTagDetector()
     for _ in range(n):
         rot = axis_angle([0, 0, 1], rng.uniform(-np.pi, np.pi)) @ axis_angle(
-            rng.normal(size=3), rng.uniform(0.0, 0.6))
-        pose = transform(rot, [rng.uniform(-0.04, 0.04), rng.uniform(-0.04, 0.04),
-                               rng.uniform(0.2, 0.8)]) @ transform(axis_angle([1, 0, 0], np.pi))
+            rng.normal(size=3), rng.uniform(0.0, 0.6)
+        )
+        pose = transform(
+            rot, [rng.uniform(-0.04, 0.04), rng.uniform(-0.04, 0.04), rng.uniform(0.2, 0.8)]
+        ) @ transform(axis_angle([1, 0, 0], np.pi))
         tag = TagFace(3, TAG, pose)
-        img = sim.render(SimScene(tags=[tag]), np.eye(4),
-                         twist(rng) if image_model is not None else None)
+        img = sim.render(
+            SimScene(tags=[tag]), np.eye(4), twist(rng) if image_model is not None else None
+        )
         truth = camera.project(tag_corners(tag) @ pose[:3, :3].T + pose[:3, 3])
         found: dict[str, np.ndarray] = {}
         d = backends["pupil_apriltags_raw"].detect(img)
         if d:
             found["pupil_apriltags_raw"] = np.asarray(d[0].corners)[[1, 0, 3, 2]]
-        for key in ("aruco_no_refinement", "aruco_apriltag_refinement",
-                    "aruco_subpix_refinement"):
+        for key in ("aruco_no_refinement", "aruco_apriltag_refinement", "aruco_subpix_refinement"):
             c, ids, _ = backends[key].detectMarkers(img)
             if ids is not None:
                 found[key] = c[0].reshape(4, 2).astype(float)
@@ -289,7 +312,8 @@ def corner_offsets(camera: CameraModel, rng: np.random.Generator, n: int,
             found["pbd_corrected_and_refit"] = refine_corners(img, [d[0].corners], [8])[0][0]
             if gamma != 1.0:
                 found["pbd_corrected_and_refit_linearised"] = refine_corners(
-                    cv2.LUT(img, lut), [d[0].corners], [8])[0][0]
+                    cv2.LUT(img, lut), [d[0].corners], [8]
+                )[0][0]
         centre = truth.mean(axis=0)
         outward = (truth - centre) / np.linalg.norm(truth - centre, axis=1, keepdims=True)
         for key, corners in found.items():
@@ -309,8 +333,9 @@ def corner_offsets(camera: CameraModel, rng: np.random.Generator, n: int,
     return out
 
 
-def first_look_scene(rng: np.random.Generator, camera: CameraModel, side_px: float
-                     ) -> tuple[SimScene, np.ndarray, set[int]]:
+def first_look_scene(
+    rng: np.random.Generator, camera: CameraModel, side_px: float
+) -> tuple[SimScene, np.ndarray, set[int]]:
     """``FIRST_LOOK_TAGS`` free tags of ``side_px`` (frontal) on a 4 x 3 grid on the table,
     random ids, yaws and tilts up to 20°, seen from ``FIRST_LOOK_HEIGHT_M`` above; the ids
     whose whole tag (white ring included) is in the image."""
@@ -323,11 +348,14 @@ def first_look_scene(rng: np.random.Generator, camera: CameraModel, side_px: flo
         x = ((k % 4) - 1.5) / 4.0 * 2.0 * half_w * 0.85 + rng.uniform(-0.01, 0.01)
         y = ((k // 4) - 1.0) / 3.0 * 2.0 * half_h * 0.85 + rng.uniform(-0.01, 0.01)
         rot = axis_angle([0, 0, 1], rng.uniform(-np.pi, np.pi)) @ axis_angle(
-            [*rng.normal(size=2), 0.0], rng.uniform(0.0, np.radians(20)))
+            [*rng.normal(size=2), 0.0], rng.uniform(0.0, np.radians(20))
+        )
         tags.append(TagFace(int(tag_id), size, transform(rot, (x, y, 0.0))))
-    rot = (axis_angle([0, 0, 1], rng.uniform(-np.pi, np.pi))
-           @ axis_angle([*rng.normal(size=2), 0.0], rng.uniform(0.0, np.radians(8)))
-           @ axis_angle([1, 0, 0], np.pi))
+    rot = (
+        axis_angle([0, 0, 1], rng.uniform(-np.pi, np.pi))
+        @ axis_angle([*rng.normal(size=2), 0.0], rng.uniform(0.0, np.radians(8)))
+        @ axis_angle([1, 0, 0], np.pi)
+    )
     world_T_camera = transform(rot, (0.0, 0.0, FIRST_LOOK_HEIGHT_M))
     cam_T_world = invert(world_T_camera)
     visible = set()
@@ -335,8 +363,11 @@ def first_look_scene(rng: np.random.Generator, camera: CameraModel, side_px: flo
         c_T_t = cam_T_world @ tag.object_T_tag
         ring = tag_corners(tag) * 10.0 / 8.0
         px = camera.project(ring @ c_T_t[:3, :3].T + c_T_t[:3, 3])
-        if px.min() >= 2.0 and px[:, 0].max() <= camera.width - 3 \
-                and px[:, 1].max() <= camera.height - 3:
+        if (
+            px.min() >= 2.0
+            and px[:, 0].max() <= camera.width - 3
+            and px[:, 1].max() <= camera.height - 3
+        ):
             visible.add(tag.tag_id)
     return SimScene(table=SimTable(), tags=tags), world_T_camera, visible
 
@@ -360,9 +391,12 @@ def first_look_methods(camera: CameraModel) -> dict:
     fast_only = Perceiver(camera, table, candidate_search="never")
     # The design measured before this one: the tracking fast pass, and a full-resolution
     # window around every candidate, aruco's decodes included (nothing taken from aruco).
-    windows_only = Perceiver(camera, table, candidates=WindowsOnly(),
-                             first_look_detector=AprilTagDetector(quad_decimate=1.5,
-                                                                  quad_sigma=0.8))
+    windows_only = Perceiver(
+        camera,
+        table,
+        candidates=WindowsOnly(),
+        first_look_detector=AprilTagDetector(quad_decimate=1.5, quad_sigma=0.8),
+    )
 
     def detect(p: Perceiver):
         return lambda img: {d.tag_id for d in p.find_tags(img)}
@@ -377,11 +411,13 @@ def first_look_methods(camera: CameraModel) -> dict:
         params = cv2.aruco.DetectorParameters()
         params.cornerRefinementMethod = refinement
         det = cv2.aruco.ArucoDetector(
-            cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36h11), params)
+            cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36h11), params
+        )
 
         def run_aruco(img):
             _, ids, _ = det.detectMarkers(img)
             return set() if ids is None else {int(i) for i in ids.ravel()}
+
         return run_aruco
 
     return {
@@ -389,8 +425,9 @@ def first_look_methods(camera: CameraModel) -> dict:
         "pbd_with_poses": perceive(full),
         "pbd_fast_pass_only": detect(fast_only),
         "pbd_fast_pass_and_windows": detect(windows_only),
-        "pupil_apriltags_full_resolution": pupil(SafeDetector(families="tag36h11",
-                                                              quad_decimate=1.0)),
+        "pupil_apriltags_full_resolution": pupil(
+            SafeDetector(families="tag36h11", quad_decimate=1.0)
+        ),
         "pupil_apriltags_defaults": pupil(SafeDetector(families="tag36h11")),
         "opencv_aruco_defaults": aruco(cv2.aruco.CORNER_REFINE_NONE),
         "opencv_aruco_apriltag_refine": aruco(cv2.aruco.CORNER_REFINE_APRILTAG),
@@ -408,13 +445,18 @@ def first_look(rng: np.random.Generator, frames: int) -> dict:
     # Untimed: a process's first call loads the compiled kernels (see ``first_frame_ms``).
     warm, _, _ = first_look_scene(np.random.default_rng(0), camera, 30)
     for method in methods.values():
-        method(SimCamera(camera).render(warm, transform(axis_angle([1, 0, 0], np.pi),
-                                                        (0.0, 0.0, FIRST_LOOK_HEIGHT_M))))
+        method(
+            SimCamera(camera).render(
+                warm, transform(axis_angle([1, 0, 0], np.pi), (0.0, 0.0, FIRST_LOOK_HEIGHT_M))
+            )
+        )
     for cond_name, model in FIRST_LOOK_CONDITIONS.items():
         sim = SimCamera(camera, tag_supersample_px=1024, rng=rng, image_model=model)
         for side in FIRST_LOOK_PX:
-            acc = {name: {"hits": 0, "visible": 0, "false": 0, "ms": [], "cpu_ms": []}
-                   for name in methods}
+            acc = {
+                name: {"hits": 0, "visible": 0, "false": 0, "ms": [], "cpu_ms": []}
+                for name in methods
+            }
             for _ in range(frames):
                 scene, pose, visible = first_look_scene(rng, camera, side)
                 img = sim.render(scene, pose, twist(rng) if model is not None else None)
@@ -431,11 +473,13 @@ def first_look(rng: np.random.Generator, frames: int) -> dict:
             for name, a in acc.items():
                 out[name].setdefault(cond_name, {})[f"{side}px"] = {
                     "recall": round(a["hits"] / max(a["visible"], 1), 4),
-                    "tags_visible": a["visible"], "false_ids": a["false"],
+                    "tags_visible": a["visible"],
+                    "false_ids": a["false"],
                     "ms_per_frame": round(float(np.median(a["ms"])), 3),
                     "ms_total": round(float(np.sum(a["ms"])), 2),
                     "cpu_ms_per_frame": round(float(np.median(a["cpu_ms"])), 3),
-                    "cpu_ms_total": round(float(np.sum(a["cpu_ms"])), 2)}
+                    "cpu_ms_total": round(float(np.sum(a["cpu_ms"])), 2),
+                }
     return out
 
 
@@ -445,19 +489,22 @@ def first_look_bar(fl: dict) -> dict:
     process's CPU time (all its threads: OpenCV's aruco runs on two), which the other
     loads of a shared machine disturb much less."""
     ref, ours = fl["pupil_apriltags_full_resolution"], fl["pbd"]
-    cells = [(c, s) for c in ("camera_like", "camera_like_video") for s in ours[c]
-             if int(s[:-2]) >= 16]
+    cells = [
+        (c, s) for c in ("camera_like", "camera_like_video") for s in ours[c] if int(s[:-2]) >= 16
+    ]
     recall_ok = all(ours[c][s]["recall"] >= ref[c][s]["recall"] for c, s in cells)
 
     def ratio(key: str) -> float:
         return sum(ours[c][s][key] for c, s in cells) / sum(ref[c][s][key] for c, s in cells)
 
     wall, cpu = ratio("ms_total"), ratio("cpu_ms_total")
-    return {"recall_ge_full_resolution_apriltag": bool(recall_ok),
-            "time_ratio_to_full_resolution_apriltag": round(wall, 3),
-            "cpu_time_ratio_to_full_resolution_apriltag": round(cpu, 3),
-            "time_ratio_le_0.6": bool(wall <= 0.6),
-            "cpu_time_ratio_le_0.6": bool(cpu <= 0.6)}
+    return {
+        "recall_ge_full_resolution_apriltag": bool(recall_ok),
+        "time_ratio_to_full_resolution_apriltag": round(wall, 3),
+        "cpu_time_ratio_to_full_resolution_apriltag": round(cpu, 3),
+        "time_ratio_le_0.6": bool(wall <= 0.6),
+        "cpu_time_ratio_le_0.6": bool(cpu <= 0.6),
+    }
 
 
 def run(frames_per_scene: int, scenes: int, seed: int, only: str | None = None) -> dict:
@@ -467,10 +514,13 @@ def run(frames_per_scene: int, scenes: int, seed: int, only: str | None = None) 
     sizes = SIZES if only is None else {"640x480": SIZES["640x480"]}
     for size_name, (w, h, hfov) in sizes.items():
         camera = CameraModel.ideal(w, h, np.radians(hfov))
-        methods = [PbdMethod(camera), PupilRaw(camera), PupilDefaults(camera),
-                   ArucoRaw(camera, cv2.aruco.CORNER_REFINE_NONE, "opencv_aruco"),
-                   ArucoRaw(camera, cv2.aruco.CORNER_REFINE_APRILTAG,
-                            "opencv_aruco_apriltag_refine")]
+        methods = [
+            PbdMethod(camera),
+            PupilRaw(camera),
+            PupilDefaults(camera),
+            ArucoRaw(camera, cv2.aruco.CORNER_REFINE_NONE, "opencv_aruco"),
+            ArucoRaw(camera, cv2.aruco.CORNER_REFINE_APRILTAG, "opencv_aruco_apriltag_refine"),
+        ]
         for m in methods:
             results["methods"].setdefault(m.name, {})[size_name] = {}
             timing[(m.name, size_name)] = []
@@ -479,9 +529,19 @@ def run(frames_per_scene: int, scenes: int, seed: int, only: str | None = None) 
             moving = "image_model" in degradation
             methods[0].set_condition(degradation)
             for distance in DISTANCES:
-                acc = {m.name: {"t": [], "r": [], "hits": 0, "visible": 0, "flips": 0,
-                                "flips_tracking": 0, "tracking": 0, "false": 0}
-                       for m in methods}
+                acc = {
+                    m.name: {
+                        "t": [],
+                        "r": [],
+                        "hits": 0,
+                        "visible": 0,
+                        "flips": 0,
+                        "flips_tracking": 0,
+                        "tracking": 0,
+                        "false": 0,
+                    }
+                    for m in methods
+                }
                 for _ in range(scenes):
                     scene, base = make_scene(rng, distance, hfov)
                     for m in methods:
@@ -491,15 +551,17 @@ def run(frames_per_scene: int, scenes: int, seed: int, only: str | None = None) 
                         pose = jitter(rng, base)
                         img = sim.render(scene, pose, twist(rng) if moving else None)
                         cam_T_world = invert(pose)
-                        truth = {o.tags[0].tag_id: cam_T_world @ o.world_T_object @ TOP
-                                 for o in scene.objects}
+                        truth = {
+                            o.tags[0].tag_id: cam_T_world @ o.world_T_object @ TOP
+                            for o in scene.objects
+                        }
                         mirrors = {i: mirror_pose(camera, t) for i, t in truth.items()}
                         for m in methods:
                             t0, c0 = time.perf_counter(), time.process_time()
                             got = m.run(img, pose, float(f))
                             timing[(m.name, size_name)].append(
-                                (cond_name, f, time.perf_counter() - t0,
-                                 time.process_time() - c0))
+                                (cond_name, f, time.perf_counter() - t0, time.process_time() - c0)
+                            )
                             a = acc[m.name]
                             a["false"] += sum(1 for i in got if i not in truth)
                             for tag_id, c_T_tag in truth.items():
@@ -521,14 +583,14 @@ def run(frames_per_scene: int, scenes: int, seed: int, only: str | None = None) 
                     t = np.array(a["t"]) if a["t"] else np.array([np.nan])
                     r = np.array(a["r"]) if a["r"] else np.array([np.nan])
                     results["methods"][m.name][size_name].setdefault(cond_name, {})[
-                        f"{distance:.1f}m"] = {
+                        f"{distance:.1f}m"
+                    ] = {
                         "translation_error_mm_median": round(float(np.median(t)), 4),
                         "translation_error_mm_p95": round(float(np.percentile(t, 95)), 4),
                         "rotation_error_deg_median": round(float(np.median(r)), 4),
                         "recall": round(a["hits"] / max(a["visible"], 1), 4),
                         "flip_rate": round(a["flips"] / max(a["hits"], 1), 4),
-                        "flip_rate_tracking": round(a["flips_tracking"] / max(a["tracking"], 1),
-                                                    4),
+                        "flip_rate_tracking": round(a["flips_tracking"] / max(a["tracking"], 1), 4),
                         "false_ids": a["false"],
                         "tags": a["hits"],
                     }
@@ -536,15 +598,20 @@ def run(frames_per_scene: int, scenes: int, seed: int, only: str | None = None) 
             rows = timing[(m.name, size_name)]
 
             def median_ms(keep, rows=rows, cpu=False) -> float:
-                return round(float(np.median([ct if cpu else dt for c, f, dt, ct in rows
-                                              if keep(c, f)])) * 1e3, 3)
+                return round(
+                    float(np.median([ct if cpu else dt for c, f, dt, ct in rows if keep(c, f)]))
+                    * 1e3,
+                    3,
+                )
+
             ts = np.array([dt for c, f, dt, _ in rows if c in ("clean", "degraded")]) * 1e3
             entry = results["methods"][m.name][size_name]
             # Clean and degraded frames, as before the camera-like condition was added.
             entry["ms_per_frame"] = round(float(np.median(ts)), 3)
             entry["ms_per_frame_p99"] = round(float(np.percentile(ts, 99)), 3)
             entry["ms_per_frame_by_condition"] = {
-                c: median_ms(lambda cc, f, c=c: cc == c) for c in CONDITIONS}
+                c: median_ms(lambda cc, f, c=c: cc == c) for c in CONDITIONS
+            }
             # From a scene's second frame on: the pipeline has its memory's priors.
             entry["ms_per_frame_with_priors"] = median_ms(lambda c, f: f > 0)
             # The same frames' CPU time (process time, all threads): what a loaded machine
@@ -555,7 +622,8 @@ def run(frames_per_scene: int, scenes: int, seed: int, only: str | None = None) 
                 entry["first_frame_ms"] = round(m.warmup_ms, 1)
                 entry["stage_ms_median"] = {
                     stage: round(float(np.median([f[stage] for f in m.stage_ms])), 3)
-                    for stage in m.stage_ms[0]}
+                    for stage in m.stage_ms[0]
+                }
     if only is not None:
         return results
     cam = CameraModel.ideal(640, 480, np.radians(60.0))
@@ -586,20 +654,28 @@ def render_times(rng: np.random.Generator, n: int = 20) -> dict:
 
 
 def _false_ids(method: dict) -> int:
-    return sum(cell["false_ids"] for size in method.values() for cond in CONDITIONS
-               for cell in size[cond].values())
+    return sum(
+        cell["false_ids"]
+        for size in method.values()
+        for cond in CONDITIONS
+        for cell in size[cond].values()
+    )
 
 
 def bars(results: dict) -> dict:
     pbd = results["methods"]["pbd"]["640x480"]
     clean = pbd["clean"]
-    worst_flip = max(s[c]["1.0m"]["flip_rate_tracking"]
-                     for s in results["methods"]["pbd"].values() for c in CONDITIONS)
+    worst_flip = max(
+        s[c]["1.0m"]["flip_rate_tracking"]
+        for s in results["methods"]["pbd"].values()
+        for c in CONDITIONS
+    )
     out = {
         "ms_per_frame_640x480_le_6": bool(pbd["ms_per_frame"] <= 6.0),
         "ms_per_frame_with_priors_640x480_le_6": bool(pbd["ms_per_frame_with_priors"] <= 6.0),
         "translation_median_0.5m_le_0.3mm": bool(
-            clean["0.5m"]["translation_error_mm_median"] <= 0.3),
+            clean["0.5m"]["translation_error_mm_median"] <= 0.3
+        ),
         "translation_median_1.0m_le_1mm": bool(clean["1.0m"]["translation_error_mm_median"] <= 1.0),
         "flip_rate_tracking_1.0m_le_1pct": bool(worst_flip <= 0.01),
         "no_false_ids_pbd": _false_ids(results["methods"]["pbd"]) == 0,
@@ -616,10 +692,16 @@ def main() -> None:
     parser.add_argument("--scenes", type=int, default=6, help="scenes per configuration")
     parser.add_argument("--frames", type=int, default=5, help="frames per scene")
     parser.add_argument("--seed", type=int, default=2026)
-    parser.add_argument("--only", choices=("priors",),
-                        help="quick mode: only the 640x480 tracking frames (see above)")
-    parser.add_argument("--out", type=Path, help="results file (default "
-                        "benchmarks/results/perception.json; none with --only)")
+    parser.add_argument(
+        "--only",
+        choices=("priors",),
+        help="quick mode: only the 640x480 tracking frames (see above)",
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        help="results file (default benchmarks/results/perception.json; none with --only)",
+    )
     args = parser.parse_args()
     if args.out is None and args.only is None:
         args.out = Path(__file__).parent / "results" / "perception.json"
@@ -631,21 +713,34 @@ def main() -> None:
         "opencv": cv2.__version__,
         "pupil_apriltags": getattr(pupil_apriltags, "__version__", "unknown"),
         "numba": numba.__version__,
-        "config": {"scenes": args.scenes, "frames_per_scene": args.frames, "seed": args.seed,
-                   "only": args.only,
-                   "tag_size_m": TAG, "tags_per_frame": len(IDS),
-                   "distances_m": list(DISTANCES),
-                   "conditions": {k: {n: dataclasses.asdict(v) if isinstance(v, ImageModel) else v
-                                      for n, v in c.items()} for k, c in CONDITIONS.items()},
-                   "first_look": {"tag_sides_px": list(FIRST_LOOK_PX),
-                                  "tags_per_frame": FIRST_LOOK_TAGS,
-                                  "frames": FIRST_LOOK_FRAMES,
-                                  "height_m": FIRST_LOOK_HEIGHT_M,
-                                  "conditions": {k: dataclasses.asdict(v) if v else {}
-                                                 for k, v in FIRST_LOOK_CONDITIONS.items()}},
-                   "speed_sigma_m_s_rad_s": list(SPEED_SIGMA),
-                   "sizes": {k: {"hfov_deg": v[2]} for k, v in SIZES.items()},
-                   "flip_min_gap_deg": FLIP_MIN_GAP_DEG},
+        "config": {
+            "scenes": args.scenes,
+            "frames_per_scene": args.frames,
+            "seed": args.seed,
+            "only": args.only,
+            "tag_size_m": TAG,
+            "tags_per_frame": len(IDS),
+            "distances_m": list(DISTANCES),
+            "conditions": {
+                k: {
+                    n: dataclasses.asdict(v) if isinstance(v, ImageModel) else v
+                    for n, v in c.items()
+                }
+                for k, c in CONDITIONS.items()
+            },
+            "first_look": {
+                "tag_sides_px": list(FIRST_LOOK_PX),
+                "tags_per_frame": FIRST_LOOK_TAGS,
+                "frames": FIRST_LOOK_FRAMES,
+                "height_m": FIRST_LOOK_HEIGHT_M,
+                "conditions": {
+                    k: dataclasses.asdict(v) if v else {} for k, v in FIRST_LOOK_CONDITIONS.items()
+                },
+            },
+            "speed_sigma_m_s_rad_s": list(SPEED_SIGMA),
+            "sizes": {k: {"hfov_deg": v[2]} for k, v in SIZES.items()},
+            "flip_min_gap_deg": FLIP_MIN_GAP_DEG,
+        },
         **results,
         "bars": bars(results),
         "wall_s": round(time.perf_counter() - t0, 1),

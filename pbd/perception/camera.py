@@ -56,8 +56,9 @@ class CameraModel:
         if self.fx <= 0 or self.fy <= 0:
             raise ValueError(f"focal lengths must be positive, got fx={self.fx}, fy={self.fy}")
         if len(self.distortion) not in (0, 4, 5, 8, 12, 14):
-            raise ValueError(f"OpenCV distortion has 4, 5, 8, 12 or 14 terms, got "
-                             f"{len(self.distortion)}")
+            raise ValueError(
+                f"OpenCV distortion has 4, 5, 8, 12 or 14 terms, got {len(self.distortion)}"
+            )
         mount = np.asarray(self.flange_T_camera, dtype=float)
         if mount.shape != (4, 4):
             raise ValueError("flange_T_camera must be a 4x4 matrix")
@@ -88,8 +89,9 @@ class CameraModel:
         pts = np.asarray(points_cam, dtype=float).reshape(-1, 3)
         if not self.has_distortion:
             z = pts[:, 2]
-            return np.column_stack((self.fx * pts[:, 0] / z + self.cx,
-                                    self.fy * pts[:, 1] / z + self.cy))
+            return np.column_stack(
+                (self.fx * pts[:, 0] / z + self.cx, self.fy * pts[:, 1] / z + self.cy)
+            )
         px, _ = cv2.projectPoints(pts, np.zeros(3), np.zeros(3), self.matrix, self.dist_coeffs)
         return px.reshape(-1, 2)
 
@@ -146,10 +148,12 @@ def _from_mapping(data: dict[str, Any], flange_T_camera: np.ndarray | None) -> C
     k = _matrix(_first(data, "camera_matrix", "K", "k", "cameraMatrix", "intrinsics"), 9)
     model = str(data.get("distortion_model", "")).lower()
     if model not in _OPENCV_MODELS:
-        raise ValueError(f"distortion model {model!r} is not the OpenCV model (plumb_bob, "
-                         f"rational_polynomial)")
-    d_raw = _first(data, "distortion_coefficients", "D", "d", "distCoeffs", "dist_coeffs",
-                   default=[])
+        raise ValueError(
+            f"distortion model {model!r} is not the OpenCV model (plumb_bob, rational_polynomial)"
+        )
+    d_raw = _first(
+        data, "distortion_coefficients", "D", "d", "distCoeffs", "dist_coeffs", default=[]
+    )
     dist = tuple(float(x) for x in _matrix(d_raw, None))
     mount = flange_T_camera
     if mount is None and "flange_T_camera" in data:

@@ -99,20 +99,32 @@ class _SafeDetector(pupil_apriltags.Detector):
             raise ValueError("detections needs a contiguous 8-bit grey image (see as_gray)")
         height, width = gray.shape
         image = pupil_apriltags.bindings._ImageU8(
-            width, height, width, gray.ctypes.data_as(ctypes.POINTER(ctypes.c_uint8)))
+            width, height, width, gray.ctypes.data_as(ctypes.POINTER(ctypes.c_uint8))
+        )
         lib = self.libc
         lib.apriltag_detector_detect.restype = ctypes.POINTER(pupil_apriltags.bindings._ZArray)
         found = lib.apriltag_detector_detect(self.tag_detector_ptr, ctypes.byref(image))
         try:
             n = found.contents.size
-            pointers = (ctypes.POINTER(pupil_apriltags.bindings._ApriltagDetection) * n
-                        ).from_address(found.contents.data) if n else ()
+            pointers = (
+                (ctypes.POINTER(pupil_apriltags.bindings._ApriltagDetection) * n).from_address(
+                    found.contents.data
+                )
+                if n
+                else ()
+            )
             out = []
             for ptr in pointers:
                 det = ptr.contents
-                out.append((det.family.contents.name.decode(), det.id,
-                            det.hamming, det.decision_margin,
-                            np.ctypeslib.as_array(det.p).copy()))
+                out.append(
+                    (
+                        det.family.contents.name.decode(),
+                        det.id,
+                        det.hamming,
+                        det.decision_margin,
+                        np.ctypeslib.as_array(det.p).copy(),
+                    )
+                )
             return out
         finally:
             lib.apriltag_detections_destroy.restype = None
@@ -155,8 +167,10 @@ def _quad_thresh_params(detector: _SafeDetector) -> _QuadThreshParams:
     ptr = ctypes.cast(detector.tag_detector_ptr, ctypes.POINTER(_DetectorHead))
     qtp = ptr.contents.qtp
     if (qtp.min_cluster_pixels, qtp.max_nmaxima, qtp.min_white_black_diff) != (5, 10, 5):
-        raise RuntimeError("libapriltag's detector struct is not the layout pbd knows "
-                           "(apriltag 3.1): cannot set its quad-threshold parameters")
+        raise RuntimeError(
+            "libapriltag's detector struct is not the layout pbd knows "
+            "(apriltag 3.1): cannot set its quad-threshold parameters"
+        )
     return qtp
 
 
@@ -192,11 +206,13 @@ class AprilTagDetector:
             raise ValueError(f"unknown tag families {sorted(unknown)}")
         if quad_decimate != 1.5 and (quad_decimate < 1.0 or quad_decimate != int(quad_decimate)):
             # Measured: the AprilTag library finds nothing at e.g. 1.25 (only 1.5 is special).
-            raise ValueError(f"quad_decimate must be 1.5 or a whole number >= 1, got "
-                             f"{quad_decimate}")
+            raise ValueError(
+                f"quad_decimate must be 1.5 or a whole number >= 1, got {quad_decimate}"
+            )
         if not 0 <= min_white_black_diff <= 255:
-            raise ValueError(f"min_white_black_diff must be a grey level 0-255, got "
-                             f"{min_white_black_diff}")
+            raise ValueError(
+                f"min_white_black_diff must be a grey level 0-255, got {min_white_black_diff}"
+            )
         self.max_hamming = max_hamming
         self.min_decision_margin = min_decision_margin
         self._detector = _SafeDetector(
@@ -211,11 +227,13 @@ class AprilTagDetector:
             _quad_thresh_params(self._detector).min_white_black_diff = min_white_black_diff
 
     def detect(self, gray: np.ndarray) -> list[TagDetection]:
-        return [TagDetection(family, tag_id, corners[self._ORDER] - self.CORNER_OFFSET_PX,
-                             hamming, margin)
-                for family, tag_id, hamming, margin, corners
-                in self._detector.detections(as_gray(gray))
-                if hamming <= self.max_hamming and margin >= self.min_decision_margin]
+        return [
+            TagDetection(
+                family, tag_id, corners[self._ORDER] - self.CORNER_OFFSET_PX, hamming, margin
+            )
+            for family, tag_id, hamming, margin, corners in self._detector.detections(as_gray(gray))
+            if hamming <= self.max_hamming and margin >= self.min_decision_margin
+        ]
 
 
 class ArucoTagDetector:
@@ -227,8 +245,9 @@ class ArucoTagDetector:
         "apriltag": cv2.aruco.CORNER_REFINE_APRILTAG,
     }
 
-    def __init__(self, families: Sequence[str] = ("tag36h11",), *,
-                 refinement: str = "subpix") -> None:
+    def __init__(
+        self, families: Sequence[str] = ("tag36h11",), *, refinement: str = "subpix"
+    ) -> None:
         if refinement not in self._REFINEMENT:
             raise ValueError(f"refinement must be one of {sorted(self._REFINEMENT)}")
         params = cv2.aruco.DetectorParameters()
@@ -290,20 +309,24 @@ class QuadCandidates:
         pixel inside, for the edge refit to fix), and the (4, 2) corners of every quad it
         could not decode."""
         corners, ids, rejected = self._detector.detectMarkers(as_gray(gray))
-        decoded = [TagDetection(self.family, int(i), np.asarray(c, dtype=float).reshape(4, 2))
-                   for c, i in zip(corners, () if ids is None else ids.ravel(), strict=True)]
+        decoded = [
+            TagDetection(self.family, int(i), np.asarray(c, dtype=float).reshape(4, 2))
+            for c, i in zip(corners, () if ids is None else ids.ravel(), strict=True)
+        ]
         return decoded, [np.asarray(q, dtype=float).reshape(4, 2) for q in rejected]
 
     def check(self, gray: np.ndarray, detection: TagDetection) -> TagDetection | None:
         """The decode with its :func:`code_distance` as ``hamming``, or None past
         ``max_hamming``."""
-        distance = code_distance(as_gray(gray), detection.corners, self._dictionary,
-                                 detection.tag_id)
+        distance = code_distance(
+            as_gray(gray), detection.corners, self._dictionary, detection.tag_id
+        )
         return replace(detection, hamming=distance) if distance <= self.max_hamming else None
 
 
-def code_distance(gray: np.ndarray, corners: np.ndarray, dictionary: cv2.aruco.Dictionary,
-                  tag_id: int) -> int:
+def code_distance(
+    gray: np.ndarray, corners: np.ndarray, dictionary: cv2.aruco.Dictionary, tag_id: int
+) -> int:
     """Bits by which the tag at ``corners`` (TL, TR, BR, BL of the black square) differs
     from ``tag_id``'s code: each data cell is read at its centre (bilinear) against the
     midpoint of the black border and the white ring around it."""
@@ -315,14 +338,19 @@ def code_distance(gray: np.ndarray, corners: np.ndarray, dictionary: cv2.aruco.D
     hom = cv2.getPerspectiveTransform(unit, np.asarray(corners, np.float32))
     pts = np.vstack((data, ring_in, ring_out)).astype(np.float32)
     px = cv2.perspectiveTransform(pts[None], hom)[0]
-    values = cv2.remap(gray, px[:, 0].reshape(1, -1), px[:, 1].reshape(1, -1),
-                       cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).reshape(-1)
+    values = cv2.remap(
+        gray,
+        px[:, 0].reshape(1, -1),
+        px[:, 1].reshape(1, -1),
+        cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_REPLICATE,
+    ).reshape(-1)
     values = values.astype(float)
-    black = values[n * n:n * n + len(ring_in)].mean()
-    white = values[n * n + len(ring_in):].mean()
+    black = values[n * n : n * n + len(ring_in)].mean()
+    white = values[n * n + len(ring_in) :].mean()
     if white - black < 8.0:
         return n * n
-    bits = (values[:n * n] > (black + white) / 2.0).astype(np.uint8).reshape(n, n)
+    bits = (values[: n * n] > (black + white) / 2.0).astype(np.uint8).reshape(n, n)
     return int(dictionary.getDistanceToId(bits, tag_id, False))
 
 
@@ -333,8 +361,9 @@ def _ring(lo: int, hi: int) -> np.ndarray:
     return np.array(edge, dtype=float) + 0.5
 
 
-def make_detector(backend: str = "apriltag", families: Sequence[str] = ("tag36h11",),
-                  **options: object) -> TagDetector:
+def make_detector(
+    backend: str = "apriltag", families: Sequence[str] = ("tag36h11",), **options: object
+) -> TagDetector:
     """Detector by name: ``"apriltag"`` (pupil-apriltags, default) or ``"aruco"``."""
     if backend == "apriltag":
         return AprilTagDetector(families, **options)  # type: ignore[arg-type]

@@ -87,8 +87,10 @@ class TagTable:
         for m in mounts:
             key = (m.family, m.tag_id)
             if key in self._mounts:
-                raise ValueError(f"tag {m.family}:{m.tag_id} is mounted twice "
-                                 f"({self._mounts[key].instance_id}, {m.instance_id})")
+                raise ValueError(
+                    f"tag {m.family}:{m.tag_id} is mounted twice "
+                    f"({self._mounts[key].instance_id}, {m.instance_id})"
+                )
             if m.size_m <= 0.0:
                 raise ValueError(f"tag {m.family}:{m.tag_id} has a non-positive size")
             self._mounts[key] = m
@@ -139,21 +141,35 @@ class PerceptionResult:
         """JSON-ready form (poses as position + quaternion ``x, y, z, w``)."""
         return {
             "detections": [
-                {"family": d.family, "tag_id": d.tag_id, "corners_px": d.corners.round(3).tolist(),
-                 "hamming": d.hamming, "decision_margin": round(d.decision_margin, 2)}
+                {
+                    "family": d.family,
+                    "tag_id": d.tag_id,
+                    "corners_px": d.corners.round(3).tolist(),
+                    "hamming": d.hamming,
+                    "decision_margin": round(d.decision_margin, 2),
+                }
                 for d in self.detections
             ],
             "tags": [
-                {"family": t.detection.family, "tag_id": t.detection.tag_id,
-                 "instance_id": t.mount.instance_id,
-                 "camera_T_tag": pose_to_dict(t.cam_T_tag), "rms_px": round(t.rms_px, 4),
-                 "ambiguity_margin": round(min(t.margin, 1e6), 3)}
+                {
+                    "family": t.detection.family,
+                    "tag_id": t.detection.tag_id,
+                    "instance_id": t.mount.instance_id,
+                    "camera_T_tag": pose_to_dict(t.cam_T_tag),
+                    "rms_px": round(t.rms_px, 4),
+                    "ambiguity_margin": round(min(t.margin, 1e6), 3),
+                }
                 for t in self.tags
             ],
             "objects": [
-                {"instance_id": o.instance_id, "object_type": o.object_type,
-                 "world_T_object": pose_to_dict(o.pose), "tag_ids": list(o.tag_ids),
-                 "reprojection_error_px": round(o.reprojection_error_px, 4), "stamp": o.stamp}
+                {
+                    "instance_id": o.instance_id,
+                    "object_type": o.object_type,
+                    "world_T_object": pose_to_dict(o.pose),
+                    "tag_ids": list(o.tag_ids),
+                    "reprojection_error_px": round(o.reprojection_error_px, 4),
+                    "stamp": o.stamp,
+                }
                 for o in self.observations
             ],
             "unknown_tags": [{"family": d.family, "tag_id": d.tag_id} for d in self.unknown],
@@ -166,8 +182,11 @@ def pose_to_dict(pose: Matrix) -> dict[str, dict[str, float]]:
     q = matrix_to_quat(pose[:3, :3])
     p = pose[:3, 3]
     return {
-        "position": {"x": round(float(p[0]), 6), "y": round(float(p[1]), 6),
-                     "z": round(float(p[2]), 6)},
+        "position": {
+            "x": round(float(p[0]), 6),
+            "y": round(float(p[1]), 6),
+            "z": round(float(p[2]), 6),
+        },
         "orientation": {k: round(v, 8) for k, v in zip("xyzw", q, strict=True)},
     }
 
@@ -213,41 +232,71 @@ class Perceiver:
     tag looks 2 % smaller, so 2 % too far); linearised, 0.01 px.
     """
 
-    def __init__(self, camera: CameraModel, tag_table: TagTable,
-                 detector: TagDetector | None = None, *, refine: bool = True,
-                 redetect: bool = True, roi_detector: TagDetector | None = None,
-                 world_up: Sequence[float] = WORLD_UP,
-                 candidate_search: str = "without_priors",
-                 candidates: QuadCandidates | None = None,
-                 first_look_detector: TagDetector | None = None,
-                 response_gamma: float = 1.0) -> None:
+    def __init__(
+        self,
+        camera: CameraModel,
+        tag_table: TagTable,
+        detector: TagDetector | None = None,
+        *,
+        refine: bool = True,
+        redetect: bool = True,
+        roi_detector: TagDetector | None = None,
+        world_up: Sequence[float] = WORLD_UP,
+        candidate_search: str = "without_priors",
+        candidates: QuadCandidates | None = None,
+        first_look_detector: TagDetector | None = None,
+        response_gamma: float = 1.0,
+    ) -> None:
         if candidate_search not in CANDIDATE_SEARCH:
-            raise ValueError(f"candidate_search must be one of {CANDIDATE_SEARCH}, got "
-                             f"{candidate_search!r}")
+            raise ValueError(
+                f"candidate_search must be one of {CANDIDATE_SEARCH}, got {candidate_search!r}"
+            )
         self.camera = camera
         self.tag_table = tag_table
         families = tag_table.families or ("tag36h11",)
-        self.detector = detector if detector is not None else AprilTagDetector(
-            families, quad_decimate=1.5, quad_sigma=0.8,
-            min_white_black_diff=FAST_PASS_MIN_CONTRAST)
-        self.roi_detector = roi_detector if roi_detector is not None else AprilTagDetector(
-            families, min_white_black_diff=ROI_MIN_CONTRAST)
+        self.detector = (
+            detector
+            if detector is not None
+            else AprilTagDetector(
+                families,
+                quad_decimate=1.5,
+                quad_sigma=0.8,
+                min_white_black_diff=FAST_PASS_MIN_CONTRAST,
+            )
+        )
+        self.roi_detector = (
+            roi_detector
+            if roi_detector is not None
+            else AprilTagDetector(families, min_white_black_diff=ROI_MIN_CONTRAST)
+        )
         if response_gamma <= 0.0:
             raise ValueError(f"response_gamma must be positive, got {response_gamma}")
         self.response_gamma = response_gamma
-        self._linearise = None if response_gamma == 1.0 else np.clip(
-            np.rint(255.0 * (np.arange(256) / 255.0) ** response_gamma), 0, 255).astype(np.uint8)
+        self._linearise = (
+            None
+            if response_gamma == 1.0
+            else np.clip(
+                np.rint(255.0 * (np.arange(256) / 255.0) ** response_gamma), 0, 255
+            ).astype(np.uint8)
+        )
         self.candidate_search = candidate_search
         self.candidates = candidates if candidates is not None else QuadCandidates(families[0])
-        self.first_look_detector = (first_look_detector if first_look_detector is not None
-                                    else AprilTagDetector(families, quad_decimate=3.0,
-                                                          quad_sigma=0.8))
+        self.first_look_detector = (
+            first_look_detector
+            if first_look_detector is not None
+            else AprilTagDetector(families, quad_decimate=3.0, quad_sigma=0.8)
+        )
         self.refine = refine
         self.redetect = redetect
         self.world_up = np.asarray(world_up, dtype=float) / np.linalg.norm(world_up)
 
-    def perceive(self, image: np.ndarray, world_T_camera: np.ndarray, stamp: float = 0.0,
-                 priors: Mapping[str, np.ndarray] | None = None) -> PerceptionResult:
+    def perceive(
+        self,
+        image: np.ndarray,
+        world_T_camera: np.ndarray,
+        stamp: float = 0.0,
+        priors: Mapping[str, np.ndarray] | None = None,
+    ) -> PerceptionResult:
         """Detect, solve and fuse; ``priors`` maps instance id → last known world pose."""
         image = as_gray(image)
         world_T_camera = np.asarray(world_T_camera, dtype=float)
@@ -269,9 +318,13 @@ class Perceiver:
                 unknown.append(det)
                 continue
             if counts[(det.family, det.tag_id)] > 1:
-                log.warning("tag %s:%d seen %d times in one image: ignored (which one is %s?)",
-                            det.family, det.tag_id, counts[(det.family, det.tag_id)],
-                            mount.instance_id)
+                log.warning(
+                    "tag %s:%d seen %d times in one image: ignored (which one is %s?)",
+                    det.family,
+                    det.tag_id,
+                    counts[(det.family, det.tag_id)],
+                    mount.instance_id,
+                )
                 continue
             candidates = tag_candidates(det.corners, mount.size_m, self.camera)
             prior = None
@@ -283,18 +336,33 @@ class Perceiver:
                 up_cam=up_cam if mount.upright else None,
                 expected_up_cos=float(mount.object_T_tag[2, 2]) if mount.upright else None,
             )
-            tp = TagPose(det, mount, candidates[chosen].cam_T_tag, candidates[chosen].rms_px,
-                         tuple(candidates), chosen, margin)
+            tp = TagPose(
+                det,
+                mount,
+                candidates[chosen].cam_T_tag,
+                candidates[chosen].rms_px,
+                tuple(candidates),
+                chosen,
+                margin,
+            )
             tags.append(tp)
             by_instance.setdefault(mount.instance_id, []).append(tp)
         observations = self._fuse(list(by_instance.values()), world_T_camera, up_cam, stamp)
         clock.append(time.perf_counter())
-        timings = {stage: (end - start) * 1e3 for stage, start, end
-                   in zip(("detect", "refine", "pose"), clock[:-1], clock[1:], strict=True)}
+        timings = {
+            stage: (end - start) * 1e3
+            for stage, start, end in zip(
+                ("detect", "refine", "pose"), clock[:-1], clock[1:], strict=True
+            )
+        }
         return PerceptionResult(detections, tags, observations, unknown, timings)
 
-    def find_tags(self, image: np.ndarray, world_T_camera: np.ndarray | None = None,
-                  priors: Mapping[str, np.ndarray] | None = None) -> list[TagDetection]:
+    def find_tags(
+        self,
+        image: np.ndarray,
+        world_T_camera: np.ndarray | None = None,
+        priors: Mapping[str, np.ndarray] | None = None,
+    ) -> list[TagDetection]:
         """The detection half of :meth:`perceive`: every decoded tag, corners refitted
         (``world_T_camera`` is needed only with ``priors``)."""
         if priors and world_T_camera is None:
@@ -304,11 +372,13 @@ class Perceiver:
         detections = self._detect(image, cam_T_world, priors)
         return self._refine(image, detections) if self.refine and detections else detections
 
-    def _detect(self, image: np.ndarray, cam_T_world: Matrix,
-                priors: Mapping[str, np.ndarray] | None) -> list[TagDetection]:
+    def _detect(
+        self, image: np.ndarray, cam_T_world: Matrix, priors: Mapping[str, np.ndarray] | None
+    ) -> list[TagDetection]:
         """Fast pass, then the full-resolution windows (around priors or candidates)."""
         search = self.candidate_search == "always" or (
-            self.candidate_search == "without_priors" and not priors)
+            self.candidate_search == "without_priors" and not priors
+        )
         # With candidate windows for every quad up to RESCUE_MAX_PX, the fast pass is
         # only needed for the large tags: a coarser one (decimated 3x) suffices.
         detections = (self.first_look_detector if search else self.detector).detect(image)
@@ -333,12 +403,14 @@ class Perceiver:
                 if st2 != REFUSED:
                     out.append(replace(again, corners=corners2))
                     continue
-            log.debug("tag %s:%d dropped: its corners disagree with its edges",
-                      det.family, det.tag_id)
+            log.debug(
+                "tag %s:%d dropped: its corners disagree with its edges", det.family, det.tag_id
+            )
         return out
 
-    def _search(self, image: np.ndarray, corners: np.ndarray, family: str, tag_id: int
-                ) -> TagDetection | None:
+    def _search(
+        self, image: np.ndarray, corners: np.ndarray, family: str, tag_id: int
+    ) -> TagDetection | None:
         """Run the ROI detector in a window of three tag widths around ``corners``."""
         h, w = image.shape[:2]
         span = float(np.ptp(corners, axis=0).max())
@@ -397,9 +469,13 @@ class Perceiver:
                 boxes.append(_box(det.corners))
         return out
 
-    def _redetect(self, image: np.ndarray, cam_T_world: Matrix,
-                  priors: Mapping[str, np.ndarray], found: list[TagDetection]
-                  ) -> list[TagDetection]:
+    def _redetect(
+        self,
+        image: np.ndarray,
+        cam_T_world: Matrix,
+        priors: Mapping[str, np.ndarray],
+        found: list[TagDetection],
+    ) -> list[TagDetection]:
         """Search windows around tags the priors put in view but the fast pass missed."""
         have = {(d.family, d.tag_id) for d in found}
         out = []
@@ -410,15 +486,15 @@ class Perceiver:
             pts = square_points(mount.size_m) @ cam_T_tag[:3, :3].T + cam_T_tag[:3, 3]
             if np.any(pts[:, 2] <= 0.01) or cam_T_tag[:3, 2] @ cam_T_tag[:3, 3] >= 0.0:
                 continue
-            found_again = self._search(image, self.camera.project(pts), mount.family,
-                                       mount.tag_id)
+            found_again = self._search(image, self.camera.project(pts), mount.family, mount.tag_id)
             if found_again is not None:
                 out.append(found_again)
                 have.add((mount.family, mount.tag_id))
         return out
 
-    def _fuse(self, groups: list[list[TagPose]], world_T_camera: Matrix, up_cam: np.ndarray,
-              stamp: float) -> list[ObjectObservation]:
+    def _fuse(
+        self, groups: list[list[TagPose]], world_T_camera: Matrix, up_cam: np.ndarray, stamp: float
+    ) -> list[ObjectObservation]:
         """One observation per instance: its least ambiguous tag seeds the object pose,
         which is then refined over all its tags' corners (all instances in one solve)."""
         seeds, obj_pts, img_pts = [], [], []
@@ -427,9 +503,14 @@ class Perceiver:
             seeds.append(seed.cam_T_tag @ seed.mount.tag_T_object)
             obj_pts.append(np.vstack([t.mount.corners_in_object for t in tps]))
             img_pts.append(np.vstack([t.detection.corners for t in tps]))
-        refined = refine_object_poses(seeds, obj_pts, img_pts, self.camera, up_cam=up_cam,
-                                      upright=[all(t.mount.upright for t in tps)
-                                               for tps in groups])
+        refined = refine_object_poses(
+            seeds,
+            obj_pts,
+            img_pts,
+            self.camera,
+            up_cam=up_cam,
+            upright=[all(t.mount.upright for t in tps) for tps in groups],
+        )
         return [
             ObjectObservation(
                 instance_id=tps[0].mount.instance_id,
@@ -448,25 +529,38 @@ def _box(corners: np.ndarray) -> tuple[float, float, float, float]:
     return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
 
 
-def _refit(image: np.ndarray, detections: Sequence[TagDetection],
-           response: np.ndarray | None) -> tuple[list[np.ndarray], list[str]]:
+def _refit(
+    image: np.ndarray, detections: Sequence[TagDetection], response: np.ndarray | None
+) -> tuple[list[np.ndarray], list[str]]:
     """Edge refit of ``detections``, the pixels read through ``response`` (the inverse
     camera curve, or None for a linear camera)."""
     cells = [TAG_DICTIONARIES[d.family][1] + 2 for d in detections]
     return refine_corners(image, [d.corners for d in detections], cells, response=response)
 
 
-def perceive(image: np.ndarray, camera: CameraModel, world_T_camera: np.ndarray,
-             tag_table: TagTable, *, stamp: float = 0.0,
-             priors: Mapping[str, np.ndarray] | None = None,
-             detector: TagDetector | None = None) -> PerceptionResult:
+def perceive(
+    image: np.ndarray,
+    camera: CameraModel,
+    world_T_camera: np.ndarray,
+    tag_table: TagTable,
+    *,
+    stamp: float = 0.0,
+    priors: Mapping[str, np.ndarray] | None = None,
+    detector: TagDetector | None = None,
+) -> PerceptionResult:
     """One-shot convenience over :class:`Perceiver` (builds a detector if none is given)."""
     return Perceiver(camera, tag_table, detector).perceive(image, world_T_camera, stamp, priors)
 
 
-def expected_visible(camera: CameraModel, world_T_camera: np.ndarray, tag_table: TagTable,
-                     estimates: Iterable[ObjectEstimate], *, min_tag_px: float = 12.0,
-                     margin_px: float = 4.0) -> list[str]:
+def expected_visible(
+    camera: CameraModel,
+    world_T_camera: np.ndarray,
+    tag_table: TagTable,
+    estimates: Iterable[ObjectEstimate],
+    *,
+    min_tag_px: float = 12.0,
+    margin_px: float = 4.0,
+) -> list[str]:
     """Instances whose last known pose puts a tag, facing the camera and large enough to
     decode, inside the image: what ``SceneMemory.mark_not_seen`` should hear about when
     they were not detected."""
@@ -480,8 +574,12 @@ def expected_visible(camera: CameraModel, world_T_camera: np.ndarray, tag_table:
             centre = cam_T_tag[:3, 3]
             if centre[2] <= 0.0 or cam_T_tag[:3, 2] @ centre >= 0.0:
                 continue
-            apparent_px = camera.fx * mount.size_m * abs(cam_T_tag[:3, 2] @ centre) / (
-                np.linalg.norm(centre) * centre[2])
+            apparent_px = (
+                camera.fx
+                * mount.size_m
+                * abs(cam_T_tag[:3, 2] @ centre)
+                / (np.linalg.norm(centre) * centre[2])
+            )
             if apparent_px >= min_tag_px and camera.sees(centre, margin_px + apparent_px / 2):
                 out.append(est.instance_id)
                 break

@@ -53,16 +53,18 @@ def _to_matrix(rvec: np.ndarray, tvec: np.ndarray) -> Matrix:
     return transform(cv2.Rodrigues(np.asarray(rvec, dtype=float))[0], np.ravel(tvec))
 
 
-def tag_candidates(corners_px: np.ndarray, size_m: float, camera: CameraModel
-                   ) -> list[PoseCandidate]:
+def tag_candidates(
+    corners_px: np.ndarray, size_m: float, camera: CameraModel
+) -> list[PoseCandidate]:
     """Both IPPE-square poses of one tag, best reprojection error first."""
     obj = square_points(size_m)
     img = np.asarray(corners_px, dtype=float).reshape(4, 1, 2)
     n, rvecs, tvecs, errs = cv2.solvePnPGeneric(
         obj, img, camera.matrix, camera.dist_coeffs, flags=cv2.SOLVEPNP_IPPE_SQUARE
     )
-    out = [PoseCandidate(_to_matrix(rvecs[i], tvecs[i]), float(np.ravel(errs)[i]))
-           for i in range(n)]
+    out = [
+        PoseCandidate(_to_matrix(rvecs[i], tvecs[i]), float(np.ravel(errs)[i])) for i in range(n)
+    ]
     return sorted(out, key=lambda c: c.rms_px)
 
 
@@ -124,24 +126,43 @@ def refine_object_poses(
         return []
     objs = [np.asarray(o, dtype=float).reshape(-1, 3) for o in object_points]
     counts = np.array([len(o) for o in objs])
-    weight = np.zeros(len(objs)) if up_cam is None else (
-        np.ones(len(objs)) if upright is None else np.asarray(upright, dtype=float))
+    weight = (
+        np.zeros(len(objs))
+        if up_cam is None
+        else (np.ones(len(objs)) if upright is None else np.asarray(upright, dtype=float))
+    )
     rot = np.array([np.asarray(s_, dtype=float)[:3, :3] for s_ in seeds])
     t = np.array([np.asarray(s_, dtype=float)[:3, 3] for s_ in seeds])
-    rms = _fuse(np.vstack(objs),
-                camera.undistort_pixels(np.vstack([np.asarray(i, dtype=float).reshape(-1, 2)
-                                                   for i in image_points])),
-                np.concatenate(([0], np.cumsum(counts))),
-                np.zeros(3) if up_cam is None else np.ascontiguousarray(up_cam, dtype=float),
-                weight / sigma_up_rad, np.array([camera.fx, camera.fy, camera.cx, camera.cy]),
-                sigma_px, rot, t, iterations)
+    rms = _fuse(
+        np.vstack(objs),
+        camera.undistort_pixels(
+            np.vstack([np.asarray(i, dtype=float).reshape(-1, 2) for i in image_points])
+        ),
+        np.concatenate(([0], np.cumsum(counts))),
+        np.zeros(3) if up_cam is None else np.ascontiguousarray(up_cam, dtype=float),
+        weight / sigma_up_rad,
+        np.array([camera.fx, camera.fy, camera.cx, camera.cy]),
+        sigma_px,
+        rot,
+        t,
+        iterations,
+    )
     return [(transform(rot[k], t[k]), float(rms[k])) for k in range(len(seeds))]
 
 
 @njit(cache=True)
-def _fuse(obj: np.ndarray, img: np.ndarray, bounds: np.ndarray, up: np.ndarray,
-          tilt_weight: np.ndarray, intrinsics: np.ndarray, sigma_px: float, rot: np.ndarray,
-          t: np.ndarray, iterations: int) -> np.ndarray:
+def _fuse(
+    obj: np.ndarray,
+    img: np.ndarray,
+    bounds: np.ndarray,
+    up: np.ndarray,
+    tilt_weight: np.ndarray,
+    intrinsics: np.ndarray,
+    sigma_px: float,
+    rot: np.ndarray,
+    t: np.ndarray,
+    iterations: int,
+) -> np.ndarray:
     """Levenberg-Marquardt per object (points ``bounds[k]:bounds[k + 1]``), updating
     ``rot`` and ``t`` in place by R <- exp(w) R, t += dt; returns the RMS error (px).
 
@@ -157,8 +178,9 @@ def _fuse(obj: np.ndarray, img: np.ndarray, bounds: np.ndarray, up: np.ndarray,
         t_k, t_new = t[k].copy(), np.empty(3)
         jtj, jtj_new = np.empty((6, 6)), np.empty((6, 6))
         jtr, jtr_new = np.empty(6), np.empty(6)
-        cost = _normal_equations(obj[lo:hi], img[lo:hi], up, tilt_weight[k], intrinsics,
-                                 sigma_px, r_k, t_k, jtj, jtr)
+        cost = _normal_equations(
+            obj[lo:hi], img[lo:hi], up, tilt_weight[k], intrinsics, sigma_px, r_k, t_k, jtj, jtr
+        )
         lam = 1e-3
         for _ in range(iterations):
             for i in range(6):
@@ -170,8 +192,18 @@ def _fuse(obj: np.ndarray, img: np.ndarray, bounds: np.ndarray, up: np.ndarray,
             _rotate(step[0], step[1], step[2], r_k, r_new)
             for i in range(3):
                 t_new[i] = t_k[i] + step[3 + i]
-            cost_new = _normal_equations(obj[lo:hi], img[lo:hi], up, tilt_weight[k],
-                                         intrinsics, sigma_px, r_new, t_new, jtj_new, jtr_new)
+            cost_new = _normal_equations(
+                obj[lo:hi],
+                img[lo:hi],
+                up,
+                tilt_weight[k],
+                intrinsics,
+                sigma_px,
+                r_new,
+                t_new,
+                jtj_new,
+                jtr_new,
+            )
             if cost_new < cost:
                 largest = 0.0
                 for i in range(6):
@@ -189,15 +221,23 @@ def _fuse(obj: np.ndarray, img: np.ndarray, bounds: np.ndarray, up: np.ndarray,
             t[k, i] = t_k[i]
             for j in range(3):
                 rot[k, i, j] = r_k[i, j]
-        rms[k] = math.sqrt(_pixel_cost(obj[lo:hi], img[lo:hi], intrinsics, r_k, t_k)
-                           / (hi - lo))
+        rms[k] = math.sqrt(_pixel_cost(obj[lo:hi], img[lo:hi], intrinsics, r_k, t_k) / (hi - lo))
     return rms
 
 
 @njit(cache=True)
-def _normal_equations(obj: np.ndarray, img: np.ndarray, up: np.ndarray, tilt_weight: float,
-                      intrinsics: np.ndarray, sigma_px: float, rot: np.ndarray, t: np.ndarray,
-                      jtj: np.ndarray, jtr: np.ndarray) -> float:
+def _normal_equations(
+    obj: np.ndarray,
+    img: np.ndarray,
+    up: np.ndarray,
+    tilt_weight: float,
+    intrinsics: np.ndarray,
+    sigma_px: float,
+    rot: np.ndarray,
+    t: np.ndarray,
+    jtj: np.ndarray,
+    jtr: np.ndarray,
+) -> float:
     """Fill ``jtj`` (6x6) and ``jtr`` (6) in (w, dt) for one object; return its cost.
 
     Residuals: each corner's pinhole reprojection error over ``sigma_px``, and for an
@@ -252,8 +292,9 @@ def _normal_equations(obj: np.ndarray, img: np.ndarray, up: np.ndarray, tilt_wei
 
 
 @njit(cache=True)
-def _pixel_cost(obj: np.ndarray, img: np.ndarray, intrinsics: np.ndarray, rot: np.ndarray,
-                t: np.ndarray) -> float:
+def _pixel_cost(
+    obj: np.ndarray, img: np.ndarray, intrinsics: np.ndarray, rot: np.ndarray, t: np.ndarray
+) -> float:
     """Sum of squared reprojection errors (px²) of one object's corners."""
     total = 0.0
     for n in range(len(obj)):

@@ -69,12 +69,14 @@ def refine_corners(
     the few thousand pixels the edges read are mapped, not the whole frame."""
     img = np.ascontiguousarray(gray)
     if img.ndim != 2 or img.dtype != np.uint8:
-        raise ValueError(f"refine_corners needs an 8-bit grey image, got {img.dtype} "
-                         f"of shape {img.shape}")
+        raise ValueError(
+            f"refine_corners needs an 8-bit grey image, got {img.dtype} of shape {img.shape}"
+        )
     lut = _IDENTITY if response is None else np.ascontiguousarray(response)
     if lut.shape != (256,) or lut.dtype != np.uint8:
-        raise ValueError(f"response must be 256 uint8 grey levels, got {lut.dtype} "
-                         f"of shape {lut.shape}")
+        raise ValueError(
+            f"response must be 256 uint8 grey levels, got {lut.dtype} of shape {lut.shape}"
+        )
     if not lut.flags.writeable:
         lut = lut.copy()  # a read-only array is another type to numba: a compile mid-run
     out = [np.asarray(q, dtype=float).copy() for q in quads]
@@ -88,8 +90,9 @@ def refine_corners(
         hom = cv2.getPerspectiveTransform(_SQUARE, quad.astype(np.float32))
         probed = cv2.perspectiveTransform(_probes(n_cells), hom)[0]
         inner[t], outer[t] = probed[:4], probed[4:]
-    corners, codes = _refine_quads(img, lut, q, inner, outer, max_band_px,
-                                   max(max_pixels_per_edge // _ACROSS, 4), max_shift_px)
+    corners, codes = _refine_quads(
+        img, lut, q, inner, outer, max_band_px, max(max_pixels_per_edge // _ACROSS, 4), max_shift_px
+    )
     status = [_STATUS[c] for c in codes]
     for t, st in enumerate(status):
         if st == REFINED:
@@ -108,9 +111,16 @@ def _probes(n_cells: int) -> np.ndarray:
 
 
 @njit(cache=True)
-def _refine_quads(img: np.ndarray, lut: np.ndarray, quads: np.ndarray, inner: np.ndarray,
-                  outer: np.ndarray, max_band_px: float, n_along: int, max_shift_px: float
-                  ) -> tuple[np.ndarray, np.ndarray]:
+def _refine_quads(
+    img: np.ndarray,
+    lut: np.ndarray,
+    quads: np.ndarray,
+    inner: np.ndarray,
+    outer: np.ndarray,
+    max_band_px: float,
+    n_along: int,
+    max_shift_px: float,
+) -> tuple[np.ndarray, np.ndarray]:
     """Fit every edge of every quad (pixels read through ``lut``); corners (T, 4, 2) and
     a status code per quad."""
     n_tags = quads.shape[0]
@@ -123,9 +133,19 @@ def _refine_quads(img: np.ndarray, lut: np.ndarray, quads: np.ndarray, inner: np
             centre[i] = (quads[t, 0, i] + quads[t, 1, i] + quads[t, 2, i] + quads[t, 3, i]) / 4.0
         fitted = believed = 0
         for j in range(4):
-            state = _fit_quad_edge(img, lut, quads[t, j], quads[t, (j + 1) % 4], centre,
-                                   inner[t, j], outer[t, j], max_band_px, n_along,
-                                   max_shift_px, lines[j])
+            state = _fit_quad_edge(
+                img,
+                lut,
+                quads[t, j],
+                quads[t, (j + 1) % 4],
+                centre,
+                inner[t, j],
+                outer[t, j],
+                max_band_px,
+                n_along,
+                max_shift_px,
+                lines[j],
+            )
             fitted += state >= 1
             believed += state == 2
         if fitted < 4:
@@ -139,18 +159,30 @@ def _refine_quads(img: np.ndarray, lut: np.ndarray, quads: np.ndarray, inner: np
             det = a[0] * b[1] - b[0] * a[1]
             corners[t, j, 0] = (a[2] * b[1] - b[2] * a[1]) / det
             corners[t, j, 1] = (a[0] * b[2] - b[0] * a[2]) / det
-            worst = max(worst, abs(corners[t, j, 0] - quads[t, j, 0]),
-                        abs(corners[t, j, 1] - quads[t, j, 1]))
+            worst = max(
+                worst,
+                abs(corners[t, j, 0] - quads[t, j, 0]),
+                abs(corners[t, j, 1] - quads[t, j, 1]),
+            )
         if math.isfinite(worst) and worst <= 2.0 * max_shift_px:
             codes[t] = 2
     return corners, codes
 
 
 @njit(cache=True)
-def _fit_quad_edge(img: np.ndarray, lut: np.ndarray, a: np.ndarray, b: np.ndarray,
-                   centre: np.ndarray, inner: np.ndarray, outer: np.ndarray,
-                   max_band_px: float, n_along: int, max_shift_px: float, line: np.ndarray
-                   ) -> int:
+def _fit_quad_edge(
+    img: np.ndarray,
+    lut: np.ndarray,
+    a: np.ndarray,
+    b: np.ndarray,
+    centre: np.ndarray,
+    inner: np.ndarray,
+    outer: np.ndarray,
+    max_band_px: float,
+    n_along: int,
+    max_shift_px: float,
+    line: np.ndarray,
+) -> int:
     """Fit the edge from corner ``a`` to ``b`` into ``line``: 0 too few pixels to fit,
     1 fitted but refused, 2 fitted and believed.
 
@@ -199,8 +231,9 @@ def _fit_quad_edge(img: np.ndarray, lut: np.ndarray, a: np.ndarray, b: np.ndarra
 
 
 @njit(cache=True)
-def _fit_edge(x: np.ndarray, y: np.ndarray, v: np.ndarray, nx: float, ny: float,
-              max_shift_px: float) -> tuple[float, float, bool]:
+def _fit_edge(
+    x: np.ndarray, y: np.ndarray, v: np.ndarray, nx: float, ny: float, max_shift_px: float
+) -> tuple[float, float, bool]:
     """Damped Gauss-Newton for one edge: the fitted normal's angle, its offset from the
     edge's midpoint, and whether the fit is believed.
 
@@ -239,14 +272,19 @@ def _fit_edge(x: np.ndarray, y: np.ndarray, v: np.ndarray, nx: float, ny: float,
         b += step[2]
         w += step[3]
         sigma = min(max(sigma + min(max(step[4], -0.3), 0.3), 0.02), 5.0)
-    ok = (math.isfinite(c) and abs(c) <= max_shift_px and abs(theta - theta0) < 0.1
-          and w - b >= _MIN_CONTRAST)
+    ok = (
+        math.isfinite(c)
+        and abs(c) <= max_shift_px
+        and abs(theta - theta0) < 0.1
+        and w - b >= _MIN_CONTRAST
+    )
     return theta, c, ok
 
 
 @njit(cache=True)
-def _initial_levels(x: np.ndarray, y: np.ndarray, v: np.ndarray, nx: float, ny: float,
-                    fa: float, fb: float) -> tuple[float, float, float]:
+def _initial_levels(
+    x: np.ndarray, y: np.ndarray, v: np.ndarray, nx: float, ny: float, fa: float, fb: float
+) -> tuple[float, float, float]:
     """Black and white levels (means clear of the edge) and the blur, from the width of
     the transition, so Gauss-Newton starts near them.
 
@@ -277,8 +315,9 @@ def _initial_levels(x: np.ndarray, y: np.ndarray, v: np.ndarray, nx: float, ny: 
 
 
 @njit(cache=True)
-def _pixel_profile(d: float, h1: float, h2: float, sigma: float, area: float
-                   ) -> tuple[float, float, float]:
+def _pixel_profile(
+    d: float, h1: float, h2: float, sigma: float, area: float
+) -> tuple[float, float, float]:
     """Value (0 black … 1 white), slope and sigma-derivative of a pixel whose centre is
     ``d`` px outside a straight edge: the step blurred by ``sigma`` and box-filtered by
     the pixel square, whose footprint across the edge is two boxes of widths ``fa``, ``fb``

@@ -108,8 +108,9 @@ def tag_texture(family: str, tag_id: int) -> np.ndarray:
     try:
         dict_id, bits = TAG_DICTIONARIES[family]
     except KeyError:
-        raise ValueError(f"unknown tag family {family!r}; known: {sorted(TAG_DICTIONARIES)}") \
-            from None
+        raise ValueError(
+            f"unknown tag family {family!r}; known: {sorted(TAG_DICTIONARIES)}"
+        ) from None
     dictionary = cv2.aruco.getPredefinedDictionary(dict_id)
     if not 0 <= tag_id < dictionary.bytesList.shape[0]:
         raise ValueError(f"tag id {tag_id} is not in {family}")
@@ -160,7 +161,7 @@ class SimCamera:
         self._remap = None
         if c.has_distortion:
             # Each (distorted) output pixel samples the ideal image where its ray lands.
-            grid = np.mgrid[0:c.height, 0:c.width][::-1].reshape(2, -1).T.astype(float)
+            grid = np.mgrid[0 : c.height, 0 : c.width][::-1].reshape(2, -1).T.astype(float)
             ideal = c.undistort_pixels(grid).reshape(c.height, c.width, 2).astype(np.float32)
             self._remap = (ideal[..., 0], ideal[..., 1])
         m, w, h = 1.0, c.width, c.height
@@ -175,8 +176,9 @@ class SimCamera:
             ]
         )
 
-    def render(self, scene: SimScene, world_T_camera: np.ndarray,
-               twist: np.ndarray | None = None) -> np.ndarray:
+    def render(
+        self, scene: SimScene, world_T_camera: np.ndarray, twist: np.ndarray | None = None
+    ) -> np.ndarray:
         """Image (height, width) uint8 of ``scene`` from the camera at ``world_T_camera``.
 
         ``twist`` (camera frame ``vx, vy, vz, wx, wy, wz``, m/s and rad/s) is the camera's
@@ -184,10 +186,15 @@ class SimCamera:
         the image is the mean of renders along it (motion blur that varies across the image
         as real motion blur does)."""
         model = self.image_model
-        if model is not None and model.exposure_s > 0.0 and twist is not None \
-                and np.any(np.asarray(twist, dtype=float) != 0.0):
-            poses = motion_poses(world_T_camera, twist, model.exposure_s,
-                                 max(self.camera.fx, self.camera.fy))
+        if (
+            model is not None
+            and model.exposure_s > 0.0
+            and twist is not None
+            and np.any(np.asarray(twist, dtype=float) != 0.0)
+        ):
+            poses = motion_poses(
+                world_T_camera, twist, model.exposure_s, max(self.camera.fx, self.camera.fy)
+            )
             img = self._radiance(scene, poses[0])
             for pose in poses[1:]:
                 img += self._radiance(scene, pose)
@@ -220,14 +227,20 @@ class SimCamera:
     def _draw_table(self, img: np.ndarray, table: SimTable, cam_T_world: Matrix) -> None:
         sx, sy = table.size_xy[0] / 2.0, table.size_xy[1] / 2.0
         x0, y0 = table.centre_xy
-        corners = np.array([[x0 - sx, y0 - sy], [x0 + sx, y0 - sy], [x0 + sx, y0 + sy],
-                            [x0 - sx, y0 + sy]])
+        corners = np.array(
+            [[x0 - sx, y0 - sy], [x0 + sx, y0 - sy], [x0 + sx, y0 + sy], [x0 - sx, y0 + sy]]
+        )
         world = np.column_stack((corners, np.full(4, table.height_m)))
         normal_cam = cam_T_world[:3, 2]
         if normal_cam @ (cam_T_world[:3, :3] @ world[0] + cam_T_world[:3, 3]) >= 0.0:
             return  # looking at the underside
-        self._fill(img, world, cam_T_world, table.grey * self._shade(np.array([0.0, 0.0, 1.0])),
-                   supersample=1)
+        self._fill(
+            img,
+            world,
+            cam_T_world,
+            table.grey * self._shade(np.array([0.0, 0.0, 1.0])),
+            supersample=1,
+        )
 
     def _draw_box(self, img: np.ndarray, obj: SimObject, cam_T_world: Matrix) -> None:
         half = np.array([obj.size_xyz[0] / 2.0, obj.size_xyz[1] / 2.0, obj.size_xyz[2]])
@@ -254,12 +267,17 @@ class SimCamera:
     @staticmethod
     def _patch_map(k: int, x0: int, y0: int) -> np.ndarray:
         """Output pixel coordinates → coordinates in a k-times supersampled patch at (x0, y0)."""
-        return np.array([[k, 0.0, k * (0.5 - x0) - 0.5], [0.0, k, k * (0.5 - y0) - 0.5],
-                         [0.0, 0.0, 1.0]])
+        return np.array(
+            [[k, 0.0, k * (0.5 - x0) - 0.5], [0.0, k, k * (0.5 - y0) - 0.5], [0.0, 0.0, 1.0]]
+        )
 
     @staticmethod
-    def _composite(img: np.ndarray, roi: tuple[int, int, int, int],
-                   value_hi: np.ndarray | float, alpha_hi: np.ndarray) -> None:
+    def _composite(
+        img: np.ndarray,
+        roi: tuple[int, int, int, int],
+        value_hi: np.ndarray | float,
+        alpha_hi: np.ndarray,
+    ) -> None:
         """Box-filter a supersampled patch down and lay it over ``img`` ("over" operator);
         an array ``value_hi`` is premultiplied by the coverage ``alpha_hi`` already."""
         x0, y0, x1, y1 = roi
@@ -273,8 +291,14 @@ class SimCamera:
         region *= 1.0 - alpha
         region += value
 
-    def _fill(self, img: np.ndarray, world: np.ndarray, cam_T_world: Matrix, grey: float,
-              supersample: int | None = None) -> None:
+    def _fill(
+        self,
+        img: np.ndarray,
+        world: np.ndarray,
+        cam_T_world: Matrix,
+        grey: float,
+        supersample: int | None = None,
+    ) -> None:
         """Flat polygon; ``supersample=1`` draws it straight in (the table: large, its
         outline rarely in view and never measured)."""
         cam = world @ cam_T_world[:3, :3].T + cam_T_world[:3, 3]
@@ -290,14 +314,16 @@ class SimCamera:
         grey = float(np.clip(grey, 0.0, 255.0))
         shift = 4
         if k == 1:
-            cv2.fillConvexPoly(img, np.round(px * (1 << shift)).astype(np.int32), grey,
-                               cv2.LINE_8, shift)
+            cv2.fillConvexPoly(
+                img, np.round(px * (1 << shift)).astype(np.int32), grey, cv2.LINE_8, shift
+            )
             return
         x0, y0, x1, y1 = roi
         pk = (np.column_stack((px, np.ones(len(px)))) @ self._patch_map(k, x0, y0).T)[:, :2]
         mask = np.zeros(((y1 - y0) * k, (x1 - x0) * k), np.float32)
-        cv2.fillConvexPoly(mask, np.round(pk * (1 << shift)).astype(np.int32), 1.0,
-                           cv2.LINE_8, shift)
+        cv2.fillConvexPoly(
+            mask, np.round(pk * (1 << shift)).astype(np.int32), 1.0, cv2.LINE_8, shift
+        )
         self._composite(img, roi, grey, mask)
 
     def _draw_tag(self, img: np.ndarray, tag: TagFace, cam_T_tag: Matrix) -> None:
@@ -305,8 +331,9 @@ class SimCamera:
         n = tex.shape[0]
         cell = tag.size_m / (n - 2)
         half = n * cell / 2.0
-        outer = np.array([[-half, half, 0.0], [half, half, 0.0], [half, -half, 0.0],
-                          [-half, -half, 0.0]])
+        outer = np.array(
+            [[-half, half, 0.0], [half, half, 0.0], [half, -half, 0.0], [-half, -half, 0.0]]
+        )
         cam = outer @ cam_T_tag[:3, :3].T + cam_T_tag[:3, 3]
         if np.any(cam[:, 2] < _NEAR_M) or cam_T_tag[:3, 2] @ cam_T_tag[:3, 3] >= 0.0:
             return  # behind the camera or seen from the back
@@ -317,15 +344,21 @@ class SimCamera:
             return
         x0, y0, x1, y1 = roi
         k = int(np.clip(self.tag_supersample_px // max(x1 - x0, y1 - y0), 3, 16))
-        texel_to_tag = np.array([[cell, 0.0, cell * (0.5 - n / 2.0)],
-                                 [0.0, -cell, cell * (n / 2.0 - 0.5)], [0.0, 0.0, 1.0]])
+        texel_to_tag = np.array(
+            [
+                [cell, 0.0, cell * (0.5 - n / 2.0)],
+                [0.0, -cell, cell * (n / 2.0 - 0.5)],
+                [0.0, 0.0, 1.0],
+            ]
+        )
         plane = np.column_stack((cam_T_tag[:3, 0], cam_T_tag[:3, 1], cam_T_tag[:3, 3]))
         h = self._patch_map(k, x0, y0) @ self.camera.matrix @ plane @ texel_to_tag
         size = ((x1 - x0) * k, (y1 - y0) * k)
         # Levels 1..2 mark the tag, 0 the outside: one warp gives value and coverage.
         marks = np.where(tex > 127, 2, 1).astype(np.uint8)
-        hi = cv2.warpPerspective(marks, h, size, flags=cv2.INTER_NEAREST,
-                                 borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        hi = cv2.warpPerspective(
+            marks, h, size, flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0
+        )
         premultiplied = np.zeros(256, np.float32)
         premultiplied[1:3] = self.black, self.white
         self._composite(img, roi, cv2.LUT(hi, premultiplied), cv2.LUT(hi, _COVERAGE))
@@ -336,8 +369,13 @@ class SimCamera:
     def _finish(self, img: np.ndarray) -> np.ndarray:
         out = img
         if self._remap is not None:
-            out = cv2.remap(out, self._remap[0], self._remap[1], cv2.INTER_LINEAR,
-                            borderMode=cv2.BORDER_REPLICATE)
+            out = cv2.remap(
+                out,
+                self._remap[0],
+                self._remap[1],
+                cv2.INTER_LINEAR,
+                borderMode=cv2.BORDER_REPLICATE,
+            )
         if self.contrast != 1.0:
             mid = (self.black + self.white) / 2.0
             out = mid + (out - mid) * np.float32(self.contrast)

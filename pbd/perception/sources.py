@@ -40,8 +40,14 @@ class FrameSource(Protocol):
 class OpenCVCamera:
     """A V4L2/USB camera through ``cv2.VideoCapture`` (grey images, stamped on arrival)."""
 
-    def __init__(self, index: int = 0, *, width: int | None = None, height: int | None = None,
-                 clock: Clock = time.monotonic) -> None:
+    def __init__(
+        self,
+        index: int = 0,
+        *,
+        width: int | None = None,
+        height: int | None = None,
+        clock: Clock = time.monotonic,
+    ) -> None:
         self._cap = cv2.VideoCapture(index)
         if not self._cap.isOpened():
             raise SourceError(f"cannot open camera device {index}")
@@ -126,8 +132,13 @@ class SimCameraSource:
     (objects moved by the robot, the in-hand camera following the arm).
     """
 
-    def __init__(self, camera: SimCamera, scene: Callable[[], SimScene],
-                 world_T_camera: Callable[[], np.ndarray], clock: Clock) -> None:
+    def __init__(
+        self,
+        camera: SimCamera,
+        scene: Callable[[], SimScene],
+        world_T_camera: Callable[[], np.ndarray],
+        clock: Clock,
+    ) -> None:
         self._camera = camera
         self._scene = scene
         self._pose = world_T_camera

@@ -30,8 +30,13 @@ def warm_up() -> float:
     camera = CameraModel.ideal(64, 64, 1.0)
     cam_T_tag = transform(axis_angle([1.0, 0.0, 0.0], np.pi), (0.0, 0.0, 0.5))
     corners = square_points(0.04) @ cam_T_tag[:3, :3].T + cam_T_tag[:3, 3]
-    refine_object_poses([cam_T_tag], [square_points(0.04)], [camera.project(corners)], camera,
-                        up_cam=cam_T_tag[:3, 2])
+    refine_object_poses(
+        [cam_T_tag],
+        [square_points(0.04)],
+        [camera.project(corners)],
+        camera,
+        up_cam=cam_T_tag[:3, 2],
+    )
     return time.perf_counter() - start
 
 

@@ -78,8 +78,9 @@ def test_svg_is_rendered_by_graphviz(tmp_path: Path) -> None:
     assert "<svg" in text and "survey the table" in text and "Move clear_above" in text
 
 
-def test_svg_without_graphviz_is_a_usage_error_and_writes_nothing(tmp_path: Path,
-                                                                  monkeypatch) -> None:
+def test_svg_without_graphviz_is_a_usage_error_and_writes_nothing(
+    tmp_path: Path, monkeypatch
+) -> None:
     monkeypatch.setenv("PATH", str(tmp_path))  # no dot here
     svg = tmp_path / "stacking.svg"
     result = _compile(str(EXAMPLES / STACKING), "--svg", str(svg))

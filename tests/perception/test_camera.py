@@ -64,9 +64,18 @@ def test_ros_camera_info_yaml(tmp_path):
 def test_ros_camera_info_message_json_with_hand_eye(tmp_path):
     mount = transform(None, (0.0, 0.05, 0.08))
     path = tmp_path / "info.json"
-    path.write_text(json.dumps({"width": 640, "height": 480, "k": K.ravel().tolist(),
-                                "d": D.tolist(), "distortion_model": "plumb_bob",
-                                "flange_T_camera": mount.tolist()}))
+    path.write_text(
+        json.dumps(
+            {
+                "width": 640,
+                "height": 480,
+                "k": K.ravel().tolist(),
+                "d": D.tolist(),
+                "distortion_model": "plumb_bob",
+                "flange_T_camera": mount.tolist(),
+            }
+        )
+    )
     cam = load_camera(path)
     _check(cam)
     assert cam.flange_T_camera == pytest.approx(mount)

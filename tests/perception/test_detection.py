@@ -25,13 +25,14 @@ from .scenes import TAG
 def random_views(camera: CameraModel, n: int, seed: int, blur: float = 0.0, noise: float = 0.0):
     """(image, true corners) of one tag at random distance, tilt and spin."""
     rng = np.random.default_rng(seed)
-    sim = SimCamera(camera, tag_supersample_px=768, blur_sigma_px=blur, noise_sigma=noise,
-                    rng=rng)
+    sim = SimCamera(camera, tag_supersample_px=768, blur_sigma_px=blur, noise_sigma=noise, rng=rng)
     for _ in range(n):
         rot = axis_angle([0, 0, 1], rng.uniform(-np.pi, np.pi)) @ axis_angle(
-            rng.normal(size=3), rng.uniform(0.0, 0.6))
-        pose = transform(rot, [rng.uniform(-0.04, 0.04), rng.uniform(-0.04, 0.04),
-                               rng.uniform(0.2, 0.8)]) @ transform(axis_angle([1, 0, 0], np.pi))
+            rng.normal(size=3), rng.uniform(0.0, 0.6)
+        )
+        pose = transform(
+            rot, [rng.uniform(-0.04, 0.04), rng.uniform(-0.04, 0.04), rng.uniform(0.2, 0.8)]
+        ) @ transform(axis_angle([1, 0, 0], np.pi))
         tag = TagFace(int(rng.integers(0, 587)), TAG, pose)
         img = sim.render(SimScene(tags=[tag]), np.eye(4))
         truth = camera.project(tag_corners(tag) @ pose[:3, :3].T + pose[:3, 3])
@@ -140,10 +141,18 @@ def test_refinement_refuses_a_quad_off_by_two_pixels(camera):
 def test_the_lean_detections_read_what_pupil_reports(camera):
     """The detector reads libapriltag's results itself (no copy of the frame, no Python
     object per tag): the same ids, hamming, margins and corners as pupil's ``detect``."""
-    sim = SimCamera(camera, tag_supersample_px=768, noise_sigma=2.0,
-                    rng=np.random.default_rng(3))
-    tags = [TagFace(i, TAG, transform(axis_angle([1, 0, 0], np.pi) @ axis_angle([0, 0, 1], i),
-                                      ((i - 1.5) * 0.06, 0.01 * i, 0.35))) for i in range(4)]
+    sim = SimCamera(camera, tag_supersample_px=768, noise_sigma=2.0, rng=np.random.default_rng(3))
+    tags = [
+        TagFace(
+            i,
+            TAG,
+            transform(
+                axis_angle([1, 0, 0], np.pi) @ axis_angle([0, 0, 1], i),
+                ((i - 1.5) * 0.06, 0.01 * i, 0.35),
+            ),
+        )
+        for i in range(4)
+    ]
     img = sim.render(SimScene(tags=tags), np.eye(4))
     detector = AprilTagDetector()._detector
     lean = detector.detections(img)
@@ -151,7 +160,11 @@ def test_the_lean_detections_read_what_pupil_reports(camera):
     assert len(lean) == len(pupil) == 4
     for (family, tag_id, hamming, margin, corners), d in zip(lean, pupil, strict=True):
         assert (family, tag_id, hamming, margin) == (
-            d.tag_family.decode(), d.tag_id, d.hamming, d.decision_margin)
+            d.tag_family.decode(),
+            d.tag_id,
+            d.hamming,
+            d.decision_margin,
+        )
         assert np.array_equal(corners, d.corners)
 
 

@@ -38,8 +38,9 @@ def corners(camera: CameraModel, cam_T_object: np.ndarray, object_points: np.nda
 
 def perturbed(rng: np.random.Generator, pose: np.ndarray) -> np.ndarray:
     """The pose moved by ~3 mm and ~2°: a seed as far off as a poor IPPE solution."""
-    return transform(axis_angle(rng.normal(size=3), np.radians(2.0)),
-                     rng.normal(0.0, 0.003, 3)) @ pose
+    return (
+        transform(axis_angle(rng.normal(size=3), np.radians(2.0)), rng.normal(0.0, 0.003, 3)) @ pose
+    )
 
 
 @pytest.mark.parametrize("distortion", [(), (-0.28, 0.07, 0.001, -0.0005, 0.0)])
@@ -95,8 +96,13 @@ def test_the_table_prior_applies_to_upright_objects_only():
     tilted = transform(axis_angle([1, 0, 0], np.radians(3.0))) @ level
     pixels = corners(camera, tilted, square_points(TAG))
     (with_prior, _), (without, rms) = refine_object_poses(
-        [level, level], [square_points(TAG)] * 2, [pixels] * 2, camera, up_cam=level[:3, 2],
-        upright=[True, False])
+        [level, level],
+        [square_points(TAG)] * 2,
+        [pixels] * 2,
+        camera,
+        up_cam=level[:3, 2],
+        upright=[True, False],
+    )
     assert np.degrees(rotation_angle(without[:3, :3], tilted[:3, :3])) < 1e-4 and rms < 1e-4
     assert np.degrees(rotation_angle(with_prior[:3, :3], tilted[:3, :3])) > 1.0
 
@@ -113,7 +119,6 @@ def test_spd_solve_matches_numpy_and_refuses_an_indefinite_matrix():
         b = rng.normal(size=n)
         np.testing.assert_allclose(solve_spd(a, b), np.linalg.solve(a, b), rtol=1e-10)
     assert np.isnan(solve_spd(np.diag([1.0, -1.0, 1.0]), np.ones(3))).all()
-
 
 
 def entry_kernels():
@@ -135,6 +140,11 @@ def test_warm_up_compiles_what_a_real_frame_needs(camera, sim, two_boxes):
 
 
 def test_warm_up_as_a_command_says_when_the_kernels_are_ready():
-    done = subprocess.run([sys.executable, "-m", "pbd.perception.warmup"], capture_output=True,
-                          text=True, timeout=120, check=True)
+    done = subprocess.run(
+        [sys.executable, "-m", "pbd.perception.warmup"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=True,
+    )
     assert done.stdout.startswith("perception kernels ready (")

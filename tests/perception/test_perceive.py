@@ -36,8 +36,13 @@ def test_object_poses_are_sub_millimetre_at_half_a_metre(camera, sim, two_boxes,
     perceiver = Perceiver(camera, table)
     rng = np.random.default_rng(11)
     for _ in range(4):
-        pose = look_down(rng.uniform(-0.02, 0.02), rng.uniform(-0.02, 0.02), 0.5,
-                         rng.normal(size=3), rng.uniform(0.0, 0.25))
+        pose = look_down(
+            rng.uniform(-0.02, 0.02),
+            rng.uniform(-0.02, 0.02),
+            0.5,
+            rng.normal(size=3),
+            rng.uniform(0.0, 0.25),
+        )
         result = perceiver.perceive(sim.render(two_boxes, pose), pose, stamp=3.0)
         got = {o.instance_id: o for o in result.observations}
         assert sorted(got) == ["tray#1", "tray#2"]
@@ -53,13 +58,19 @@ def test_object_poses_are_sub_millimetre_at_half_a_metre(camera, sim, two_boxes,
 
 def test_tag_to_object_transform_and_multi_tag_fusion(camera, sim):
     """A box with tags on its top and on a side: one fused pose at the box's own frame."""
-    side = transform(axis_angle([0, 1, 0], np.pi / 2) @ axis_angle([0, 0, 1], np.pi / 2),
-                     (BOX[0] / 2, 0.0, BOX[2] / 2))
-    obj = SimObject(BOX, transform(axis_angle([0, 0, 1], 0.4), (0.02, -0.01, 0.0)),
-                    [TagFace(5, TAG, TOP), TagFace(6, 0.02, side)])
+    side = transform(
+        axis_angle([0, 1, 0], np.pi / 2) @ axis_angle([0, 0, 1], np.pi / 2),
+        (BOX[0] / 2, 0.0, BOX[2] / 2),
+    )
+    obj = SimObject(
+        BOX,
+        transform(axis_angle([0, 0, 1], 0.4), (0.02, -0.01, 0.0)),
+        [TagFace(5, TAG, TOP), TagFace(6, 0.02, side)],
+    )
     scene = SimScene(table=SimTable(), objects=[obj])
-    tags = TagTable([TagMount(5, TAG, "cube#1", "cube", TOP),
-                     TagMount(6, 0.02, "cube#1", "cube", side)])
+    tags = TagTable(
+        [TagMount(5, TAG, "cube#1", "cube", TOP), TagMount(6, 0.02, "cube#1", "cube", side)]
+    )
     eye = np.array([0.24, 0.08, 0.24])
     pose = transform(_look_at(eye, obj.world_T_object[:3, 3] + [0, 0, 0.02]), eye)
     result = perceive(sim.render(scene, pose), camera, pose, tags)
@@ -107,8 +118,10 @@ def _ambiguous_views(camera, n: int, seed: int):
     sim = SimCamera(camera, noise_sigma=4.0, blur_sigma_px=0.8, rng=rng)
     for i in range(n):
         w_T_c = look_down(0.0, 0.0, 1.0, (np.cos(i), np.sin(i), 0.0), rng.uniform(0.1, 0.35))
-        w_T_tag = transform(axis_angle([0, 0, 1], rng.uniform(-3, 3)),
-                            (rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), 0.0))
+        w_T_tag = transform(
+            axis_angle([0, 0, 1], rng.uniform(-3, 3)),
+            (rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), 0.0),
+        )
         img = sim.render(SimScene(tags=[TagFace(1, TAG, w_T_tag)]), w_T_c)
         yield img, w_T_c, w_T_tag
 
@@ -157,8 +170,9 @@ def test_priors_flow_from_the_memory_into_perceive(camera, sim, two_boxes, table
 def test_expected_visible_follows_the_camera(camera, sim, two_boxes, table):
     memory = SceneMemory()
     pose = look_down(0.0, 0.0, 0.45)
-    memory.update(Perceiver(camera, table).perceive(sim.render(two_boxes, pose), pose).observations,
-                  0.0)
+    memory.update(
+        Perceiver(camera, table).perceive(sim.render(two_boxes, pose), pose).observations, 0.0
+    )
     assert expected_visible(camera, pose, table, memory.instances()) == ["tray#1", "tray#2"]
     away = look_down(1.0, 0.0, 0.45)
     assert expected_visible(camera, away, table, memory.instances()) == []
@@ -166,8 +180,9 @@ def test_expected_visible_follows_the_camera(camera, sim, two_boxes, table):
     assert expected_visible(camera, too_far, table, memory.instances()) == []
 
 
-def test_tags_the_fast_pass_misses_are_found_again_around_their_prior(camera, sim, two_boxes,
-                                                                     table):
+def test_tags_the_fast_pass_misses_are_found_again_around_their_prior(
+    camera, sim, two_boxes, table
+):
     # A fast pass that cannot see 36h11 at all stands in for one that missed a faint tag
     # (and no candidate search, which would find it without priors).
     blind = Perceiver(camera, table, AprilTagDetector(("tag16h5",)), candidate_search="never")
@@ -179,14 +194,21 @@ def test_tags_the_fast_pass_misses_are_found_again_around_their_prior(camera, si
     [o] = result.observations
     assert o.instance_id == "tray#1"
     assert np.linalg.norm(o.pose[:3, 3] - priors["tray#1"][:3, 3]) < 3e-4
-    no_redetect = Perceiver(camera, table, AprilTagDetector(("tag16h5",)), redetect=False,
-                            candidate_search="never")
+    no_redetect = Perceiver(
+        camera, table, AprilTagDetector(("tag16h5",)), redetect=False, candidate_search="never"
+    )
     assert no_redetect.perceive(image, pose, priors=priors).observations == []
     # Without priors the candidate search finds both, however blind both fast passes are.
-    first_look = Perceiver(camera, table, AprilTagDetector(("tag16h5",)),
-                           first_look_detector=AprilTagDetector(("tag16h5",)))
+    first_look = Perceiver(
+        camera,
+        table,
+        AprilTagDetector(("tag16h5",)),
+        first_look_detector=AprilTagDetector(("tag16h5",)),
+    )
     assert [o.instance_id for o in first_look.perceive(image, pose).observations] == [
-        "tray#1", "tray#2"]
+        "tray#1",
+        "tray#2",
+    ]
 
 
 def test_the_table_plane_steadies_far_noisy_tags(camera):
@@ -210,8 +232,9 @@ def test_unsupported_decimation_is_refused():
 
 
 def test_a_tag_id_seen_twice_is_not_trusted(camera, sim, table):
-    scene = SimScene(table=SimTable(), objects=[box(1, -0.05, 0.0), box(1, 0.05, 0.0),
-                                                box(2, 0.0, 0.06)])
+    scene = SimScene(
+        table=SimTable(), objects=[box(1, -0.05, 0.0), box(1, 0.05, 0.0), box(2, 0.0, 0.06)]
+    )
     pose = look_down(0.0, 0.0, 0.45)
     result = Perceiver(camera, table).perceive(sim.render(scene, pose), pose)
     assert [o.instance_id for o in result.observations] == ["tray#2"]
@@ -249,19 +272,29 @@ def test_the_contrast_floors_change_the_speed_not_what_is_found(camera):
     sim = SimCamera(camera, blur_sigma_px=1.0, noise_sigma=3.0, contrast=0.5, rng=rng)
     table = TagTable([mount(i, f"tray#{i}") for i in range(4)])
     floors = Perceiver(camera, table)
-    library = Perceiver(camera, table, AprilTagDetector(quad_decimate=1.5, quad_sigma=0.8),
-                        roi_detector=AprilTagDetector())
-    scene = SimScene(table=SimTable(), objects=[
-        box(i, (i % 2 - 0.5) * 0.12, (i // 2 - 0.5) * 0.1, rng.uniform(-3, 3)) for i in range(4)])
+    library = Perceiver(
+        camera,
+        table,
+        AprilTagDetector(quad_decimate=1.5, quad_sigma=0.8),
+        roi_detector=AprilTagDetector(),
+    )
+    scene = SimScene(
+        table=SimTable(),
+        objects=[
+            box(i, (i % 2 - 0.5) * 0.12, (i // 2 - 0.5) * 0.1, rng.uniform(-3, 3)) for i in range(4)
+        ],
+    )
     priors = {f"tray#{o.tags[0].tag_id}": o.world_T_object for o in scene.objects}
     found = 0
     for _ in range(6):
-        pose = look_down(*rng.normal(0.0, 0.005, 2), 1.03, (*rng.normal(size=2), 0.0),
-                         rng.uniform(0.0, 0.2))
+        pose = look_down(
+            *rng.normal(0.0, 0.005, 2), 1.03, (*rng.normal(size=2), 0.0), rng.uniform(0.0, 0.2)
+        )
         img = sim.render(scene, pose)
         for p in (priors, None):
             ours, theirs = (x.find_tags(img, pose, p) for x in (floors, library))
             assert [(d.tag_id, d.corners.tolist()) for d in ours] == [
-                (d.tag_id, d.corners.tolist()) for d in theirs]
+                (d.tag_id, d.corners.tolist()) for d in theirs
+            ]
             found += len(ours)
     assert found >= 40  # of 48

@@ -10,8 +10,9 @@ from pbd.perception import ObjectObservation, SceneEvent, SceneMemory
 
 
 def obs(x: float, stamp: float, instance: str = "tray#1", yaw: float = 0.0) -> ObjectObservation:
-    return ObjectObservation(instance, "wafer_tray",
-                             transform(axis_angle([0, 0, 1], yaw), (x, 0.2, 0.0)), stamp, (3,))
+    return ObjectObservation(
+        instance, "wafer_tray", transform(axis_angle([0, 0, 1], yaw), (x, 0.2, 0.0)), stamp, (3,)
+    )
 
 
 @pytest.fixture
@@ -134,8 +135,14 @@ def test_held_object_moves_with_the_tcp_and_ignores_sightings(memory, events):
 
 
 def test_instances_are_filtered_by_type_and_sorted(memory):
-    memory.update([obs(0.1, 1.0, "tray#2"), obs(0.2, 1.0, "tray#1"),
-                   ObjectObservation("cup#1", "cup", np.eye(4), 1.0)], now=1.0)
+    memory.update(
+        [
+            obs(0.1, 1.0, "tray#2"),
+            obs(0.2, 1.0, "tray#1"),
+            ObjectObservation("cup#1", "cup", np.eye(4), 1.0),
+        ],
+        now=1.0,
+    )
     assert [e.instance_id for e in memory.instances()] == ["cup#1", "tray#1", "tray#2"]
     assert [e.instance_id for e in memory.instances("wafer_tray")] == ["tray#1", "tray#2"]
     memory.forget("cup#1")

@@ -51,9 +51,9 @@ def test_pixel_centre_convention_centres_a_symmetric_tag(camera):
     rows = np.flatnonzero(dark.sum(axis=1) > 0.5 * dark.sum(axis=1).max())
     assert (cols[0] + cols[-1]) / 2 == pytest.approx(319.5, abs=0.51)
     assert (rows[0] + rows[-1]) / 2 == pytest.approx(239.5, abs=0.51)
-    border_row = dark[rows[0] + 1, cols[0]:cols[-1] + 1]
+    border_row = dark[rows[0] + 1, cols[0] : cols[-1] + 1]
     weights = border_row / border_row.sum()
-    assert (weights * xs[0, cols[0]:cols[-1] + 1]).sum() == pytest.approx(319.5, abs=0.05)
+    assert (weights * xs[0, cols[0] : cols[-1] + 1]).sum() == pytest.approx(319.5, abs=0.05)
 
 
 def test_render_is_deterministic_and_degradations_do_what_they_say(camera, two_boxes):
@@ -64,8 +64,10 @@ def test_render_is_deterministic_and_degradations_do_what_they_say(camera, two_b
     noisy = SimCamera(camera, noise_sigma=4.0, rng=np.random.default_rng(3)).render(two_boxes, pose)
     assert np.std(noisy.astype(float) - clean) == pytest.approx(4.0, rel=0.1)
     blurred = SimCamera(camera, blur_sigma_px=1.5).render(two_boxes, pose)
-    assert np.abs(np.diff(blurred.astype(float), axis=1)).max() < \
-        np.abs(np.diff(clean.astype(float), axis=1)).max() / 2
+    assert (
+        np.abs(np.diff(blurred.astype(float), axis=1)).max()
+        < np.abs(np.diff(clean.astype(float), axis=1)).max() / 2
+    )
     low = SimCamera(camera, contrast=0.3).render(two_boxes, pose)
     assert np.ptp(low) < 0.4 * np.ptp(clean)
 
@@ -74,8 +76,11 @@ def test_nearer_box_hides_what_is_behind_it(camera):
     far_tag = SimScene(table=SimTable(), objects=[box(1, 0.0, 0.0)])
     occluder = transform(None, (0.0, 0.0, 0.1))
     from pbd.perception import SimObject
-    hidden = SimScene(table=SimTable(), objects=[box(1, 0.0, 0.0),
-                                                 SimObject((0.1, 0.1, 0.02), occluder, (), 90.0)])
+
+    hidden = SimScene(
+        table=SimTable(),
+        objects=[box(1, 0.0, 0.0), SimObject((0.1, 0.1, 0.02), occluder, (), 90.0)],
+    )
     pose = look_down(0.0, 0.0, 0.5)
     img_far = SimCamera(camera).render(far_tag, pose)
     img_hidden = SimCamera(camera).render(hidden, pose)
@@ -96,6 +101,7 @@ def test_back_facing_and_behind_camera_tags_are_not_drawn(camera):
 def test_distortion_is_rendered_where_the_model_projects(camera):
     from pbd.perception import AprilTagDetector
     from pbd.perception.sim_camera import tag_corners
+
     cam = CameraModel(640, 480, 520.0, 520.0, 322.0, 236.0, (-0.25, 0.08, 0.0, 0.0, 0.0))
     pose = facing(0.35, 0.12, 0.08)
     img = SimCamera(cam).render(SimScene(tags=[TagFace(4, TAG, pose)]), np.eye(4))

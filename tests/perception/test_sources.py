@@ -53,8 +53,9 @@ def test_image_folder_errors(tmp_path):
 
 def test_video_file_replays_with_presentation_times(tmp_path, frames):
     path = tmp_path / "run.avi"
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"FFV1"), 10.0, (640, 480),
-                             isColor=False)
+    writer = cv2.VideoWriter(
+        str(path), cv2.VideoWriter_fourcc(*"FFV1"), 10.0, (640, 480), isColor=False
+    )
     for img in frames:
         writer.write(img)
     writer.release()
