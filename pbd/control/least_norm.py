@@ -9,10 +9,10 @@ installing (``python -m pbd.control.warmup``); every later process loads them.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
+
+from pbd.spd import cholesky_lower, solve_factored
 
 
 @njit(cache=True)
@@ -24,34 +24,23 @@ def least_norm_step(jac: np.ndarray, twist: np.ndarray, v_p: np.ndarray, qdot: n
     is not positive definite (``qdot`` is then left unspecified).
     """
     m, n = jac.shape
-    low = np.zeros((m, m))
-    for i in range(m):  # Cholesky of J J^T, lower triangle
+    jjt = np.empty((m, m))
+    for i in range(m):  # J J^T, lower triangle
         for j in range(i + 1):
             s = 0.0
             for k in range(n):
                 s += jac[i, k] * jac[j, k]
-            for k in range(j):
-                s -= low[i, k] * low[j, k]
-            if i == j:
-                if s <= 0.0:
-                    return 0.0
-                low[i, i] = math.sqrt(s)
-            else:
-                low[i, j] = s / low[j, j]
+            jjt[i, j] = s
+    low = np.zeros((m, m))
+    if not cholesky_lower(jjt, low):
+        return 0.0
     y = np.empty(m)
     for i in range(m):  # the residual twist - J v_p
         s = twist[i]
         for k in range(n):
             s -= jac[i, k] * v_p[k]
         y[i] = s
-    for i in range(m):  # forward: L z = y
-        for k in range(i):
-            y[i] -= low[i, k] * y[k]
-        y[i] /= low[i, i]
-    for i in range(m - 1, -1, -1):  # back: L^T x = z
-        for k in range(i + 1, m):
-            y[i] -= low[k, i] * y[k]
-        y[i] /= low[i, i]
+    solve_factored(low, y)
     trace = 0.0  # trace((L L^T)^-1) = |L^-1|_F^2, column by column of L^-1
     col = np.empty(m)
     for c in range(m):

@@ -26,7 +26,7 @@ from numba import njit
 
 from pbd.geometry import Matrix, rotation_angle, transform
 from pbd.perception.camera import CameraModel
-from pbd.perception.spd import solve_spd
+from pbd.spd import solve_spd
 
 SIGMA_PX = 0.3  # corner noise the candidate choice's reprojection term is scaled by
 SIGMA_PRIOR_RAD = 0.15

@@ -33,7 +33,7 @@ import cv2
 import numpy as np
 from numba import njit
 
-from pbd.perception.spd import solve_spd
+from pbd.spd import solve_spd
 
 REFINED, TOO_SMALL, REFUSED = "refined", "too_small", "refused"
 _STATUS = (TOO_SMALL, REFUSED, REFINED)  # the kernel's status codes 0, 1, 2

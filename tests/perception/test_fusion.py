@@ -18,8 +18,8 @@ from pbd.perception.pose import (
     refine_object_poses,
     square_points,
 )
-from pbd.perception.spd import solve_spd
 from pbd.perception.warmup import warm_up
+from pbd.spd import solve_spd
 
 from .scenes import TOP, look_down
 
