@@ -29,6 +29,7 @@ from pbd.cell.interfaces import Goal, GoalRejected, JointGoal, PoseGoal, Progres
 from pbd.control.controller import JointController, PoseController
 from pbd.control.robot import RobotModel
 from pbd.control.safety import SafetyFilter, SafetyLimits
+from pbd.control.warmup import warm_up
 from pbd.geometry import Matrix, rotation_angle
 
 SETTLED_SPEED = 0.02
@@ -53,6 +54,7 @@ class ArmController:
     def __init__(
         self, model: RobotModel, world_T_base: Matrix, safety: SafetyLimits, state: StateFn
     ) -> None:
+        warm_up()  # the compiled kernels load now, not in the first control periods
         self.model = model
         self.world_T_base = world_T_base
         self.base_T_world = geometry.invert(world_T_base)

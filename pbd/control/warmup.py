@@ -3,9 +3,11 @@
 The IK's shortcut and the safety filter are numba kernels cached beside their
 modules: the first use after installing compiles them (a few seconds), every later
 process loads them (tens of ms).
-``make`` runs ``python -m pbd.control.warmup`` once after installing, and the commands
-that drive an arm call :func:`warm_up` before they start, so a run's first control
-steps never stall on a compile.
+``make`` runs ``python -m pbd.control.warmup`` once after installing, the commands call
+:func:`warm_up` before they start, and every arm controller calls it when it is built
+(in the Franka link's process too, before its 1 kHz loop: a first cycle that loaded
+the kernels took over 100 ms and faulted as a missed deadline), so no control step
+stalls on loading or compiling them.
 """
 
 from __future__ import annotations
