@@ -1,7 +1,8 @@
 """Franka backend benchmark: pbd's 1 kHz loop against the bare pylibfranka loop, one run.
 
 Both loops drive the same franky-sim server (libfranka's protocol, MuJoCo) on
-a free loopback address, one after the other, each in a process of its own:
+a free loopback address, taking turns (``--rounds`` of each, alternating, so a
+spell of machine noise falls on both), each in a process of its own:
 
 - ``bare``: ``start_joint_velocity_control``, then ``readOnce`` / ``writeOnce``
   of a small sinusoidal joint velocity and nothing else (the peer);
@@ -10,15 +11,20 @@ a free loopback address, one after the other, each in a process of its own:
   memory) following pose goals that alternate between two points 0.2 m apart.
 
 Per loop: the cycle period as the client sees it (wall time between two
-``readOnce`` returns: median, p99, max), the client's own computation in the
-cycle (``step``: pbd's control step, or the bare loop's command), and the
-share of cycles that missed the 1 ms deadline (the robot's time advanced by
-more than one cycle between two commands). ``step`` runs from ``readOnce``'s
-return to ``writeOnce``'s; on a loaded machine it is several times the same
-code's time in a tight loop (the process sleeps in ``readOnce`` every cycle and
-wakes to cold caches). The simulator runs slower than
+``readOnce`` returns: median, p99, max), the time to answer the robot
+(``answer``: ``readOnce``'s return to ``writeOnce``'s), the client's whole work
+in the cycle (``step``: to the end of pbd's control step, which runs after the
+answer and prepares the next one; the bare loop's ends with its answer), and
+the share of cycles that missed the 1 ms deadline (the robot's time advanced
+by more than one cycle between two commands). In the link process the step is
+several times the same code's time in a tight loop (the process sleeps in
+``readOnce`` every cycle and wakes to cold caches). The simulator runs slower than
 real time on a shared machine, so the period is the server's; compare the two
-loops, measured side by side. Prints one JSON object (``--json`` accepted);
+loops, measured side by side. The whole run holds a CPU latency request
+(:func:`pbd.control.realtime.low_cpu_latency`, which the link process also holds
+on a real cell), so both loops wake on CPUs kept out of deep idle; without it
+(``machine.low_cpu_latency`` false: no write access to the device) both sleep in
+``readOnce`` into deep idle alike. Prints one JSON object (``--json`` accepted);
 results also go to ``benchmarks/results/franka.json``.
 """
 
@@ -26,9 +32,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -48,16 +56,31 @@ def stats_us(values: np.ndarray) -> dict[str, float]:
     }
 
 
-def summary(wall: np.ndarray, gaps: np.ndarray, step: np.ndarray) -> dict[str, object]:
+def missed_share(gaps: np.ndarray) -> float:
+    """Share of cycles whose robot time advanced by more than one cycle (the first has
+    no predecessor)."""
+    return float(np.mean(gaps[1:] > 1.5e-3))
+
+
+def summary(rounds: list[np.ndarray]) -> dict[str, object]:
+    """Figures over every round's cycles (rows: wall time, robot gap, answer, step)."""
+    answer, step = (np.concatenate([r[:, i] for r in rounds]) for i in (2, 3))
+    periods = np.concatenate([np.diff(r[:, 0]) for r in rounds])
     return {
-        "cycles": len(wall),
-        "period": stats_us(np.diff(wall)),
+        "cycles": len(step),
+        "period": stats_us(periods),
+        "answer": stats_us(answer),
         "step": stats_us(step),
-        "missed_deadline_share": round(float(np.mean(gaps[1:] > 1.5e-3)), 5),
+        "missed_deadline_share": round(
+            sum(missed_share(r[:, 1]) * (len(r) - 1) for r in rounds)
+            / sum(len(r) - 1 for r in rounds),
+            5,
+        ),
+        "missed_deadline_share_per_round": [round(missed_share(r[:, 1]), 5) for r in rounds],
     }
 
 
-def bare_loop(host: str, seconds: float) -> dict[str, object]:
+def bare_loop(host: str, seconds: float) -> np.ndarray:
     """The peer: pylibfranka's joint-velocity loop with no pbd computation."""
     import pylibfranka as pf
 
@@ -74,10 +97,10 @@ def bare_loop(host: str, seconds: float) -> dict[str, object]:
         out.motion_finished = k == cycles - 1
         ctrl.writeOnce(out)
         wall[k], gaps[k], step[k] = t0, duration.to_sec(), time.perf_counter() - t0
-    return summary(wall, gaps, step)
+    return np.column_stack([wall, gaps, step, step])
 
 
-def pbd_loop(host: str, seconds: float) -> dict[str, object]:
+def pbd_loop(host: str, seconds: float) -> np.ndarray:
     from franky_rig import open_franka_cell
 
     from pbd.cell.interfaces import PoseGoal
@@ -97,39 +120,55 @@ def pbd_loop(host: str, seconds: float) -> dict[str, object]:
         timing = cell.arm.recorded_timing()
     finally:
         cell.close()
-    return summary(timing[:, 0], timing[:, 1], timing[:, 2])
+    return timing
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=10.0, help="robot time per loop")
+    parser.add_argument("--seconds", type=float, default=10.0, help="robot time per loop and round")
+    parser.add_argument("--rounds", type=int, default=3, help="turns of each loop (alternating)")
     parser.add_argument("--json", action="store_true", help="(JSON is always printed)")
-    parser.add_argument("--bare", metavar="HOST", help=argparse.SUPPRESS)
+    parser.add_argument("--bare", nargs=2, metavar=("HOST", "OUT"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.bare:
-        print(json.dumps(bare_loop(args.bare, args.seconds)))
+        np.save(args.bare[1], bare_loop(args.bare[0], args.seconds))
         return
     from franky_rig import FrankySim
 
-    with FrankySim() as sim:
-        bare = json.loads(
+    from pbd.control.realtime import low_cpu_latency
+
+    bare_rounds, pbd_rounds = [], []
+    with low_cpu_latency() as low_latency, FrankySim() as sim, tempfile.TemporaryDirectory() as tmp:
+        for k in range(args.rounds):
+            out = f"{tmp}/bare{k}.npy"
             subprocess.run(
-                [sys.executable, __file__, "--bare", sim.host, "--seconds", str(args.seconds)],
-                check=True, capture_output=True, text=True,
-            ).stdout
-        )  # fmt: skip
-        pbd = pbd_loop(sim.host, args.seconds)
+                [sys.executable, __file__, "--bare", sim.host, out, "--seconds", str(args.seconds)],
+                check=True,
+            )
+            bare_rounds.append(np.load(out))
+            pbd_rounds.append(pbd_loop(sim.host, args.seconds))
+            print(f"round {k + 1}/{args.rounds} done", file=sys.stderr, flush=True)
+    bare, pbd = summary(bare_rounds), summary(pbd_rounds)
     result = {
         "benchmark": "franka",
-        "machine": {"python": platform.python_version(), "cpus": __import__("os").cpu_count()},
+        "machine": {
+            "python": platform.python_version(),
+            "cpus": os.cpu_count(),
+            "low_cpu_latency": low_latency,
+        },
         "robot_seconds": args.seconds,
+        "rounds": args.rounds,
         "bare": bare,
         "pbd": pbd,
         "pbd_adds_to_median_period_us": round(
             pbd["period"]["median_us"] - bare["period"]["median_us"], 1
         ),
-        # pbd's own CPU per cycle beyond the bare loop's (both steps end after writeOnce):
-        # less bound to the simulator's speed than the period, which the server sets
+        # what the robot waits for beyond the bare loop's answer, and pbd's own CPU per
+        # cycle beyond the bare loop's: less bound to the simulator's speed than the
+        # period, which the server sets
+        "pbd_adds_to_median_answer_us": round(
+            pbd["answer"]["median_us"] - bare["answer"]["median_us"], 1
+        ),
         "pbd_adds_to_median_step_us": round(
             pbd["step"]["median_us"] - bare["step"]["median_us"], 1
         ),

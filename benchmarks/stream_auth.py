@@ -42,7 +42,7 @@ sys.path.insert(0, str(ROOT))
 from pbd.auth import MessageSigner, SessionSecret  # noqa: E402
 from pbd.bt.engine import load_cell  # noqa: E402
 from pbd.cell.registry import open_cell  # noqa: E402
-from pbd.control.loop import single_threaded_blas  # noqa: E402
+from pbd.control.realtime import single_threaded_blas  # noqa: E402
 from pbd.teach.session import TeachSession  # noqa: E402
 from pbd.teach.sources import UdpPoseSource, stream_message  # noqa: E402
 

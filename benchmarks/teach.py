@@ -40,7 +40,7 @@ sys.path.insert(0, str(ROOT))
 from pbd import geometry  # noqa: E402
 from pbd.bt.engine import load_cell  # noqa: E402
 from pbd.cell.registry import open_cell  # noqa: E402
-from pbd.control.loop import single_threaded_blas  # noqa: E402
+from pbd.control.realtime import single_threaded_blas  # noqa: E402
 from pbd.teach.recorder import Recorder  # noqa: E402
 from pbd.teach.session import TeachSession  # noqa: E402
 from pbd.teach.sources import TeleopSample  # noqa: E402

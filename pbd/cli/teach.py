@@ -25,7 +25,7 @@ from pbd.cell.registry import open_cell
 from pbd.cli.common import EXIT_INVALID, EXIT_OK, EXIT_USAGE, fail_usage, warm_kernels
 from pbd.cli.output import check_output
 from pbd.cli.pairing import session_secret, show_pairing, stream_pairing_url
-from pbd.control.loop import single_threaded_blas
+from pbd.control.realtime import single_threaded_blas
 from pbd.devices.errors import DeviceError
 from pbd.dsl.validate import FileReport, InvalidFiles, validate_paths
 from pbd.dsl.workspace import Workspace

@@ -10,16 +10,11 @@ See ``docs/control.md``.
 
 from pbd.control.controller import JointController, PoseController
 from pbd.control.ik import DifferentialIK, IKSolution, PseudoinverseIK, braking_bounds
-from pbd.control.loop import (
-    ControlLoop,
-    LoopStats,
-    SimulatedClock,
-    WallClock,
-    single_threaded_blas,
-)
+from pbd.control.loop import ControlLoop, LoopStats, SimulatedClock, WallClock
 from pbd.control.multiplexer import ControlMultiplexer, MuxEvent, SourceKind
 from pbd.control.pid import FAST_GAINS, SLOW_GAINS, PIDGains, TaskSpacePID, pose_error
 from pbd.control.reach import IKResult, solve_ik
+from pbd.control.realtime import single_threaded_blas
 from pbd.control.robot import RobotModel, builtin_names
 from pbd.control.safety import SafetyFilter, SafetyLimits
 

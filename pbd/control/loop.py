@@ -11,14 +11,13 @@ elapsed ``dt``.
 from __future__ import annotations
 
 import contextlib
-import logging
 import math
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
-log = logging.getLogger(__name__)
+from pbd.control.realtime import single_threaded_blas
 
 
 class Clock(Protocol):
@@ -96,24 +95,6 @@ class LoopStats:
 
 StepFn = Callable[[float, float], bool | None]
 """``step(t, dt)``: run one control step; return False to stop the loop."""
-
-
-@contextlib.contextmanager
-def single_threaded_blas() -> Iterator[None]:
-    """Limit BLAS to one thread for the duration (no-op without threadpoolctl).
-
-    Multi-threaded OpenBLAS on the control step's 6x6 LAPACK calls stalls for
-    milliseconds when the cores are shared (measured: ``dpotri`` p99 7.5 ms
-    vs 0.8 µs single-threaded); a 1 kHz loop must not pay that.
-    """
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:
-        log.debug("threadpoolctl not installed; BLAS threads left as they are")
-        yield
-        return
-    with threadpool_limits(limits=1, user_api="blas"):
-        yield
 
 
 class ControlLoop:

@@ -6,7 +6,7 @@ from collections.abc import Iterator
 
 import pytest
 
-from pbd.control.loop import single_threaded_blas
+from pbd.control.realtime import single_threaded_blas
 
 
 @pytest.fixture(scope="session", autouse=True)

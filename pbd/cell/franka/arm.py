@@ -100,7 +100,8 @@ class FrankaArm:
         return times, dq
 
     def recorded_timing(self) -> np.ndarray:
-        """Per recorded cycle: wall time at the state's arrival, robot gap, pbd's step (s)."""
+        """Per recorded cycle (s): wall time at the state's arrival, robot gap, the time to
+        answer the robot, and the cycle's whole work (the answer and the next command)."""
         (timing,) = self.link.request(("timing",), "timing", in_fault=True)
         return timing
 

@@ -32,7 +32,7 @@ from pbd.cell.franka.command_filter import JerkLimitedFilter
 from pbd.cell.franka.limits import CYCLE_S, LIMITS, JointLimits, keep_within
 from pbd.cell.franka.shared import SharedBlock
 from pbd.cell.interfaces import JointGoal
-from pbd.control.loop import single_threaded_blas
+from pbd.control.realtime import low_cpu_latency, no_collector_pauses, single_threaded_blas
 from pbd.control.safety import SafetyLimits
 
 # -- the shared state block: what the engine's process reads, in the order written -----
@@ -149,9 +149,10 @@ class Link:
         self.recording = False
         self.record_t: list[float] = []
         self.record_dq: list[list[float]] = []
-        self.timing: list[tuple[float, float, float]] = []
-        """Per cycle while recording: wall time at readOnce's return, robot gap (s),
-        and pbd's own computation in the cycle (s) — what benchmarks/franka.py reads."""
+        self.timing: list[tuple[float, float, float, float]] = []
+        """Per cycle while recording: wall time at readOnce's return, robot gap (s), the
+        time to answer (readOnce's return to writeOnce's) and the whole cycle's work (s)
+        — what benchmarks/franka.py reads."""
         self.time = 0.0
         self._ctrl = None
 
@@ -204,31 +205,43 @@ class Link:
     def _motion(self) -> None:
         self.filter.reset()
         self.controller.hold()
+        self._next = self._command(self._at_rest, finished=False)
         self._ctrl = self.robot.start_joint_velocity_control(self.pf.ControllerMode.JointImpedance)
         self._first = True
-        with single_threaded_blas():  # threaded BLAS stalls for ms on shared cores
+        # threaded BLAS and the garbage collector each stall for ms on shared cores
+        with single_threaded_blas(), no_collector_pauses():
             while self._cycle():
                 pass
         self._ctrl = None
         self.stopping = False
 
+    def _command(self, velocities: list[float], finished: bool):
+        out = self._velocities(velocities)
+        if finished:
+            out.motion_finished = True
+        return velocities, out
+
     def _cycle(self) -> bool:
-        """One robot cycle; False once the motion has finished (at rest)."""
+        """One robot cycle; False once the motion has finished (at rest).
+
+        The state is answered at once with the command computed in the previous
+        cycle; the control law then computes the next one from this state while the
+        robot executes. The robot's deadline covers only the answer (as short as a
+        loop with no computation at all); the control law gets the rest of the cycle
+        and acts one cycle (1 ms) later than it would inline."""
         robot_state, duration = self._ctrl.readOnce()
-        gap = duration.to_sec()
         t0 = time.perf_counter()
-        q = robot_state.q
-        dq_raw = robot_state.dq
-        self.q = q_now = np.array(q)
-        slot = self._slot
-        old, self._window[slot] = self._window[slot], dq_raw
-        self._slot = (slot + 1) % DQ_WINDOW
-        total = self._window_sum
-        for i, (new, before) in enumerate(zip(dq_raw, old, strict=True)):
-            total[i] += new - before
-        dq = [v / DQ_WINDOW for v in total]
-        self.dq = dq_now = np.array(dq)
+        command, out = self._next
+        self._ctrl.writeOnce(out)
+        answered = time.perf_counter()
+        gap = duration.to_sec()
         self.time = robot_state.time.to_sec()
+        if self.recording:
+            self.record_t.append(self.time)
+            self.record_dq.append(command)
+        if out.motion_finished:
+            self._publish(robot_state, robot_state.q, self._averaged(robot_state.dq), command)
+            return False
         if self._first:
             self._first, gap = False, CYCLE_S
         if gap > self._deadline_s and not self.faulted:
@@ -239,7 +252,10 @@ class Link:
                 f"(allowed {self.config.deadline_s * 1000:.0f} ms); the arm was stopped"
             ), self.config.host))  # fmt: skip
         self._serve(block=False)
-        cycles = max(1, round(gap / CYCLE_S))
+        q = robot_state.q
+        dq = self._averaged(robot_state.dq)
+        self.q = q_now = np.array(q)
+        self.dq = dq_now = np.array(dq)
         stopping = self.closing or self.stopping
         controller = self.controller
         goal = controller.goal
@@ -250,23 +266,25 @@ class Link:
             # real arm's measurement carries servo ripple, which the ramp would feed back
             # (and so never command rest)
             dq_from = dq_now if goal is not None else np.array(self.filter.velocity)
-            target = controller.step(q_now, dq_from, cycles * CYCLE_S).tolist()
+            target = controller.step(q_now, dq_from, CYCLE_S).tolist()
         if isinstance(goal, JointGoal):
             target = self._near_goal(goal, q_now, target)
-        step = self.filter.step
-        for _ in range(cycles):
-            command = step(target)
-        finished = stopping and self.filter.at_rest()
-        out = self._velocities(command)
-        if finished:
-            out.motion_finished = True
-        self._ctrl.writeOnce(out)
-        if self.recording:
-            self.record_t.append(self.time)
-            self.record_dq.append(command)
-            self.timing.append((t0, gap, time.perf_counter() - t0))
+        following = self.filter.step(target)
+        self._next = self._command(following, stopping and self.filter.at_rest())
         self._publish(robot_state, q, dq, command)
-        return not finished
+        if self.recording:
+            self.timing.append((t0, gap, answered - t0, time.perf_counter() - t0))
+        return True
+
+    def _averaged(self, dq_raw: list[float]) -> list[float]:
+        """The measured joint velocity averaged over the last DQ_WINDOW cycles."""
+        slot = self._slot
+        old, self._window[slot] = self._window[slot], dq_raw
+        self._slot = (slot + 1) % DQ_WINDOW
+        total = self._window_sum
+        for i, (new, before) in enumerate(zip(dq_raw, old, strict=True)):
+            total[i] += new - before
+        return [v / DQ_WINDOW for v in total]
 
     def _near_goal(self, goal: JointGoal, q: np.ndarray, target: list[float]) -> list[float]:
         """Each joint at most JOINT_GAIN |q_goal - q| fast, and the TCP no faster than the
@@ -311,7 +329,7 @@ class Link:
                 dq = np.array(self.record_dq, dtype=float).reshape(-1, self.model.nq)
                 conn.send(("commands", np.array(self.record_t), dq))
             elif kind == "timing":
-                conn.send(("timing", np.array(self.timing).reshape(-1, 3)))
+                conn.send(("timing", np.array(self.timing).reshape(-1, 4)))
             elif kind == "recover" and self.faulted:
                 self.recover_requested = True  # runs once the motion has come to rest
             elif kind == "recover":
@@ -350,16 +368,20 @@ def _path(text: str):
 
 
 def main(conn: Connection, config: LinkConfig, shm_name: str) -> None:
-    """The link process: connect, report, run until closed."""
-    try:
-        link = Link(config, conn, shm_name)
-        info = link.info()
-    except Exception as exc:
-        conn.send(("fault", f"cannot connect to the Franka at {config.host}: {exc}"))
-        return
-    conn.send(("ready", info))
-    try:
-        link.run()
-    finally:
-        link.close()
-        conn.send(("closed", None))
+    """The link process: connect, report, run until closed.
+
+    While it lives it holds a CPU latency request (:func:`low_cpu_latency`): the loop
+    sleeps in ``readOnce`` every cycle and must not wake on a CPU in deep idle."""
+    with low_cpu_latency() as low_latency:
+        try:
+            link = Link(config, conn, shm_name)
+            info = link.info() | {"low_cpu_latency": low_latency}
+        except Exception as exc:
+            conn.send(("fault", f"cannot connect to the Franka at {config.host}: {exc}"))
+            return
+        conn.send(("ready", info))
+        try:
+            link.run()
+        finally:
+            link.close()
+            conn.send(("closed", None))
