@@ -19,13 +19,13 @@ switch is usable on a robot:
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 from numpy.typing import NDArray
 
+from pbd.control.pid_kernel import pid_twist
+from pbd.control.pid_kernel import pose_error as compiled_pose_error
 from pbd.geometry import Matrix
 
 Vector = NDArray[np.float64]
@@ -78,8 +78,7 @@ FAST_GAINS = PIDGains(
 def pose_error(current: Matrix, target: Matrix) -> Vector:
     """6-vector ``[p_t - p, log3(R_t R^T)]`` in the base frame."""
     e = np.empty(6)
-    e[:3] = target[:3, 3] - current[:3, 3]
-    e[3:] = pin.log3(target[:3, :3] @ current[:3, :3].T)
+    compiled_pose_error(_c_order(current), _c_order(target), 0.0, e)
     return e
 
 
@@ -126,7 +125,10 @@ class TaskSpacePID:
         self._use_derivative = bool(np.any(self._sets["slow"][2]) or np.any(self._sets["fast"][2]))
         self.mode = "slow"
         self.switches = 0
-        self._gains = [g.copy() for g in self._sets["slow"]]
+        self._table = np.array(self._sets["slow"])
+        """The effective gains as rows (kp, ki, kd, i_limit): what the kernel reads."""
+        self._gains = list(self._table)  # row views: blending writes the table
+        self._limit_values = np.zeros(3)
         self._blend_from = [g.copy() for g in self._gains]
         self._blend_left = 0.0
         self._integral = np.zeros(6)
@@ -163,7 +165,7 @@ class TaskSpacePID:
             start[:] = cur
         self._blend_left = self.blend_time
 
-    def _update_gains(self, dt: float) -> list[Vector]:
+    def _update_gains(self, dt: float) -> None:
         """Effective (kp, ki, kd, i_limit), blended linearly after a switch."""
         target = self._sets[self.mode]
         self._blend_left = max(self._blend_left - dt, 0.0)
@@ -171,66 +173,51 @@ class TaskSpacePID:
         for cur, start, goal in zip(self._gains, self._blend_from, target, strict=True):
             np.multiply(start, 1.0 - w, out=cur)
             cur += w * goal
-        return self._gains
 
     def update(self, current: Matrix, target: Matrix, dt: float) -> Vector:
         """The twist to command now (saturated), from the current and target TCP poses."""
         if dt <= 0:
             raise ValueError("dt must be positive")
         e = self.error
-        e[:3] = target[:3, 3] - current[:3, 3]
-        e[3:] = pin.log3(target[:3, :3] @ current[:3, :3].T)
-        ex, ey, ez, rx, ry, rz = e.tolist()
-        norm = math.sqrt(ex * ex + ey * ey + ez * ez + self._rs2 * (rx * rx + ry * ry + rz * rz))
+        norm = compiled_pose_error(_c_order(current), _c_order(target), self._rs2, e)
         self.error_norm = norm
         if self.mode == "slow" and norm < self.switch_threshold:
             self._switch("fast")
         elif self.mode == "fast" and norm > self.switch_threshold + self.hysteresis:
             self._switch("slow")
-        gains = self._update_gains(dt) if self._blend_left > 0.0 else self._gains
-        kp, ki, kd, i_limit = gains
-
-        twist = kp * e
+        if self._blend_left > 0.0:
+            self._update_gains(dt)
         if self._use_derivative:
             # Derivative on the measurement: the TCP's own (filtered) velocity,
             # so a jump of the target gives no derivative kick.
             last = self._last
             if last is not None:
-                meas = np.empty(6)
-                meas[:3] = current[:3, 3] - last[:3, 3]
-                meas[3:] = pin.log3(current[:3, :3] @ last[:3, :3].T)
+                meas = np.empty(6)  # [p - p_last, log3(R R_last^T)]
+                compiled_pose_error(last, _c_order(current), 0.0, meas)
                 meas /= dt
                 alpha = dt / (self.derivative_filter + dt)
                 self._velocity += alpha * (meas - self._velocity)
                 last[:] = current
             else:
                 self._last = np.array(current, dtype=float)
-            twist -= kd * self._velocity
-        if self._integrating:
-            twist += self._integral
-        saturated = saturate_twist(twist, self.max_linear_speed, self.max_angular_speed)
-        # Anti-windup: integrate only near the target and while not saturated.
-        if not saturated and norm < self.integral_zone and (ki[0] or ki[3]):
-            integral = self._integral
-            integral += ki * e * dt
-            np.minimum(integral, i_limit, out=integral)
-            np.maximum(integral, -i_limit, out=integral)
-            self._integrating = True
-        self.saturated = saturated
+        twist = np.empty(6)
+        self.saturated, self._integrating = pid_twist(
+            e, norm, self._table, self._velocity, self._integral, self._integrating,
+            self._limits(), dt, twist,
+        )  # fmt: skip
         return twist
 
+    def _limits(self) -> Vector:
+        """The kernel's limits, read each step: users change the speeds per goal."""
+        limits = self._limit_values
+        limits[0] = self.max_linear_speed
+        limits[1] = self.max_angular_speed
+        limits[2] = self.integral_zone
+        return limits
 
-def saturate_twist(twist: Vector, max_linear: float, max_angular: float) -> bool:
-    """Scale ``twist`` in place so both speed limits hold; True if it had to."""
-    vx, vy, vz, wx, wy, wz = twist.tolist()
-    lin = math.sqrt(vx * vx + vy * vy + vz * vz)
-    ang = math.sqrt(wx * wx + wy * wy + wz * wz)
-    factor = 1.0
-    if lin > max_linear:
-        factor = max_linear / lin
-    if ang * factor > max_angular:
-        factor = max_angular / ang
-    if factor < 1.0:
-        twist *= factor
-        return True
-    return False
+
+def _c_order(matrix: Matrix) -> Matrix:
+    """A C-ordered float matrix: the one layout the kernels are compiled (and cached) for."""
+    if matrix.flags.c_contiguous and matrix.dtype == np.float64:
+        return matrix
+    return np.ascontiguousarray(matrix, dtype=np.float64)

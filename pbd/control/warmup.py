@@ -1,6 +1,6 @@
 """Compile the control kernels before the first control step needs them.
 
-The IK's shortcut and the safety filter are numba kernels cached beside their
+The IK's shortcut, the safety filter and the PID's arithmetic are numba kernels cached beside their
 modules: the first use after installing compiles them (a few seconds), every later
 process loads them (tens of ms).
 ``make`` runs ``python -m pbd.control.warmup`` once after installing, the commands call
@@ -17,6 +17,7 @@ import time
 import numpy as np
 
 from pbd.control.least_norm import all_within, least_norm_step
+from pbd.control.pid import TaskSpacePID
 from pbd.control.safety import SafetyFilter, SafetyLimits
 
 
@@ -31,6 +32,7 @@ def warm_up() -> float:
         least_norm_step(layout, np.ones(6), np.zeros(7), qdot)
     all_within(qdot, np.full(7, -2.0), np.full(7, 2.0))
     SafetyFilter(SafetyLimits())(np.ones(6), np.zeros(3), 0.001)
+    TaskSpacePID().update(np.eye(4), np.eye(4), 0.001)  # pose error, log map, twist
     return time.perf_counter() - start
 
 

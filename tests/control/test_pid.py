@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pbd.control.pid import PIDGains, TaskSpacePID, pose_error, saturate_twist
+from pbd.control.pid import PIDGains, TaskSpacePID, pose_error
 from pbd.geometry import axis_angle, transform
 
 
@@ -23,13 +23,18 @@ def test_pose_error_uses_the_log_map_for_large_rotations() -> None:
 
 
 def test_saturation_keeps_the_screw_direction() -> None:
-    twist = np.array([3.0, 4.0, 0.0, 0.0, 0.0, 10.0])
-    original = twist.copy()
-    assert saturate_twist(twist, 0.25, 1.0)
+    gains = PIDGains(kp_linear=1.0, kp_angular=1.0)
+    pid = TaskSpacePID(slow=gains, fast=gains, max_linear_speed=0.25, max_angular_speed=1.0)
+    current = np.eye(4)
+    target = transform(axis_angle([0, 0, 1], 2.0), (0.3, 0.4, 0.0))
+    twist = pid.update(current, target, 0.001)
+    unsaturated = pose_error(current, target)  # kp = 1: the twist before saturation
+    assert pid.saturated
     assert np.linalg.norm(twist[:3]) <= 0.25 + 1e-12 and np.linalg.norm(twist[3:]) <= 1.0 + 1e-12
-    assert np.allclose(twist / np.linalg.norm(twist), original / np.linalg.norm(original))
-    small = np.array([0.01, 0, 0, 0, 0, 0.1])
-    assert not saturate_twist(small, 0.25, 1.0) and small[0] == 0.01
+    assert np.allclose(twist / np.linalg.norm(twist), unsaturated / np.linalg.norm(unsaturated))
+    near = transform(axis_angle([0, 0, 1], 0.1), (0.01, 0.0, 0.0))
+    small = TaskSpacePID(slow=gains, fast=gains).update(current, near, 0.001)
+    assert np.allclose(small, pose_error(current, near), atol=1e-15)
 
 
 def test_mode_switch_has_hysteresis_and_no_chatter() -> None:
@@ -114,3 +119,44 @@ def test_invalid_arguments() -> None:
         TaskSpacePID(max_linear_speed=-1.0)
     with pytest.raises(ValueError):
         TaskSpacePID().update(np.eye(4), np.eye(4), 0.0)
+
+
+def _rotations(rng: np.random.Generator, n: int) -> list[np.ndarray]:
+    out = []
+    for _ in range(n):
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        out.append(axis_angle(axis, rng.uniform(0.0, np.pi)))
+    return out
+
+
+@pytest.mark.parametrize(
+    "angles",
+    [
+        "random",
+        [0.0, 1e-9, 1e-6, 9.9e-5, 1.01e-4, 1e-3],  # the small-angle series and its edge
+        [np.pi - 1.1e-2, np.pi - 0.99e-2, np.pi - 1e-6, np.pi],  # the diagonal formula
+    ],
+)
+def test_compiled_log_map_matches_pinocchio(angles) -> None:
+    """The PID's compiled SO(3) log equals Pinocchio's ``log3`` across the angle range."""
+    import pinocchio as pin
+
+    from pbd.control.pid_kernel import log3
+
+    rng = np.random.default_rng(3)
+    if angles == "random":
+        rotations = _rotations(rng, 500)
+    else:
+        axes = [a / np.linalg.norm(a) for a in rng.normal(size=(8, 3))]
+        rotations = [axis_angle(axis, angle) for axis in axes for angle in angles]
+    out = np.empty(3)
+    for r in rotations:
+        r = np.ascontiguousarray(r)
+        log3(r, out)
+        expected = pin.log3(r)
+        if np.linalg.norm(expected) > np.pi - 1e-6:  # at pi, n and -n are the same rotation
+            angle = np.linalg.norm(out)
+            assert np.allclose(axis_angle(out / angle, angle), r, atol=1e-9)
+        else:
+            assert np.allclose(out, expected, rtol=1e-9, atol=1e-12), (r, out, expected)

@@ -29,6 +29,7 @@ import numpy as np
 
 from pbd.cell.arm_control import ArmController
 from pbd.cell.franka.command_filter import JerkLimitedFilter
+from pbd.cell.franka.cycle_record import CycleRecord
 from pbd.cell.franka.limits import CYCLE_S, LIMITS, JointLimits, keep_within
 from pbd.cell.franka.shared import SharedBlock
 from pbd.cell.interfaces import JointGoal
@@ -146,13 +147,10 @@ class Link:
         self.faulted = False
         self.stopping = False
         self.recover_requested = False
-        self.recording = False
-        self.record_t: list[float] = []
-        self.record_dq: list[list[float]] = []
-        self.timing: list[tuple[float, float, float, float]] = []
-        """Per cycle while recording: wall time at readOnce's return, robot gap (s), the
-        time to answer (readOnce's return to writeOnce's) and the whole cycle's work (s)
-        — what benchmarks/franka.py reads."""
+        self.record: CycleRecord | None = None
+        """Per cycle while recording: robot time, the command sent, wall time at
+        readOnce's return, robot gap (s), the time to answer (readOnce's return to
+        writeOnce's) and the whole cycle's work (s) — what benchmarks/franka.py reads."""
         self.time = 0.0
         self._ctrl = None
 
@@ -236,11 +234,10 @@ class Link:
         answered = time.perf_counter()
         gap = duration.to_sec()
         self.time = robot_state.time.to_sec()
-        if self.recording:
-            self.record_t.append(self.time)
-            self.record_dq.append(command)
         if out.motion_finished:
             self._publish(robot_state, robot_state.q, self._averaged(robot_state.dq), command)
+            if self.record is not None:
+                self.record.append(self.time, command, t0, gap, answered - t0, answered - t0)
             return False
         if self._first:
             self._first, gap = False, CYCLE_S
@@ -272,8 +269,8 @@ class Link:
         following = self.filter.step(target)
         self._next = self._command(following, stopping and self.filter.at_rest())
         self._publish(robot_state, q, dq, command)
-        if self.recording:
-            self.timing.append((t0, gap, answered - t0, time.perf_counter() - t0))
+        if self.record is not None:
+            self.record.append(self.time, command, t0, gap, answered - t0, time.perf_counter() - t0)
         return True
 
     def _averaged(self, dq_raw: list[float]) -> list[float]:
@@ -323,13 +320,13 @@ class Link:
             elif kind == "hold":
                 self.controller.hold()
             elif kind == "record":
-                self.recording = bool(message[1])
-                self.record_t, self.record_dq, self.timing = [], [], []
-            elif kind == "commands":
-                dq = np.array(self.record_dq, dtype=float).reshape(-1, self.model.nq)
-                conn.send(("commands", np.array(self.record_t), dq))
-            elif kind == "timing":
-                conn.send(("timing", np.array(self.timing).reshape(-1, 4)))
+                self.record = CycleRecord(1 + self.model.nq + 4) if message[1] else None
+            elif kind in ("commands", "timing"):
+                rows = self._recorded()
+                if kind == "commands":
+                    conn.send(("commands", rows[:, 0].copy(), rows[:, 1 : 1 + self.model.nq]))
+                else:
+                    conn.send(("timing", rows[:, 1 + self.model.nq :]))
             elif kind == "recover" and self.faulted:
                 self.recover_requested = True  # runs once the motion has come to rest
             elif kind == "recover":
@@ -337,6 +334,10 @@ class Link:
             elif kind == "close":
                 self.closing = True
             block = False
+
+    def _recorded(self) -> np.ndarray:
+        width = 1 + self.model.nq + 4
+        return np.empty((0, width)) if self.record is None else self.record.rows()
 
     def _recover(self) -> None:
         self.recover_requested = False
