@@ -153,7 +153,7 @@ def franka_rig() -> Rig:
     # franky-sim's Hand is a P servo without integral (it stops up to ~1 mm short of a
     # width), and MuJoCo's soft contacts let a 20 N squeeze press a tray ~1.3 mm
     rig.gripper_accuracy = 0.002
-    rig.wait_resolution_s = cell.clock.poll_s  # type: ignore[attr-defined]
+    rig.wait_resolution_s = 0.005  # the robot's clock runs on: a wait's last sleep overshoots
     return rig
 
 

@@ -114,12 +114,19 @@ class FrankaArm:
 class FrankaClock:
     """Robot time: ``now`` is the robot's clock; ``wait`` sleeps while it advances.
 
-    ``wait`` looks every ``poll_s`` of wall time (5 ms: the engine ticks every 20 ms,
-    and a tighter poll takes CPU the robot loop and a simulator share)."""
+    Robot time never runs ahead of wall time (a Franka's clock is real time, a
+    simulator's is slower), so ``wait`` sleeps the robot time still to go in one
+    piece and looks again: a few wake-ups per wait, not a poll every few ms (a
+    5 ms poll in the engine's process raised the link's missed deadlines eightfold
+    on two shared cores). A fault the link reports wakes it at once."""
 
-    def __init__(self, link_: RobotLink, poll_s: float = 0.005) -> None:
+    MIN_SLEEP_S = 0.001
+    """Shortest sleep: robot time moves in 1 ms cycles."""
+    MAX_SLEEP_S = 0.5
+    """Longest sleep between two looks (a stalled robot is noticed within this)."""
+
+    def __init__(self, link_: RobotLink) -> None:
         self.link = link_
-        self.poll_s = poll_s
 
     def now(self) -> float:
         return self.link.time()
@@ -140,4 +147,4 @@ class FrankaClock:
                 raise FrankaFault(
                     f"the Franka at {self.link.config.host} sent no state for {STALL_S:.0f} s"
                 )
-            time.sleep(min(self.poll_s, until - now))
+            self.link.sleep(min(max(until - now, self.MIN_SLEEP_S), self.MAX_SLEEP_S))

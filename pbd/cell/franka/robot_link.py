@@ -87,6 +87,12 @@ class RobotLink:
         if self.fault is not None:
             raise FrankaFault(self.fault)
 
+    def sleep(self, seconds: float) -> None:
+        """Sleep up to ``seconds``; a fault reported meanwhile ends it at once."""
+        with self._cv:
+            if self.fault is None:
+                self._cv.wait(seconds)
+
     # -- commands -----------------------------------------------------------------
     def send(self, *message: Any) -> None:
         if self._closed:
