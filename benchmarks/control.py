@@ -42,6 +42,8 @@ import pinocchio as pin
 
 from pbd.control import DifferentialIK, PoseController, PseudoinverseIK, RobotModel
 from pbd.control.pid import FAST_GAINS
+from pbd.control.realtime import no_collector_pauses
+from pbd.control.warmup import warm_up
 from pbd.geometry import axis_angle, transform
 
 DT = 1e-3
@@ -330,7 +332,10 @@ def main() -> None:
     saved_stdout = os.dup(1)
     os.dup2(2, 1)
     try:
-        result = run_all(args.steps)
+        # no collector pass lands on one method's timed step (the logs of all of them
+        # grow for the whole run); all methods run with the same setting
+        with no_collector_pauses():
+            result = run_all(args.steps)
     finally:
         sys.stdout.flush()
         os.dup2(saved_stdout, 1)
@@ -346,6 +351,8 @@ def run_all(steps: int) -> dict[str, Any]:
     model = RobotModel.builtin("panda")
     result: dict[str, Any] = {
         "problem": "panda, 1 kHz, circle + wrist twist, 2 s of 6 s out of reach, posture = home",
+        # the compiled kernels load first, as every arm controller loads them when built
+        "kernel_warm_up_s": round(warm_up(), 3),
         "machine": {
             "python": platform.python_version(),
             "processor": platform.machine(),
