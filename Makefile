@@ -23,7 +23,7 @@ run: $(STAMP)
 ## test: lint and the test suite
 test: $(STAMP)
 	$(BIN)/ruff check .
-	$(BIN)/pytest
+	$(BIN)/pytest --durations=15
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

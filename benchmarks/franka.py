@@ -8,22 +8,28 @@ spell of machine noise falls on both), each in a process of its own:
   of a small sinusoidal joint velocity and nothing else (the peer);
 - ``pbd``: the franka backend's link process (shared arm controller: PID + QP
   IK + safety filter, the jerk-limited filter, the state published to shared
-  memory) following pose goals that alternate between two points 0.2 m apart.
+  memory) following pose goals that alternate between two points 0.2 m apart;
+- ``bare_spinning``: the bare loop again, busy-waiting after each answer for as
+  long as pbd's median cycle took beyond the bare loop's in that round: a loop
+  that costs the CPU what pbd's costs and computes nothing. On a shared virtual
+  machine the stalls that make a loop miss land in proportion to its CPU time; this
+  peer tells that apart from anything pbd's cycle does.
 
 Per loop: the cycle period as the client sees it (wall time between two
 ``readOnce`` returns: median, p99, max), the time to answer the robot
 (``answer``: ``readOnce``'s return to ``writeOnce``'s), the client's whole work
 in the cycle (``step``: to the end of pbd's control step, which runs after the
-answer and prepares the next one; the bare loop's ends with its answer), and
+answer and prepares the next one; the bare loop's ends with its answer, the
+spinning peer's with its spin), and
 the share of cycles that missed the 1 ms deadline (the robot's time advanced
 by more than one cycle between two commands). In the link process the step is
 several times the same code's time in a tight loop (the process sleeps in
 ``readOnce`` every cycle and wakes to cold caches). The simulator runs slower than
-real time on a shared machine, so the period is the server's; compare the two
+real time on a shared machine, so the period is the server's; compare the
 loops, measured side by side. The whole run holds a CPU latency request
 (:func:`pbd.control.realtime.low_cpu_latency`, which the link process also holds
-on a real cell), so both loops wake on CPUs kept out of deep idle; without it
-(``machine.low_cpu_latency`` false: no write access to the device) both sleep in
+on a real cell), so every loop wakes on CPUs kept out of deep idle; without it
+(``machine.low_cpu_latency`` false: no write access to the device) all sleep in
 ``readOnce`` into deep idle alike. Prints one JSON object (``--json`` accepted);
 results also go to ``benchmarks/results/franka.json``.
 """
@@ -80,14 +86,15 @@ def summary(rounds: list[np.ndarray]) -> dict[str, object]:
     }
 
 
-def bare_loop(host: str, seconds: float) -> np.ndarray:
-    """The peer: pylibfranka's joint-velocity loop with no pbd computation."""
+def bare_loop(host: str, seconds: float, spin_s: float = 0.0) -> np.ndarray:
+    """The peer: pylibfranka's joint-velocity loop with no pbd computation (and, with
+    ``spin_s``, a busy wait of that long after each answer)."""
     import pylibfranka as pf
 
     robot = pf.Robot(host, pf.RealtimeConfig.kIgnore)
     ctrl = robot.start_joint_velocity_control(pf.ControllerMode.JointImpedance)
     cycles = int(seconds * 1000)
-    wall, gaps, step = np.zeros(cycles), np.zeros(cycles), np.zeros(cycles)
+    wall, gaps, answer, step = (np.zeros(cycles) for _ in range(4))
     for k in range(cycles):
         _, duration = ctrl.readOnce()
         t0 = time.perf_counter()
@@ -96,8 +103,12 @@ def bare_loop(host: str, seconds: float) -> np.ndarray:
         out = pf.JointVelocities(v)
         out.motion_finished = k == cycles - 1
         ctrl.writeOnce(out)
-        wall[k], gaps[k], step[k] = t0, duration.to_sec(), time.perf_counter() - t0
-    return np.column_stack([wall, gaps, step, step])
+        answered = time.perf_counter()
+        while time.perf_counter() - answered < spin_s:
+            pass
+        wall[k], gaps[k] = t0, duration.to_sec()
+        answer[k], step[k] = answered - t0, time.perf_counter() - t0
+    return np.column_stack([wall, gaps, answer, step])
 
 
 def pbd_loop(host: str, seconds: float) -> np.ndarray:
@@ -128,27 +139,33 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=10.0, help="robot time per loop and round")
     parser.add_argument("--rounds", type=int, default=3, help="turns of each loop (alternating)")
     parser.add_argument("--json", action="store_true", help="(JSON is always printed)")
-    parser.add_argument("--bare", nargs=2, metavar=("HOST", "OUT"), help=argparse.SUPPRESS)
+    parser.add_argument("--bare", nargs=3, metavar=("HOST", "OUT", "SPIN"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.bare:
-        np.save(args.bare[1], bare_loop(args.bare[0], args.seconds))
+        np.save(args.bare[1], bare_loop(args.bare[0], args.seconds, float(args.bare[2])))
         return
     from franky_rig import FrankySim
 
     from pbd.control.realtime import low_cpu_latency
 
-    bare_rounds, pbd_rounds = [], []
+    bare_rounds, pbd_rounds, spinning_rounds, spins = [], [], [], []
     with low_cpu_latency() as low_latency, FrankySim() as sim, tempfile.TemporaryDirectory() as tmp:
+
+        def bare_run(spin_s: float) -> np.ndarray:
+            out = f"{tmp}/bare.npy"
+            command = [sys.executable, __file__, "--bare", sim.host, out, str(spin_s)]
+            subprocess.run([*command, "--seconds", str(args.seconds)], check=True)
+            return np.load(out)
+
         for k in range(args.rounds):
-            out = f"{tmp}/bare{k}.npy"
-            subprocess.run(
-                [sys.executable, __file__, "--bare", sim.host, out, "--seconds", str(args.seconds)],
-                check=True,
-            )
-            bare_rounds.append(np.load(out))
+            bare_rounds.append(bare_run(0.0))
             pbd_rounds.append(pbd_loop(sim.host, args.seconds))
+            spin = float(np.median(pbd_rounds[-1][:, 3]) - np.median(bare_rounds[-1][:, 3]))
+            spins.append(max(spin, 0.0))
+            spinning_rounds.append(bare_run(spins[-1]))
             print(f"round {k + 1}/{args.rounds} done", file=sys.stderr, flush=True)
     bare, pbd = summary(bare_rounds), summary(pbd_rounds)
+    spinning = summary(spinning_rounds) | {"spin_us_per_round": [round(v * 1e6, 1) for v in spins]}
     result = {
         "benchmark": "franka",
         "machine": {
@@ -160,6 +177,7 @@ def main() -> None:
         "rounds": args.rounds,
         "bare": bare,
         "pbd": pbd,
+        "bare_spinning": spinning,
         "pbd_adds_to_median_period_us": round(
             pbd["period"]["median_us"] - bare["period"]["median_us"], 1
         ),
