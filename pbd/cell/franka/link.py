@@ -24,6 +24,7 @@ import select
 import time
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
+from typing import Any
 
 import numpy as np
 
@@ -153,6 +154,8 @@ class Link:
         writeOnce's) and the whole cycle's work (s) — what benchmarks/franka.py reads."""
         self.time = 0.0
         self._ctrl = None
+        self._next: tuple[list[float], Any] = ([], None)
+        """The command for the next state, computed in the cycle before (see _cycle)."""
 
     def _configure(self) -> None:
         c = self.config
@@ -213,7 +216,8 @@ class Link:
         self._ctrl = None
         self.stopping = False
 
-    def _command(self, velocities: list[float], finished: bool):
+    def _command(self, velocities: list[float], finished: bool) -> tuple[list[float], Any]:
+        """The command as recorded (floats) and as libfranka sends it."""
         out = self._velocities(velocities)
         if finished:
             out.motion_finished = True
@@ -320,7 +324,7 @@ class Link:
             elif kind == "hold":
                 self.controller.hold()
             elif kind == "record":
-                self.record = CycleRecord(1 + self.model.nq + 4) if message[1] else None
+                self.record = CycleRecord(self._record_width()) if message[1] else None
             elif kind in ("commands", "timing"):
                 rows = self._recorded()
                 if kind == "commands":
@@ -335,9 +339,14 @@ class Link:
                 self.closing = True
             block = False
 
+    def _record_width(self) -> int:
+        """Robot time, the command, then wall time, gap, answer and step."""
+        return 1 + self.model.nq + 4
+
     def _recorded(self) -> np.ndarray:
-        width = 1 + self.model.nq + 4
-        return np.empty((0, width)) if self.record is None else self.record.rows()
+        if self.record is None:
+            return np.empty((0, self._record_width()))
+        return self.record.rows()
 
     def _recover(self) -> None:
         self.recover_requested = False
