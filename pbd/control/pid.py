@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from pbd.control.kernel_arrays import c_float64
 from pbd.control.pid_kernel import pid_twist
 from pbd.control.pid_kernel import pose_error as compiled_pose_error
 from pbd.geometry import Matrix
@@ -78,7 +79,7 @@ FAST_GAINS = PIDGains(
 def pose_error(current: Matrix, target: Matrix) -> Vector:
     """6-vector ``[p_t - p, log3(R_t R^T)]`` in the base frame."""
     e = np.empty(6)
-    compiled_pose_error(_c_order(current), _c_order(target), 0.0, e)
+    compiled_pose_error(c_float64(current), c_float64(target), 0.0, e)
     return e
 
 
@@ -179,7 +180,7 @@ class TaskSpacePID:
         if dt <= 0:
             raise ValueError("dt must be positive")
         e = self.error
-        norm = compiled_pose_error(_c_order(current), _c_order(target), self._rs2, e)
+        norm = compiled_pose_error(c_float64(current), c_float64(target), self._rs2, e)
         self.error_norm = norm
         if self.mode == "slow" and norm < self.switch_threshold:
             self._switch("fast")
@@ -193,7 +194,7 @@ class TaskSpacePID:
             last = self._last
             if last is not None:
                 meas = np.empty(6)  # [p - p_last, log3(R R_last^T)]
-                compiled_pose_error(last, _c_order(current), 0.0, meas)
+                compiled_pose_error(last, c_float64(current), 0.0, meas)
                 meas /= dt
                 alpha = dt / (self.derivative_filter + dt)
                 self._velocity += alpha * (meas - self._velocity)
@@ -214,10 +215,3 @@ class TaskSpacePID:
         limits[1] = self.max_angular_speed
         limits[2] = self.integral_zone
         return limits
-
-
-def _c_order(matrix: Matrix) -> Matrix:
-    """A C-ordered float matrix: the one layout the kernels are compiled (and cached) for."""
-    if matrix.flags.c_contiguous and matrix.dtype == np.float64:
-        return matrix
-    return np.ascontiguousarray(matrix, dtype=np.float64)

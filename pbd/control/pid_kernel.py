@@ -1,11 +1,12 @@
 """The task-space PID's arithmetic, compiled: pose error on SO(3) and the output twist.
 
 On 6-vectors at 1 kHz, numpy's per-call overhead and Pinocchio's wrapper cost more
-than the arithmetic (the PID was the largest part of a Franka link cycle: ~21 µs of
-~45 µs for the whole control law). :class:`~pbd.control.pid.TaskSpacePID` keeps its
-mode switch and gain blending in Python (a few scalar tests) and calls these two
-kernels for everything on vectors. Cached beside this module and compiled by
-``python -m pbd.control.warmup``, like the other control kernels.
+than the arithmetic (timed once inside the Franka link's cycle, the PID was its
+largest part: ~21 µs of ~45 µs for the whole control law).
+:class:`~pbd.control.pid.TaskSpacePID` keeps its mode switch and gain blending in
+Python (a few scalar tests) and calls these two kernels for everything on vectors.
+Cached beside this module and compiled by ``python -m pbd.control.warmup``, like the
+other control kernels.
 """
 
 from __future__ import annotations

@@ -43,12 +43,13 @@ def single_threaded_blas() -> Iterator[None]:
 def no_collector_pauses() -> Iterator[None]:
     """Keep Python's cyclic garbage collector out of the loop.
 
-    A collection stops the loop's thread for as long as it scans (measured in the
-    Franka link: 1.5-2.5 ms for a generation-1 pass, twice a 1 ms cycle). The
+    A collection stops the loop's thread for as long as it scans (measured once in
+    the Franka link, with ``gc.callbacks``: 1.5-2.5 ms for a generation-1 pass). The
     objects alive on entry are frozen (never scanned again) and automatic
     collection is off for the duration; reference counting still frees all
     acyclic garbage, and one collection on exit reclaims whatever cycles the
-    loop made (the link's cycle makes none: 0 unreachable after 10 000 cycles).
+    loop made (the link's cycle makes none: ``gc.collect()`` found 0 unreachable
+    objects after 10 000 cycles, checked once).
     """
     was_enabled = gc.isenabled()
     gc.collect()
@@ -69,9 +70,9 @@ def low_cpu_latency(max_us: int = 0) -> Iterator[bool]:
 
     A loop that sleeps between cycles wakes on a CPU that idled: from a deep idle
     state (in a virtual machine, a halted virtual CPU) its caches are cold and the
-    same code runs several times slower (measured here: the arm controller's step
-    120 µs after a 1 ms sleep, 22 µs with this request held, 20 µs after a busy
-    wait). The standard real-time setting; costs idle power while held. Yields
+    same code runs several times slower (``python benchmarks/wake_latency.py``: the
+    arm controller's step 85 µs after a 1 ms sleep, 21 µs with this request held,
+    17 µs after a busy wait). The standard real-time setting; costs idle power while held. Yields
     whether the request holds (it needs write access to the device, e.g. root).
     """
     try:

@@ -22,6 +22,8 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from pbd.control.kernel_arrays import c_float64
+
 Vector = NDArray[np.float64]
 
 
@@ -95,7 +97,9 @@ class SafetyFilter:
 
     def __call__(self, desired: Vector, position: Vector, dt: float) -> Vector:
         """The twist to command: speed limit, box, then the acceleration limit."""
-        _filter_twist(_vector(desired), _vector(position), self._box, self._rates, dt, self._output)
+        _filter_twist(
+            c_float64(desired), c_float64(position), self._box, self._rates, dt, self._output
+        )
         return self._output.copy()
 
     def scale(self, twist: Vector, position: Vector, dt: float, fraction: float = 1.0) -> float:
@@ -121,11 +125,6 @@ class SafetyFilter:
             if abs(v * s) > bound:
                 s = bound / abs(v)
         return max(0.0, min(1.0, s))
-
-
-def _vector(values: Vector) -> Vector:
-    """A contiguous float vector: the one layout the kernel is compiled (and cached) for."""
-    return np.ascontiguousarray(values, dtype=np.float64)
 
 
 @njit(cache=True)

@@ -1,8 +1,8 @@
 """Compile the control kernels before the first control step needs them.
 
-The IK's shortcut, the safety filter and the PID's arithmetic are numba kernels cached beside their
-modules: the first use after installing compiles them (a few seconds), every later
-process loads them (tens of ms).
+The IK's shortcut, the safety filter and the PID's arithmetic are numba kernels
+cached beside their modules: the first use after installing compiles them (a few
+seconds), every later process loads them (tens of ms).
 ``make`` runs ``python -m pbd.control.warmup`` once after installing, the commands call
 :func:`warm_up` before they start, and every arm controller calls it when it is built
 (in the Franka link's process too, before its 1 kHz loop: a first cycle that loaded
