@@ -70,6 +70,14 @@ class Stillness:
     camera: float
     """Largest spread of one entry of the camera's pose."""
 
+    @property
+    def q_apart(self) -> float:
+        """How far two resting readings of a joint may lie apart: twice the sampled
+        spread, since a finite sample's spread underestimates the noise's (on franky-sim
+        a reading taken after the sample fell 0.2 % outside it). 0 on a simulated arm,
+        and far below any commanded motion."""
+        return 2.0 * self.q
+
 
 def stillness(rig: Rig, seconds: float = 0.2) -> Stillness:
     """Sample the resting arm for ``seconds`` of cell time, one control period apart."""
@@ -271,7 +279,7 @@ def test_hold_while_moving_decelerates_within_the_joint_limits_and_comes_to_rest
     assert arm.at_rest()  # the cell's own rest: exactly zero on a simulated arm
     cell.clock.wait(0.2)
     # it holds where it came to rest
-    assert np.allclose(arm.state().q, rest.q, atol=1e-9 + still.q)
+    assert np.allclose(arm.state().q, rest.q, atol=1e-9 + still.q_apart)
     assert arm.progress().arrived
 
 
@@ -298,7 +306,7 @@ def test_pose_goal_outside_the_workspace_is_rejected_and_the_arm_stays(
         arm.set_goal(PoseGoal(target))
     assert arm.goal is None
     cell.clock.wait(0.2)
-    assert np.max(np.abs(arm.state().q - q)) <= still.q
+    assert np.max(np.abs(arm.state().q - q)) <= still.q_apart
     assert arm.at_rest()
 
 
