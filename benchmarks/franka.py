@@ -6,9 +6,10 @@ spell of machine noise falls on both), each in a process of its own:
 
 - ``bare``: ``start_joint_velocity_control``, then ``readOnce`` / ``writeOnce``
   of a small sinusoidal joint velocity and nothing else (the peer);
-- ``pbd``: the franka backend's link process (shared arm controller: PID + QP
-  IK + safety filter, the jerk-limited filter, the state published to shared
-  memory) following pose goals that alternate between two points 0.2 m apart;
+- ``pbd``: the franka backend's link process answering with the commands its
+  control-law process computes (shared arm controller: PID + QP IK + safety
+  filter, the jerk-limited filter), the state published to shared memory,
+  following pose goals that alternate between two points 0.2 m apart;
 - ``bare_spinning``: the bare loop again, busy-waiting after each answer for as
   long as pbd's median cycle took beyond the bare loop's in that round: a loop
   that costs the CPU what pbd's costs and computes nothing. On a shared virtual
@@ -18,9 +19,12 @@ spell of machine noise falls on both), each in a process of its own:
 Per loop: the cycle period as the client sees it (wall time between two
 ``readOnce`` returns: median, p99, max), the time to answer the robot
 (``answer``: ``readOnce``'s return to ``writeOnce``'s), the client's whole work
-in the cycle (``step``: to the end of pbd's control step, which runs after the
-answer and prepares the next one; the bare loop's ends with its answer, the
-spinning peer's with its spin), and
+in the cycle (``step``: to the end of the link's cycle, which publishes the state
+and wakes the law after the answer; the bare loop's ends with its answer, the
+spinning peer's with its spin), pbd's control step (``law_step``: the law's
+computation of one command, in its own process) and the cycles the link answered
+with a braking step of its own because the law's command was not there in time
+(``braking_steps``), and
 the share of cycles that missed the 1 ms deadline (the robot's time advanced
 by more than one cycle between two commands). In the link process the step is
 several times the same code's time in a tight loop (the process sleeps in
@@ -83,7 +87,15 @@ def summary(rounds: list[np.ndarray]) -> dict[str, object]:
             5,
         ),
         "missed_deadline_share_per_round": [round(missed_share(r[:, 1]), 5) for r in rounds],
+        "missed_deadlines": int(sum(np.sum(r[1:, 1] > 1.5e-3) for r in rounds)),
     }
+
+
+def law_summary(rounds: list[np.ndarray]) -> dict[str, object]:
+    """The law's compute time per command sent, and the braking steps sent instead (the
+    law's command was late; the recording starts once the motion runs)."""
+    law = np.concatenate([r[:, 4] for r in rounds])
+    return {"law_step": stats_us(law[~np.isnan(law)]), "braking_steps": int(np.isnan(law).sum())}
 
 
 def bare_loop(host: str, seconds: float, spin_s: float = 0.0) -> np.ndarray:
@@ -164,7 +176,7 @@ def main() -> None:
             spins.append(max(spin, 0.0))
             spinning_rounds.append(bare_run(spins[-1]))
             print(f"round {k + 1}/{args.rounds} done", file=sys.stderr, flush=True)
-    bare, pbd = summary(bare_rounds), summary(pbd_rounds)
+    bare, pbd = summary(bare_rounds), summary(pbd_rounds) | law_summary(pbd_rounds)
     spinning = summary(spinning_rounds) | {"spin_us_per_round": [round(v * 1e6, 1) for v in spins]}
     result = {
         "benchmark": "franka",

@@ -86,3 +86,25 @@ def low_cpu_latency(max_us: int = 0) -> Iterator[bool]:
         yield True
     finally:
         os.close(fd)  # closing the device ends the request
+
+
+@contextlib.contextmanager
+def realtime_priority(below_max: int = 0) -> Iterator[bool]:
+    """Run the calling thread under ``SCHED_FIFO``, ``below_max`` levels under the top.
+
+    A loop that wakes every millisecond must not wait behind ordinary processes for a
+    CPU. libfranka raises its own loop thread this way; a helper of that loop takes a
+    level below it, so the loop still preempts it. Yields whether the policy holds (it
+    needs the privilege, e.g. root or ``CAP_SYS_NICE``); restored on exit."""
+    try:
+        policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+        top = os.sched_get_priority_max(os.SCHED_FIFO)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(top - below_max))
+    except (OSError, AttributeError) as exc:
+        log.debug("no real-time priority (%s): scheduling left as it is", exc)
+        yield False
+        return
+    try:
+        yield True
+    finally:
+        os.sched_setscheduler(0, policy, param)

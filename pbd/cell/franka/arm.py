@@ -13,7 +13,7 @@ import time
 import numpy as np
 
 from pbd.cell.arm_control import ArmController
-from pbd.cell.franka import link
+from pbd.cell.franka import layout
 from pbd.cell.franka.errors import FrankaFault
 from pbd.cell.franka.robot_link import RobotLink
 from pbd.cell.interfaces import ArmState, Goal, Progress
@@ -46,7 +46,7 @@ class FrankaArm:
 
     def state(self) -> ArmState:
         s = self.link.snapshot()
-        return ArmState(float(s[link.TIME]), s[link.Q], s[link.DQ])
+        return ArmState(float(s[layout.TIME]), s[layout.Q], layout.joint_velocity(s))
 
     def tcp_pose(self) -> Matrix:
         q, _ = self.link.joint_state()
@@ -58,12 +58,12 @@ class FrankaArm:
 
     def measured_tcp_pose(self) -> Matrix:
         """world_T_EE as the robot reports it (``O_T_EE``), for checks against our model."""
-        o_t_ee = self.link.snapshot()[link.O_T_EE].reshape(4, 4, order="F")
+        o_t_ee = self.link.snapshot()[layout.O_T_EE].reshape(4, 4, order="F")
         return self.world_T_base @ o_t_ee
 
     def external_wrench(self) -> np.ndarray:
         """The robot's estimate of the external wrench on the EE (base frame, N and N·m)."""
-        return self.link.snapshot()[link.WRENCH]
+        return self.link.snapshot()[layout.WRENCH]
 
     def set_goal(self, goal: Goal | None) -> None:
         self.link.check()
@@ -87,8 +87,9 @@ class FrankaArm:
 
     def at_rest(self) -> bool:
         s = self.link.snapshot()
-        commanded = float(np.max(np.abs(s[link.CMD])))
-        return commanded <= REST_COMMAND and float(np.max(np.abs(s[link.DQ]))) <= REST_SPEED
+        commanded = float(np.max(np.abs(s[layout.CMD])))
+        measured = float(np.max(np.abs(layout.joint_velocity(s))))
+        return commanded <= REST_COMMAND and measured <= REST_SPEED
 
     def record_commands(self, on: bool = True) -> None:
         """Start (afresh) or stop recording every joint-velocity command sent to the robot."""

@@ -9,7 +9,7 @@ from pbd.cell.franka.arm import FrankaArm, FrankaClock
 from pbd.cell.franka.camera import SourceCamera, open_source
 from pbd.cell.franka.cell import FrankaCell
 from pbd.cell.franka.limits import keep_within
-from pbd.cell.franka.link import LinkConfig
+from pbd.cell.franka.link_config import LinkConfig
 from pbd.cell.franka.robot_link import RobotLink
 from pbd.cell.interfaces import CameraMount, GripperLimits, GripperStatus
 from pbd.cell.registry import cell_robot

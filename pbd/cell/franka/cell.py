@@ -46,7 +46,7 @@ class FrankaCell:
         """The robot as it reported itself at connection: mode, errors, versions."""
         from importlib.metadata import version
 
-        info = dict(self.link.info)
+        info = {k: v for k, v in self.link.info.items() if k != "law_pid"}  # not the robot's
         info["backend"] = "franka"
         info["host"] = self.link.config.host
         info["pylibfranka"] = version("pylibfranka")

@@ -17,13 +17,17 @@ from multiprocessing.connection import Connection
 from typing import Any
 
 
-def start(target: str, *args: Any) -> tuple[subprocess.Popen[bytes], Connection]:
-    """Run ``module:function`` in a child process; returns it and the parent's connection."""
+def start(
+    target: str, *args: Any, fds: tuple[int, ...] = ()
+) -> tuple[subprocess.Popen[bytes], Connection]:
+    """Run ``module:function`` in a child process; returns it and the parent's connection.
+
+    ``fds`` are inherited under the same numbers (e.g. an eventfd named in ``args``)."""
     parent, child = socket.socketpair()
     fd = child.fileno()
     process = subprocess.Popen(
         [sys.executable, "-m", "pbd.cell.franka.child", str(fd)],
-        pass_fds=(fd,),
+        pass_fds=(fd, *fds),
         stdin=subprocess.DEVNULL,
     )
     child.close()

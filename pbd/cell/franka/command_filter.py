@@ -40,13 +40,15 @@ class JerkLimitedFilter:
 
     def reset(self) -> None:
         """Start from rest (a new motion starts at zero velocity and acceleration)."""
-        n = len(self.dq_max)
-        self.velocity: list[float] = [0.0] * n
-        self.acceleration: list[float] = [0.0] * n
         self._inp.current_position = self._zeros
-        self._inp.current_velocity = self._zeros
-        self._inp.current_acceleration = self._zeros
         self._inp.target_acceleration = self._zeros
+        self.start_from(self._zeros, self._zeros)
+
+    def start_from(self, velocity: Sequence[float], acceleration: Sequence[float]) -> None:
+        """Continue from the command last sent (which another filter may have made)."""
+        self.velocity, self.acceleration = velocity, acceleration
+        self._inp.current_velocity = velocity
+        self._inp.current_acceleration = acceleration
 
     def step(self, target: Sequence[float]) -> list[float]:
         """The command for the next cycle on the way to ``target`` (rad/s, clipped to the

@@ -26,23 +26,14 @@ class CycleRecord:
         self._chunks: list[np.ndarray] = []
         self._row = rows_per_chunk  # the next append makes the first chunk
 
-    def append(self, *parts: float | Sequence[float]) -> None:
-        """One row: the floats and float sequences of ``parts``, in order."""
+    def append(self, row: Sequence[float]) -> None:
+        """One row of ``width`` floats."""
         if self._row == self.rows_per_chunk:
             chunk = np.empty((self.rows_per_chunk, self.width))
             chunk.fill(0.0)  # touch every page now, not one per cycle
             self._chunks.append(chunk)
             self._row = 0
-        row = self._chunks[-1][self._row]
-        col = 0
-        for part in parts:
-            if isinstance(part, float):
-                row[col] = part
-                col += 1
-            else:
-                n = len(part)
-                row[col : col + n] = part
-                col += n
+        self._chunks[-1][self._row] = row
         self._row += 1
 
     def rows(self) -> np.ndarray:

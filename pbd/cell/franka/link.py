@@ -1,87 +1,64 @@
 """The robot link: the 1 kHz loop that drives a Franka arm, in a process of its own.
 
 Every robot cycle (libfranka's ``readOnce`` blocks until the robot's next
-state packet, so the robot paces the loop): read q, dq, O_T_EE and the
-external wrench; the shared control law (:class:`~pbd.cell.arm_control.ArmController`:
-PID, QP IK, safety filter) turns the goal into joint velocities; the
-jerk-limited filter makes them a signal libfranka accepts; ``writeOnce``
-sends it; the state is published to shared memory. One libfranka motion
-spans the session: it starts at rest, holds with zero velocity between
-goals, and ends (``motion_finished``) only once the filtered command is back
-at zero velocity and acceleration. The cycle's own bookkeeping works on
-plain lists of floats (libfranka's state arrives as lists): on 7-vectors
-numpy's per-call overhead costs more than the arithmetic.
+state packet, so the robot paces the loop): answer the state at once with
+the joint velocity the control law left in the command slot, publish the
+state (q, dq, O_T_EE, the external wrench, the command sent) to shared
+memory and wake the control law, which computes the next command in a
+process of its own (:mod:`pbd.cell.franka.law`) while the robot executes.
+The loop itself does what a bare libfranka loop does plus a few copies, so
+the law's cost and stalls never reach the robot's deadline: when the slot
+holds no answer to the state before, the link sends a braking step of its
+own jerk-limited filter from the command last sent (within the limits by
+construction) and the law continues from there; a law silent for longer
+than the deadline faults the motion. One libfranka motion spans the session:
+it starts at rest, holds with zero velocity between goals, and ends
+(``motion_finished``) only once the command is back at zero velocity and
+acceleration. The cycle's own bookkeeping works on plain lists of floats
+(libfranka's state arrives as lists): on 7-vectors numpy's per-call overhead
+costs more than the arithmetic.
 
-The engine's process talks to this one through a pipe (goals in; faults,
-recordings and recovery results out). A robot error (reflex, lost
-connection) or a missed deadline stops the motion, is reported once, and
-waits for ``recover`` (libfranka's automatic error recovery) or ``close``.
+The engine's process talks to this one through a pipe (goals in, forwarded to
+the law; faults, recordings and recovery results out). A robot error (reflex,
+lost connection), a missed deadline or a failed law stops the motion, is
+reported once, and waits for ``recover`` (libfranka's automatic error
+recovery) or ``close``.
 """
 
 from __future__ import annotations
 
+import math
+import os
+import pickle
 import select
 import time
-from dataclasses import dataclass, field
+from collections.abc import Sequence
 from multiprocessing.connection import Connection
 from typing import Any
 
 import numpy as np
 
-from pbd.cell.arm_control import ArmController
+from pbd.cell.franka import child
 from pbd.cell.franka.command_filter import JerkLimitedFilter
 from pbd.cell.franka.cycle_record import CycleRecord
-from pbd.cell.franka.limits import CYCLE_S, LIMITS, JointLimits, keep_within
+from pbd.cell.franka.layout import DQ_RING, DQ_WINDOW, SLOT_SIZE, STATE_SIZE
+from pbd.cell.franka.limits import CYCLE_S
+from pbd.cell.franka.link_config import LinkConfig
 from pbd.cell.franka.shared import SharedBlock
-from pbd.cell.interfaces import JointGoal
-from pbd.control.realtime import low_cpu_latency, no_collector_pauses, single_threaded_blas
-from pbd.control.safety import SafetyLimits
+from pbd.control.realtime import low_cpu_latency, no_collector_pauses
 
-# -- the shared state block: what the engine's process reads, in the order written -----
-TIME, Q, DQ, O_T_EE, WRENCH, CMD = (
-    0, slice(1, 8), slice(8, 15), slice(15, 31), slice(31, 37), slice(37, 44),
-)  # fmt: skip
-STATE_SIZE = 44
-DQ_WINDOW = 10
-"""Cycles the published joint velocity is averaged over. franky-sim's joint-velocity
-servo rings on the light wrist joint (period 2 ms, ±0.08 rad/s at rest, measured);
-the mean over 10 ms removes it and lags a real robot's clean signal by 5 ms."""
-JOINT_GAIN = 10.0
-"""Largest position gain (1/s) of a joint goal near its target. The shared joint mover
-ends a move with a deadbeat ``|e| / dt`` (exact on the sim's ideal integrator); the
-jerk-limited filter and the robot's velocity servo add milliseconds of lag, and with it
-that gain rings around the target (measured on franky-sim: ±0.05 rad/s, never settled)."""
+LAW_START_TIMEOUT_S = 60.0
+"""Longest wait for the control-law process to import and load the model."""
 
 
-@dataclass(frozen=True)
-class LinkConfig:
-    """What the link process needs to connect and control (picklable)."""
+FOR_LAW = ("goal", "track", "hold")
+"""Messages from the engine that the link forwards to the control law as they came:
+still pickled, so the loop never unpickles (nor imports) a goal's types."""
 
-    host: str
-    realtime: str = "enforce"
-    robot: str = "fr3"
-    """Which published limits apply (:data:`~pbd.cell.franka.limits.LIMITS`)."""
-    model: str = "panda"
-    tcp_frame: str | None = None
-    joints: tuple[str, ...] | None = None
-    tool_T_tcp: tuple[float, ...] | None = None
-    """The cell's TCP on the tool frame (row-major 4x4), as ``cell_robot`` loads it."""
-    model_dir: str = "."
-    world_T_base: tuple[float, ...] = tuple(np.eye(4).ravel())
-    safety: SafetyLimits = field(default_factory=SafetyLimits)
-    margin: tuple[float, float, float] = (0.9, 0.5, 0.5)
-    """Fractions of the published velocity, acceleration and jerk the filter uses."""
-    deadline_s: float = 0.02
-    """Longest robot time between two commands before the link faults (missed deadline)."""
-    load_mass: float | None = None
-    load_com: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    load_inertia: tuple[float, ...] = (0.0,) * 9
-    torque_thresholds: tuple[float, ...] | None = None
-    force_thresholds: tuple[float, ...] | None = None
 
-    def command_limits(self) -> JointLimits:
-        """What the command filter keeps to: the published limits times the margins."""
-        return LIMITS[self.robot].scaled(*self.margin)
+def encode(message: tuple[Any, ...]) -> bytes:
+    """A message from the engine's process, marked for the law (``L``) or the link (``K``)."""
+    return (b"L" if message[0] in FOR_LAW else b"K") + pickle.dumps(message)
 
 
 class DeadlineMissed(RuntimeError):
@@ -108,42 +85,38 @@ class Link:
     def __init__(self, config: LinkConfig, conn: Connection, shm_name: str) -> None:
         import pylibfranka as pf
 
-        from pbd.cell.robots import load_robot
-
         self.pf = pf
         self.config = config
         self.conn = conn
         self.block = SharedBlock(STATE_SIZE, shm_name)
-        self.model = load_robot(
-            config.model,
-            _path(config.model_dir),
-            tcp_frame=config.tcp_frame,
-            joints=None if config.joints is None else list(config.joints),
-            tool_T_tcp=None if config.tool_T_tcp is None else np.reshape(config.tool_T_tcp, (4, 4)),
-        )
+        self.slot = SharedBlock(SLOT_SIZE)
         limits = config.command_limits()
-        keep_within(self.model, limits)
-        world_T_base = np.array(config.world_T_base).reshape(4, 4)
-        self.q = np.zeros(self.model.nq)
-        self.dq = np.zeros(self.model.nq)
-        self._window: list[list[float]] = [[0.0] * self.model.nq] * DQ_WINDOW
-        """The last DQ_WINDOW measured joint velocities (slots replaced, never mutated)."""
-        self._window_sum = [0.0] * self.model.nq
-        self._slot = 0
-        self._at_rest = [0.0] * self.model.nq
+        self.nq = n = len(limits.dq_max)
+        self._wake = os.eventfd(0)
+        self.law_process, self.law = child.start(
+            "pbd.cell.franka.law:main", config, shm_name, self.slot.name, self._wake,
+            fds=(self._wake,),
+        )  # fmt: skip
+        self.brake = JerkLimitedFilter(limits)
+        """The link's own filter: braking steps when the law has no command in time."""
+        self._ring = 0
+        """The row of the state block's joint-velocity ring the next cycle writes."""
+        self._at_rest = [0.0] * n
         self._poller = select.poll()  # one registered poll: far cheaper per cycle than
         self._poller.register(conn.fileno(), select.POLLIN)  # Connection.poll's selector
-        self.controller = ArmController(
-            self.model, world_T_base, config.safety, lambda: (self.q, self.dq)
-        )
-        self.filter = JerkLimitedFilter(limits)
+        self._poller.register(self.law.fileno(), select.POLLIN)
         self._deadline_s = config.deadline_s
         self._velocities = pf.JointVelocities
         realtime = pf.RealtimeConfig.kEnforce
         if config.realtime == "ignore":
             realtime = pf.RealtimeConfig.kIgnore
-        self.robot = pf.Robot(config.host, realtime)
-        self._configure()
+        try:
+            self.robot = pf.Robot(config.host, realtime)
+            self._configure()
+            self.law_pid = self._law_ready()
+        except BaseException:
+            self._end_law()
+            raise
         self.closing = False
         self.faulted = False
         self.stopping = False
@@ -151,11 +124,25 @@ class Link:
         self.record: CycleRecord | None = None
         """Per cycle while recording: robot time, the command sent, wall time at
         readOnce's return, robot gap (s), the time to answer (readOnce's return to
-        writeOnce's) and the whole cycle's work (s) — what benchmarks/franka.py reads."""
+        writeOnce's), the whole cycle's work and the law's step for the command sent
+        (s; NaN for a braking step) — what benchmarks/franka.py reads."""
         self.time = 0.0
         self._ctrl = None
-        self._next: tuple[list[float], Any] = ([], None)
-        """The command for the next state, computed in the cycle before (see _cycle)."""
+        self._sent: tuple[Sequence[float], Sequence[float]] = (self._at_rest, self._at_rest)
+        """The velocity and acceleration sent in the last cycle (a braking step starts here)."""
+        self._answers = math.nan
+        """The robot time of the state a command in the slot must answer to be sent."""
+        self._law_time = 0.0
+        """The robot time of the last state answered with the law's command."""
+
+    def _law_ready(self) -> int:
+        """Wait for the control law to report; its process id."""
+        if self.law.poll(LAW_START_TIMEOUT_S):
+            kind, payload = self.law.recv()
+            if kind == "ready":
+                return payload
+            raise RuntimeError(payload)
+        raise RuntimeError(f"the control law did not start within {LAW_START_TIMEOUT_S:.0f} s")
 
     def _configure(self) -> None:
         c = self.config
@@ -168,12 +155,8 @@ class Link:
     def info(self) -> dict[str, object]:
         """The robot's state at connection: mode, errors, joints."""
         s = self.robot.read_once()
-        dq = list(s.dq)
-        self.q, self.dq = np.array(s.q), np.array(dq)
-        self._window = [dq] * DQ_WINDOW
-        self._window_sum = [v * DQ_WINDOW for v in dq]
         self.time = s.time.to_sec()
-        self._publish(s, list(s.q), dq, self._at_rest)
+        self._publish(s, self._at_rest, self._at_rest, ring=list(s.dq) * DQ_WINDOW)
         return {
             "robot_mode": str(s.robot_mode.name),
             "current_errors": str(s.current_errors),
@@ -181,6 +164,7 @@ class Link:
             "has_errors": str(s.current_errors).strip() not in ("", "[]"),
             "q": list(s.q),
             "time": self.time,
+            "law_pid": self.law_pid,
         }
 
     # -- the loop ---------------------------------------------------------------
@@ -203,145 +187,160 @@ class Link:
         self.faulted = True
         self.conn.send(("fault", text))
 
+    def _stop(self, text: str) -> None:
+        """Fault and bring the arm to rest within the limits (the robot still runs on the
+        last command)."""
+        self.stopping = True
+        self._fault(text)
+
     def _motion(self) -> None:
-        self.filter.reset()
-        self.controller.hold()
-        self._next = self._command(self._at_rest, finished=False)
+        self.law.send(("motion",))  # before any goal forwarded in this motion
+        self._sent = (self._at_rest, self._at_rest)
+        self._answers = math.nan  # the first answer is a braking step from rest: rest
         self._ctrl = self.robot.start_joint_velocity_control(self.pf.ControllerMode.JointImpedance)
         self._first = True
-        # threaded BLAS and the garbage collector each stall for ms on shared cores
-        with single_threaded_blas(), no_collector_pauses():
+        # a collector pass stops the loop for ms
+        with no_collector_pauses():
             while self._cycle():
                 pass
         self._ctrl = None
         self.stopping = False
 
-    def _command(self, velocities: list[float], finished: bool) -> tuple[list[float], Any]:
-        """The command as recorded (floats) and as libfranka sends it."""
-        out = self._velocities(velocities)
-        if finished:
-            out.motion_finished = True
-        return velocities, out
+    def _next_command(self) -> tuple[Sequence[float], Sequence[float], float]:
+        """The law's answer to the state before, if it is in the slot; a braking step
+        otherwise. With the law's compute time (NaN for a braking step)."""
+        if not (self.stopping or self.closing):
+            slot = self.slot.try_read()  # layout: FROM_TIME, VELOCITY, ACCELERATION, LAW_STEP
+            if slot is not None and slot[0] == self._answers:
+                self._law_time = self.time
+                return slot[1:8], slot[8:15], slot[15]
+        brake = self.brake
+        brake.start_from(*self._sent)
+        return brake.step(self._at_rest), brake.acceleration, math.nan
 
     def _cycle(self) -> bool:
         """One robot cycle; False once the motion has finished (at rest).
 
-        The state is answered at once with the command computed in the previous
-        cycle; the control law then computes the next one from this state while the
-        robot executes. The robot's deadline covers only the answer (as short as a
-        loop with no computation at all); the control law gets the rest of the cycle
-        and acts one cycle (1 ms) later than it would inline."""
+        The state is answered at once with the command the law computed from the
+        state before (or a braking step); the law then computes the next one from
+        this state, in its own process, while the robot executes."""
         robot_state, duration = self._ctrl.readOnce()
         t0 = time.perf_counter()
-        command, out = self._next
+        velocity, acceleration, law_step = self._next_command()
+        out = self._velocities(velocity)
+        finished = (self.stopping or self.closing) and self.brake.at_rest()
+        if finished:
+            out.motion_finished = True
         self._ctrl.writeOnce(out)
         answered = time.perf_counter()
         gap = duration.to_sec()
         self.time = robot_state.time.to_sec()
-        if out.motion_finished:
-            self._publish(robot_state, robot_state.q, self._averaged(robot_state.dq), command)
-            if self.record is not None:
-                self.record.append(self.time, command, t0, gap, answered - t0, answered - t0)
+        self._sent = (velocity, acceleration)
+        if finished:
+            self._publish(robot_state, velocity, acceleration)
+            self._record(velocity, t0, gap, answered, law_step)
             return False
         if self._first:
-            self._first, gap = False, CYCLE_S
-        if gap > self._deadline_s and not self.faulted:
-            # the robot still runs on the last command: stop it within the limits first
-            self.stopping = True
-            self._fault(describe(DeadlineMissed(
-                f"{gap * 1000:.0f} ms of robot time passed without a command "
-                f"(allowed {self.config.deadline_s * 1000:.0f} ms); the arm was stopped"
-            ), self.config.host))  # fmt: skip
+            self._first, gap, self._law_time = False, CYCLE_S, self.time
+        if not self.faulted:
+            self._check_deadlines(gap, law=not self.closing)
         self._serve(block=False)
-        q = robot_state.q
-        dq = self._averaged(robot_state.dq)
-        self.q = q_now = np.array(q)
-        self.dq = dq_now = np.array(dq)
-        stopping = self.closing or self.stopping
-        controller = self.controller
-        goal = controller.goal
-        if stopping:
-            target = self._at_rest
-        else:
-            # a hold ramps down from the velocity last commanded, not the measured one: a
-            # real arm's measurement carries servo ripple, which the ramp would feed back
-            # (and so never command rest)
-            dq_from = dq_now if goal is not None else np.array(self.filter.velocity)
-            target = controller.step(q_now, dq_from, CYCLE_S).tolist()
-        if isinstance(goal, JointGoal):
-            target = self._near_goal(goal, q_now, target)
-        following = self.filter.step(target)
-        self._next = self._command(following, stopping and self.filter.at_rest())
-        self._publish(robot_state, q, dq, command)
-        if self.record is not None:
-            self.record.append(self.time, command, t0, gap, answered - t0, time.perf_counter() - t0)
+        self._publish(robot_state, velocity, acceleration)
+        self._answers = self.time
+        if not (self.stopping or self.closing):
+            os.eventfd_write(self._wake, 1)
+        self._record(velocity, t0, gap, answered, law_step)
         return True
 
-    def _averaged(self, dq_raw: list[float]) -> list[float]:
-        """The measured joint velocity averaged over the last DQ_WINDOW cycles."""
-        slot = self._slot
-        old, self._window[slot] = self._window[slot], dq_raw
-        self._slot = (slot + 1) % DQ_WINDOW
-        total = self._window_sum
-        for i, (new, before) in enumerate(zip(dq_raw, old, strict=True)):
-            total[i] += new - before
-        return [v / DQ_WINDOW for v in total]
+    def _check_deadlines(self, gap: float, law: bool) -> None:
+        """Fault (and stop) when the robot (or, with ``law``, the control law) went without
+        a command for longer than the deadline."""
+        deadline = self._deadline_s
+        if gap > deadline:
+            text = f"{gap * 1000:.0f} ms of robot time passed without a command"
+            self._stop(describe(DeadlineMissed(f"{text} {self._allowed()}"), self.config.host))
+        elif law and self.time - self._law_time > deadline:
+            silent = (self.time - self._law_time) * 1000
+            self._stop(f"the control law sent no command for {silent:.0f} ms {self._allowed()}")
 
-    def _near_goal(self, goal: JointGoal, q: np.ndarray, target: list[float]) -> list[float]:
-        """Each joint at most JOINT_GAIN |q_goal - q| fast, and the TCP no faster than the
-        controller asked: clipping joints one by one turns the joint velocity, and with it
-        can speed the TCP up (measured: 0.149 m/s from a command of 0.125)."""
-        bounds = zip(goal.q.tolist(), q.tolist(), self.filter.dq_max, strict=True)
-        capped = []
-        for v, (g, x, m) in zip(target, bounds, strict=True):
-            b = min(JOINT_GAIN * abs(g - x), m)
-            capped.append(-b if v < -b else (b if v > b else v))
-        if capped == target:
-            return target
-        jac = self.model.jacobian(q)
-        asked, sent = jac @ np.array(target), jac @ np.array(capped)
-        k = min(1.0, _ratio(asked[:3], sent[:3]), _ratio(asked[3:], sent[3:]))
-        return [v * k for v in capped]
+    def _allowed(self) -> str:
+        return f"(allowed {self._deadline_s * 1000:.0f} ms); the arm was stopped"
 
-    def _publish(self, s, q: list[float], dq: list[float], command: list[float]) -> None:
-        """One consistent snapshot of the state block (the layout of TIME ... CMD)."""
-        self.block.write([self.time, *q, *dq, *s.O_T_EE, *s.O_F_ext_hat_K, *command])
+    def _record(
+        self, velocity: Sequence[float], t0: float, gap: float, answered: float, law_step: float
+    ) -> None:
+        if self.record is not None:
+            end = time.perf_counter()
+            self.record.append((self.time, *velocity, t0, gap, answered - t0, end - t0, law_step))
 
-    # -- commands from the engine's process ---------------------------------------
-    def _serve(self, block: bool) -> None:
-        conn = self.conn
-        if not block and not self._poller.poll(0):
+    def _publish(
+        self,
+        s,
+        velocity: Sequence[float],
+        acceleration: Sequence[float],
+        ring: list[float] | None = None,
+    ) -> None:
+        """One consistent snapshot of the state block: this cycle's fields, and its measured
+        joint velocity into the ring (or the whole ring, ``ring``)."""
+        fields = (0, [self.time, *s.q, *s.O_T_EE, *s.O_F_ext_hat_K, *velocity, *acceleration])
+        if ring is not None:
+            self.block.write_parts(fields, (DQ_RING, ring))
             return
-        while conn.poll(0.05 if block else 0.0):
-            message = conn.recv()
+        row = self._ring
+        self._ring = (row + 1) % DQ_WINDOW
+        self.block.write_parts(fields, (DQ_RING + 7 * row, s.dq))
+
+    # -- messages from the engine's process and the law ----------------------------
+    def _serve(self, block: bool) -> None:
+        ready = self._poller.poll(50 if block else 0)
+        if not ready:
+            return
+        fds = {fd for fd, _ in ready}
+        if self.law.fileno() in fds:
+            self._hear_law()
+        if self.conn.fileno() not in fds:
+            return
+        conn = self.conn
+        while conn.poll(0.0):
+            raw = conn.recv_bytes()
+            if raw[:1] == b"L":
+                if not self.faulted:  # a faulted robot takes no goals (nor does the engine)
+                    self.law.send_bytes(raw[1:])
+                continue
+            message = pickle.loads(raw[1:])
             kind = message[0]
-            if kind in ("goal", "track", "hold") and self.faulted:
-                pass  # a faulted robot takes no goals (the engine's side refuses them too)
-            elif kind == "goal":
-                self.controller.set_goal(message[1])
-            elif kind == "track":
-                self.controller.track(message[1], message[2])
-            elif kind == "hold":
-                self.controller.hold()
-            elif kind == "record":
+            if kind == "record":
                 self.record = CycleRecord(self._record_width()) if message[1] else None
             elif kind in ("commands", "timing"):
                 rows = self._recorded()
                 if kind == "commands":
-                    conn.send(("commands", rows[:, 0].copy(), rows[:, 1 : 1 + self.model.nq]))
+                    conn.send(("commands", rows[:, 0].copy(), rows[:, 1 : 1 + self.nq]))
                 else:
-                    conn.send(("timing", rows[:, 1 + self.model.nq :]))
+                    conn.send(("timing", rows[:, 1 + self.nq :]))
             elif kind == "recover" and self.faulted:
                 self.recover_requested = True  # runs once the motion has come to rest
             elif kind == "recover":
                 conn.send(("recovered", None))
             elif kind == "close":
                 self.closing = True
-            block = False
+
+    def _hear_law(self) -> None:
+        """A failure the law reports, or its end, stops the motion."""
+        try:
+            _, text = self.law.recv()
+        except (EOFError, OSError):
+            self._poller.unregister(self.law.fileno())
+            text = "the control-law process ended"
+        if self.faulted:
+            return
+        if self._ctrl is not None:
+            self._stop(text)
+        else:
+            self._fault(text)
 
     def _record_width(self) -> int:
-        """Robot time, the command, then wall time, gap, answer and step."""
-        return 1 + self.model.nq + 4
+        """Robot time, the command, then wall time, gap, answer, step and the law's step."""
+        return 1 + self.nq + 5
 
     def _recorded(self) -> np.ndarray:
         if self.record is None:
@@ -353,6 +352,9 @@ class Link:
         if not self.faulted:
             self.conn.send(("recovered", None))
             return
+        if self.law_process.poll() is not None:
+            self.conn.send(("recovered", "the control-law process ended; open the cell again"))
+            return
         try:
             self.robot.automatic_error_recovery()
         except Exception as exc:
@@ -361,20 +363,15 @@ class Link:
         self.faulted = False
         self.conn.send(("recovered", None))
 
+    def _end_law(self) -> None:
+        self.law.close()  # the law ends at the connection's end
+        child.stop(self.law_process, 5.0)
+        os.close(self._wake)
+        self.slot.close()
+
     def close(self) -> None:
+        self._end_law()
         self.block.close()
-
-
-def _ratio(asked: np.ndarray, sent: np.ndarray) -> float:
-    """How far ``sent`` must shrink to be no longer than ``asked`` (1: it is not longer)."""
-    a, b = float(np.linalg.norm(asked)), float(np.linalg.norm(sent))
-    return a / b if b > a else 1.0
-
-
-def _path(text: str):
-    from pathlib import Path
-
-    return Path(text)
 
 
 def main(conn: Connection, config: LinkConfig, shm_name: str) -> None:

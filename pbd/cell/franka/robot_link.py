@@ -9,9 +9,9 @@ from typing import Any
 
 import numpy as np
 
-from pbd.cell.franka import child, link
+from pbd.cell.franka import child, layout, link
 from pbd.cell.franka.errors import FrankaFault, FrankaUnavailable
-from pbd.cell.franka.link import LinkConfig
+from pbd.cell.franka.link_config import LinkConfig
 from pbd.cell.franka.shared import SharedBlock
 
 CONNECT_TIMEOUT_S = 60.0
@@ -25,7 +25,7 @@ class RobotLink:
 
     def __init__(self, config: LinkConfig) -> None:
         self.config = config
-        self.block = SharedBlock(link.STATE_SIZE)
+        self.block = SharedBlock(layout.STATE_SIZE)
         self.process, self._conn = child.start("pbd.cell.franka.link:main", config, self.block.name)
         self.fault: str | None = None
         self._replies: dict[str, list[Any]] = {}
@@ -77,10 +77,10 @@ class RobotLink:
 
     def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
         s = self.block.read()
-        return s[link.Q], s[link.DQ]
+        return s[layout.Q], layout.joint_velocity(s)
 
     def time(self) -> float:
-        return float(self.block.read()[link.TIME])
+        return float(self.block.read()[layout.TIME])
 
     def check(self) -> None:
         """Raise the link's fault, if it has one."""
@@ -98,7 +98,7 @@ class RobotLink:
         if self._closed:
             raise FrankaFault(f"the Franka link for {self.config.host} is closed")
         try:
-            self._conn.send(message)
+            self._conn.send_bytes(link.encode(message))
         except (OSError, ValueError) as exc:
             raise FrankaFault(f"the Franka link process for {self.config.host} is gone") from exc
 
@@ -132,7 +132,7 @@ class RobotLink:
         if self._closed:
             return
         with contextlib.suppress(OSError, ValueError):
-            self._conn.send(("close",))
+            self._conn.send_bytes(link.encode(("close",)))
         self._closed = True
         self._reap(CLOSE_TIMEOUT_S)
 

@@ -2,15 +2,21 @@
 
 The writer bumps a sequence number to odd before writing and to even after;
 a reader retries until it sees the same even number on both sides of its
-copy, so it never gets half of one cycle and half of the next.
+copy, so it never gets half of one cycle and half of the next. Writes and the
+non-waiting read go through ``struct`` (one C call per part): the robot link
+writes every cycle, and numpy's per-call overhead on a few dozen floats costs
+more than the copy.
 """
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Sequence
 from multiprocessing import resource_tracker, shared_memory
 
 import numpy as np
+
+_SEQ = struct.Struct("d")
 
 
 class SharedBlock:
@@ -28,18 +34,30 @@ class SharedBlock:
             resource_tracker.unregister(self._shm._name, "shared_memory")  # type: ignore[attr-defined]
             self.owner = False
         self.name = self._shm.name
-        self._array = np.ndarray((size + 1,), dtype=np.float64, buffer=self._shm.buf)
+        self.size = size
+        self._buf = self._shm.buf
+        self._array = np.ndarray((size + 1,), dtype=np.float64, buffer=self._buf)
         if self.owner:
             self._array[:] = 0.0
         self._seq = 0
+        self._all = struct.Struct(f"{size + 1}d")
+        self._parts: dict[int, struct.Struct] = {}
 
-    def write(self, values: Sequence[float] | np.ndarray) -> None:
+    def write(self, values: Sequence[float]) -> None:
         """Publish ``values`` (the whole block) as one consistent snapshot."""
-        a = self._array
+        self.write_parts((0, values))
+
+    def write_parts(self, *parts: tuple[int, Sequence[float]]) -> None:
+        """Publish several ``(index, values)`` runs of the block as one snapshot."""
+        buf = self._buf
         self._seq += 1
-        a[0] = 2 * self._seq - 1
-        a[1:] = values
-        a[0] = 2 * self._seq
+        _SEQ.pack_into(buf, 0, 2 * self._seq - 1)
+        for at, values in parts:
+            packer = self._parts.get(len(values))
+            if packer is None:
+                packer = self._parts[len(values)] = struct.Struct(f"{len(values)}d")
+            packer.pack_into(buf, 8 * (at + 1), *values)
+        _SEQ.pack_into(buf, 0, 2 * self._seq)
 
     def read(self) -> np.ndarray:
         """A consistent copy of the block."""
@@ -50,8 +68,18 @@ class SharedBlock:
             if before == a[0] and int(before) % 2 == 0:
                 return copy
 
+    def try_read(self) -> tuple[float, ...] | None:
+        """A consistent copy, or None while a write is under way (a reader that must not
+        wait: the writer may have been stopped in the middle of one)."""
+        values = self._all.unpack_from(self._buf, 0)
+        seq = values[0]
+        if seq % 2 == 0 and _SEQ.unpack_from(self._buf, 0)[0] == seq:
+            return values[1:]
+        return None
+
     def close(self) -> None:
         self._array = None  # type: ignore[assignment]
+        self._buf = None  # type: ignore[assignment]
         self._shm.close()
         if self.owner:
             self._shm.unlink()

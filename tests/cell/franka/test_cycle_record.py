@@ -11,7 +11,7 @@ def test_rows_come_back_in_order_across_chunks() -> None:
     record = CycleRecord(width=5, rows_per_chunk=4)
     assert record.rows().shape == (0, 5)
     for k in range(10):  # two full chunks and half of a third
-        record.append(float(k), [k + 0.1, k + 0.2], 7.0, np.float64(k) * 2)
+        record.append((float(k), k + 0.1, k + 0.2, 7.0, np.float64(k) * 2))
     rows = record.rows()
     assert rows.shape == (10, 5)
     assert np.array_equal(rows[:, 0], np.arange(10.0))

@@ -1,0 +1,127 @@
+"""The control law runs beside the link: a late, stalled or dead law never costs the robot
+a deadline. The link answers every state; without the law's command it brakes within the
+published limits, and a law silent past the deadline (or gone) faults the motion.
+
+The stalls are real: the law's process is stopped with SIGSTOP (or killed) mid-motion.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+from franky_rig import FrankySim, open_franka_cell
+
+from pbd.cell.franka import layout
+from pbd.cell.franka.errors import FrankaFault
+from pbd.cell.franka.limits import LIMITS, command_violations
+from pbd.cell.interfaces import Cell, PoseGoal
+
+
+def _moving(cell: Cell, dy: float = 0.15) -> np.ndarray:
+    """Send the arm 15 cm along y and let it get going; the target."""
+    target = cell.arm.tcp_pose()
+    target[:3, 3] += (0.0, dy, 0.0)
+    cell.arm.set_goal(PoseGoal(target))
+    cell.clock.wait(0.2)
+    return target
+
+
+def _stall_law(cell: Cell, seconds: float) -> None:
+    pid = cell.link.info["law_pid"]
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        time.sleep(seconds)
+    finally:
+        os.kill(pid, signal.SIGCONT)
+
+
+def _arrive(cell: Cell, timeout: float = 15.0) -> None:
+    deadline = cell.clock.now() + timeout
+    while not cell.arm.progress().arrived:
+        assert cell.clock.now() < deadline, cell.arm.progress()
+        cell.clock.wait(0.05)
+
+
+def _legal(cell: Cell) -> None:
+    """Every command recorded within the limits, up to rest (the check closes at zero)."""
+    if cell.link.fault is None:
+        cell.arm.hold()
+        while not cell.arm.at_rest():
+            cell.clock.wait(0.05)
+    else:  # the motion ends once the link's braking has reached rest (then nothing moves)
+        while np.any(cell.link.snapshot()[layout.CMD] != 0.0):
+            time.sleep(0.05)
+    times, dq = cell.arm.recorded_commands()
+    found = command_violations(times, dq, LIMITS["fr3"])
+    assert found == [], found[:5]
+
+
+def _braking_run(cell: Cell) -> tuple[np.ndarray, np.ndarray]:
+    """The longest run of braking steps recorded (the link's own, no law command): the
+    commanded joint speeds over it."""
+    _, dq = cell.arm.recorded_commands()
+    braked = np.isnan(cell.arm.recorded_timing()[:, 4])
+    best, start = (0, 0), None
+    for k, b in enumerate([*braked, False]):
+        if b and start is None:
+            start = k
+        elif not b and start is not None:
+            best, start = max(best, (k - start, start)), None
+    length, first = best
+    return np.linalg.norm(dq[first : first + length], axis=1), braked
+
+
+def test_a_law_stalled_within_the_deadline_brakes_and_the_motion_goes_on():
+    with FrankySim() as sim:
+        cell = open_franka_cell(sim.host, gripper=False)  # deadline 1 s of robot time
+        try:
+            cell.arm.record_commands(True)
+            _moving(cell)
+            _stall_law(cell, 0.1)  # robot time never runs ahead of wall time: < 1 s
+            _arrive(cell)  # no fault: the law went on from the braking steps
+            speeds, braked = _braking_run(cell)
+            assert len(speeds) >= 5, f"longest braking run {len(speeds)} cycles"
+            assert speeds[-1] < speeds[0]  # the link slowed the arm while the law was out
+            assert not braked[-100:].all()  # the law's commands again at the end
+            _legal(cell)
+        finally:
+            cell.close()
+
+
+def test_a_law_silent_past_the_deadline_stops_the_arm_and_recovery_resumes():
+    with FrankySim() as sim:
+        cell = open_franka_cell(sim.host, gripper=False, deadline_ms=100.0)
+        try:
+            cell.arm.record_commands(True)
+            target = _moving(cell)
+            _stall_law(cell, 1.0)  # >= 0.3x real time: > 300 ms of robot time
+            with pytest.raises(FrankaFault, match=r"control law sent no command for \d+ ms"):
+                for _ in range(200):
+                    cell.clock.wait(0.05)
+            _legal(cell)  # the link brakes by itself, within the limits
+            cell.recover()
+            cell.arm.set_goal(PoseGoal(target))
+            _arrive(cell)
+        finally:
+            cell.close()
+
+
+def test_a_dead_law_stops_the_arm_and_recovery_says_why_it_cannot():
+    with FrankySim() as sim:
+        cell = open_franka_cell(sim.host, gripper=False)
+        try:
+            cell.arm.record_commands(True)
+            _moving(cell)
+            os.kill(cell.link.info["law_pid"], signal.SIGKILL)
+            with pytest.raises(FrankaFault, match="the control-law process ended"):
+                for _ in range(200):
+                    cell.clock.wait(0.05)
+            _legal(cell)
+            with pytest.raises(FrankaFault, match="open the cell again"):
+                cell.recover()
+        finally:
+            cell.close()
