@@ -133,7 +133,8 @@ def pbd_loop(host: str, seconds: float) -> np.ndarray:
     try:
         down = np.diag([1.0, -1.0, -1.0])
         start, other = (transform(down, (0.45, y, 0.35)) for y in (-0.1, 0.1))
-        cell.arm.record_commands(True)
+        cell.clock.wait(0.01)  # the clock moves once the motion runs (franky-sim may take
+        cell.arm.record_commands(True)  # most of a second to start one)
         t_end = cell.clock.now() + seconds
         k = 0
         while cell.clock.now() < t_end:

@@ -64,17 +64,14 @@ class Law:
         poller = select.poll()
         poller.register(conn.fileno(), select.POLLIN)
         poller.register(self.wake_fd, select.POLLIN)
-        # the law must be ready within the cycle: a thread that waits behind ordinary
-        # processes, a collector pass or threaded BLAS would make it late
-        with realtime_priority(below_max=1), single_threaded_blas(), no_collector_pauses():
-            while True:
-                ready = {fd for fd, _ in poller.poll()}
-                if conn.fileno() in ready and not self._serve(conn):
-                    return
-                if self.wake_fd in ready:
-                    os.eventfd_read(self.wake_fd)  # every wake-up so far: answer the newest
-                    if not self.failed:
-                        self._answer(conn)
+        while True:
+            ready = {fd for fd, _ in poller.poll()}
+            if conn.fileno() in ready and not self._serve(conn):
+                return
+            if self.wake_fd in ready:
+                os.eventfd_read(self.wake_fd)  # every wake-up so far: answer the newest
+                if not self.failed:
+                    self._answer(conn)
 
     def _serve(self, conn: Connection) -> bool:
         """Handle the waiting messages; False once the link has gone."""
@@ -157,8 +154,12 @@ def main(
     except Exception as exc:
         conn.send(("fault", f"the control law did not start: {type(exc).__name__}: {exc}"))
         return
-    conn.send(("ready", os.getpid()))
     try:
-        law.run(conn)
+        # the law must answer within the cycle: a thread that waits behind ordinary
+        # processes, a collector pass or threaded BLAS would make it late. Entered before
+        # it reports ready (the first collection alone takes a few hundred ms)
+        with single_threaded_blas(), no_collector_pauses(), realtime_priority(below_max=1):
+            conn.send(("ready", os.getpid()))
+            law.run(conn)
     finally:
         law.close()

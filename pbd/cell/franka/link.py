@@ -11,7 +11,7 @@ the law's cost and stalls never reach the robot's deadline: when the slot
 holds no answer to the state before, the link sends a braking step of its
 own jerk-limited filter from the command last sent (within the limits by
 construction) and the law continues from there; a law silent for longer
-than the deadline faults the motion. One libfranka motion spans the session:
+than LAW_SILENCE_S faults the motion. One libfranka motion spans the session:
 it starts at rest, holds with zero velocity between goals, and ends
 (``motion_finished``) only once the command is back at zero velocity and
 acceleration. The cycle's own bookkeeping works on plain lists of floats
@@ -47,6 +47,10 @@ from pbd.cell.franka.link_config import LinkConfig
 from pbd.cell.franka.shared import SharedBlock
 from pbd.control.realtime import low_cpu_latency, no_collector_pauses
 
+LAW_SILENCE_S = 0.1
+"""Longest robot time the link answers with braking steps alone before it faults the
+motion (the law has stalled or failed). Not the robot's deadline: a law late for a
+few cycles only slows the arm, while the robot gets a command every cycle."""
 LAW_START_TIMEOUT_S = 60.0
 """Longest wait for the control-law process to import and load the model."""
 
@@ -253,15 +257,18 @@ class Link:
         return True
 
     def _check_deadlines(self, gap: float, law: bool) -> None:
-        """Fault (and stop) when the robot (or, with ``law``, the control law) went without
-        a command for longer than the deadline."""
+        """Fault (and stop) when the robot went without a command for longer than the
+        deadline, or (with ``law``) the control law for longer than LAW_SILENCE_S."""
         deadline = self._deadline_s
         if gap > deadline:
             text = f"{gap * 1000:.0f} ms of robot time passed without a command"
             self._stop(describe(DeadlineMissed(f"{text} {self._allowed()}"), self.config.host))
-        elif law and self.time - self._law_time > deadline:
+        elif law and self.time - self._law_time > LAW_SILENCE_S:
             silent = (self.time - self._law_time) * 1000
-            self._stop(f"the control law sent no command for {silent:.0f} ms {self._allowed()}")
+            self._stop(
+                f"the control law sent no command for {silent:.0f} ms "
+                f"(allowed {LAW_SILENCE_S * 1000:.0f} ms); the arm was stopped"
+            )
 
     def _allowed(self) -> str:
         return f"(allowed {self._deadline_s * 1000:.0f} ms); the arm was stopped"

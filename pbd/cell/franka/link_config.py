@@ -31,8 +31,7 @@ class LinkConfig:
     margin: tuple[float, float, float] = (0.9, 0.5, 0.5)
     """Fractions of the published velocity, acceleration and jerk the filter uses."""
     deadline_s: float = 0.02
-    """Longest robot time between two commands (or without one from the control law)
-    before the link faults."""
+    """Longest robot time between two commands before the link faults (missed deadline)."""
     load_mass: float | None = None
     load_com: tuple[float, float, float] = (0.0, 0.0, 0.0)
     load_inertia: tuple[float, ...] = (0.0,) * 9

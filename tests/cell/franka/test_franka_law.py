@@ -1,6 +1,6 @@
 """The control law runs beside the link: a late, stalled or dead law never costs the robot
 a deadline. The link answers every state; without the law's command it brakes within the
-published limits, and a law silent past the deadline (or gone) faults the motion.
+published limits, and a law silent for more than 100 ms (or gone) faults the motion.
 
 The stalls are real: the law's process is stopped with SIGSTOP (or killed) mid-motion.
 """
@@ -61,27 +61,24 @@ def _legal(cell: Cell) -> None:
 
 
 def _braking_run(cell: Cell) -> tuple[np.ndarray, np.ndarray]:
-    """The longest run of braking steps recorded (the link's own, no law command): the
-    commanded joint speeds over it."""
+    """The commanded joint speeds over the longest run of braking steps recorded (the
+    link's own, sent without a command from the law), and which cycles braked."""
     _, dq = cell.arm.recorded_commands()
     braked = np.isnan(cell.arm.recorded_timing()[:, 4])
-    best, start = (0, 0), None
-    for k, b in enumerate([*braked, False]):
-        if b and start is None:
-            start = k
-        elif not b and start is not None:
-            best, start = max(best, (k - start, start)), None
-    length, first = best
-    return np.linalg.norm(dq[first : first + length], axis=1), braked
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], braked.astype(int), [0]])))
+    starts, ends = edges[0::2], edges[1::2]  # each run of braking steps: [start, end)
+    k = int(np.argmax(ends - starts)) if len(starts) else 0
+    run = slice(starts[k], ends[k]) if len(starts) else slice(0, 0)
+    return np.linalg.norm(dq[run], axis=1), braked
 
 
-def test_a_law_stalled_within_the_deadline_brakes_and_the_motion_goes_on():
+def test_a_law_stalled_briefly_brakes_and_the_motion_goes_on():
     with FrankySim() as sim:
-        cell = open_franka_cell(sim.host, gripper=False)  # deadline 1 s of robot time
+        cell = open_franka_cell(sim.host, gripper=False)
         try:
             cell.arm.record_commands(True)
             _moving(cell)
-            _stall_law(cell, 0.1)  # robot time never runs ahead of wall time: < 1 s
+            _stall_law(cell, 0.05)  # robot time never runs ahead of wall time: < 100 ms
             _arrive(cell)  # no fault: the law went on from the braking steps
             speeds, braked = _braking_run(cell)
             assert len(speeds) >= 5, f"longest braking run {len(speeds)} cycles"
@@ -92,13 +89,13 @@ def test_a_law_stalled_within_the_deadline_brakes_and_the_motion_goes_on():
             cell.close()
 
 
-def test_a_law_silent_past_the_deadline_stops_the_arm_and_recovery_resumes():
+def test_a_law_silent_too_long_stops_the_arm_and_recovery_resumes():
     with FrankySim() as sim:
-        cell = open_franka_cell(sim.host, gripper=False, deadline_ms=100.0)
+        cell = open_franka_cell(sim.host, gripper=False)
         try:
             cell.arm.record_commands(True)
             target = _moving(cell)
-            _stall_law(cell, 1.0)  # >= 0.3x real time: > 300 ms of robot time
+            _stall_law(cell, 1.0)  # >= 0.3x real time: > 300 ms of robot time (allowed 100)
             with pytest.raises(FrankaFault, match=r"control law sent no command for \d+ ms"):
                 for _ in range(200):
                     cell.clock.wait(0.05)
