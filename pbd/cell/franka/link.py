@@ -259,19 +259,15 @@ class Link:
     def _check_deadlines(self, gap: float, law: bool) -> None:
         """Fault (and stop) when the robot went without a command for longer than the
         deadline, or (with ``law``) the control law for longer than LAW_SILENCE_S."""
-        deadline = self._deadline_s
-        if gap > deadline:
+        if gap > self._deadline_s:
             text = f"{gap * 1000:.0f} ms of robot time passed without a command"
-            self._stop(describe(DeadlineMissed(f"{text} {self._allowed()}"), self.config.host))
+            text = f"{text} {_stopped(self._deadline_s)}"
+            self._stop(describe(DeadlineMissed(text), self.config.host))
         elif law and self.time - self._law_time > LAW_SILENCE_S:
             silent = (self.time - self._law_time) * 1000
             self._stop(
-                f"the control law sent no command for {silent:.0f} ms "
-                f"(allowed {LAW_SILENCE_S * 1000:.0f} ms); the arm was stopped"
+                f"the control law sent no command for {silent:.0f} ms {_stopped(LAW_SILENCE_S)}"
             )
-
-    def _allowed(self) -> str:
-        return f"(allowed {self._deadline_s * 1000:.0f} ms); the arm was stopped"
 
     def _record(
         self, velocity: Sequence[float], t0: float, gap: float, answered: float, law_step: float
@@ -295,7 +291,7 @@ class Link:
             return
         row = self._ring
         self._ring = (row + 1) % DQ_WINDOW
-        self.block.write_parts(fields, (DQ_RING + 7 * row, s.dq))
+        self.block.write_parts(fields, (DQ_RING + self.nq * row, s.dq))
 
     # -- messages from the engine's process and the law ----------------------------
     def _serve(self, block: bool) -> None:
@@ -379,6 +375,10 @@ class Link:
     def close(self) -> None:
         self._end_law()
         self.block.close()
+
+
+def _stopped(allowed_s: float) -> str:
+    return f"(allowed {allowed_s * 1000:.0f} ms); the arm was stopped"
 
 
 def main(conn: Connection, config: LinkConfig, shm_name: str) -> None:
