@@ -1,6 +1,7 @@
 """The Franka arm as the cell's :class:`~pbd.cell.interfaces.Arm`, and the cell's clock.
 
-The control law runs in the link process; this side keeps a twin of the same
+The control law runs beside the robot link, in a process of its own
+(:mod:`pbd.cell.franka.law`); this side keeps a twin of the same
 :class:`~pbd.cell.arm_control.ArmController` fed with the published state, so
 goals are refused (``GoalRejected``) before they leave this process and
 ``progress`` is judged here by the same rule the sim uses.

@@ -51,8 +51,9 @@ LAW_SILENCE_S = 0.1
 """Longest robot time the link answers with braking steps alone before it faults the
 motion (the law has stalled or failed). Not the robot's deadline: a law late for a
 few cycles only slows the arm, while the robot gets a command every cycle."""
-LAW_START_TIMEOUT_S = 60.0
-"""Longest wait for the control-law process to import and load the model."""
+LAW_START_TIMEOUT_S = 50.0
+"""Longest wait for the control-law process to import and load the model (below the
+engine's wait for this process, so that the reason it gives is the one reported)."""
 
 
 FOR_LAW = ("goal", "track", "hold")

@@ -15,7 +15,8 @@ from pbd.cell.franka.link_config import LinkConfig
 from pbd.cell.franka.shared import SharedBlock
 
 CONNECT_TIMEOUT_S = 60.0
-"""Longest wait for the link process to import, connect and report (spawn imports pbd)."""
+"""Longest wait for the link process to import, start the control law, connect and report
+(each child imports pbd)."""
 REPLY_TIMEOUT_S = 30.0
 CLOSE_TIMEOUT_S = 10.0
 
