@@ -34,7 +34,6 @@ class SharedBlock:
             resource_tracker.unregister(self._shm._name, "shared_memory")  # type: ignore[attr-defined]
             self.owner = False
         self.name = self._shm.name
-        self.size = size
         self._buf = self._shm.buf
         self._array = np.ndarray((size + 1,), dtype=np.float64, buffer=self._buf)
         if self.owner:

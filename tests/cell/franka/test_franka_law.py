@@ -72,53 +72,50 @@ def _braking_run(cell: Cell) -> tuple[np.ndarray, np.ndarray]:
     return np.linalg.norm(dq[run], axis=1), braked
 
 
-def test_a_law_stalled_briefly_brakes_and_the_motion_goes_on():
+@pytest.fixture
+def cell():
+    """A fresh franky-sim and Franka cell (no Hand), recording every command sent."""
     with FrankySim() as sim:
         cell = open_franka_cell(sim.host, gripper=False)
         try:
             cell.arm.record_commands(True)
-            _moving(cell)
-            _stall_law(cell, 0.05)  # robot time never runs ahead of wall time: < 100 ms
-            _arrive(cell)  # no fault: the law went on from the braking steps
-            speeds, braked = _braking_run(cell)
-            assert len(speeds) >= 5, f"longest braking run {len(speeds)} cycles"
-            assert speeds[-1] < speeds[0]  # the link slowed the arm while the law was out
-            assert not braked[-100:].all()  # the law's commands again at the end
-            _legal(cell)
+            yield cell
         finally:
             cell.close()
 
 
-def test_a_law_silent_too_long_stops_the_arm_and_recovery_resumes():
-    with FrankySim() as sim:
-        cell = open_franka_cell(sim.host, gripper=False)
-        try:
-            cell.arm.record_commands(True)
-            target = _moving(cell)
-            _stall_law(cell, 1.0)  # >= 0.3x real time: > 300 ms of robot time (allowed 100)
-            with pytest.raises(FrankaFault, match=r"control law sent no command for \d+ ms"):
-                for _ in range(200):
-                    cell.clock.wait(0.05)
-            _legal(cell)  # the link brakes by itself, within the limits
-            cell.recover()
-            cell.arm.set_goal(PoseGoal(target))
-            _arrive(cell)
-        finally:
-            cell.close()
+def _until_fault(cell: Cell, pattern: str) -> None:
+    """Wait (robot time) for the link's fault, which must match ``pattern``."""
+    with pytest.raises(FrankaFault, match=pattern):
+        for _ in range(200):
+            cell.clock.wait(0.05)
 
 
-def test_a_dead_law_stops_the_arm_and_recovery_says_why_it_cannot():
-    with FrankySim() as sim:
-        cell = open_franka_cell(sim.host, gripper=False)
-        try:
-            cell.arm.record_commands(True)
-            _moving(cell)
-            os.kill(cell.link.info["law_pid"], signal.SIGKILL)
-            with pytest.raises(FrankaFault, match="the control-law process ended"):
-                for _ in range(200):
-                    cell.clock.wait(0.05)
-            _legal(cell)
-            with pytest.raises(FrankaFault, match="open the cell again"):
-                cell.recover()
-        finally:
-            cell.close()
+def test_a_law_stalled_briefly_brakes_and_the_motion_goes_on(cell):
+    _moving(cell)
+    _stall_law(cell, 0.05)  # robot time never runs ahead of wall time: < 100 ms
+    _arrive(cell)  # no fault: the law went on from the braking steps
+    speeds, braked = _braking_run(cell)
+    assert len(speeds) >= 5, f"longest braking run {len(speeds)} cycles"
+    assert speeds[-1] < speeds[0]  # the link slowed the arm while the law was out
+    assert not braked[-100:].all()  # the law's commands again at the end
+    _legal(cell)
+
+
+def test_a_law_silent_too_long_stops_the_arm_and_recovery_resumes(cell):
+    target = _moving(cell)
+    _stall_law(cell, 1.0)  # >= 0.3x real time: > 300 ms of robot time (allowed 100)
+    _until_fault(cell, r"control law sent no command for \d+ ms")
+    _legal(cell)  # the link brakes by itself, within the limits
+    cell.recover()
+    cell.arm.set_goal(PoseGoal(target))
+    _arrive(cell)
+
+
+def test_a_dead_law_stops_the_arm_and_recovery_says_why_it_cannot(cell):
+    _moving(cell)
+    os.kill(cell.link.info["law_pid"], signal.SIGKILL)
+    _until_fault(cell, "the control-law process ended")
+    _legal(cell)
+    with pytest.raises(FrankaFault, match="open the cell again"):
+        cell.recover()
