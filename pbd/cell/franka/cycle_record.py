@@ -14,7 +14,7 @@ from collections.abc import Sequence
 import numpy as np
 
 ROWS_PER_CHUNK = 8192
-"""8 s of cycles at 1 kHz per chunk (0.8 MB at 12 columns)."""
+"""8 s of cycles at 1 kHz per chunk (0.85 MB at the link's 13 columns)."""
 
 
 class CycleRecord:

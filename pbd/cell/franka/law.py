@@ -93,7 +93,9 @@ class Law:
 
     def _answer(self, conn: Connection) -> None:
         started = time.perf_counter()
-        s = self.state.read()
+        s = self.state.read_once()
+        if s is None:  # the link is publishing the next state: this answer would be late
+            return
         try:
             command, acceleration = self._command(s)
         except Exception as exc:  # reported; the link brakes and faults the motion

@@ -8,6 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
+JOINTS = 7
+"""A Franka arm's joints (every per-joint run below is this long)."""
+
 # -- the state block (link -> control law, engine) ---------------------------------------
 TIME, Q, O_T_EE, WRENCH, CMD, CMD_ACC = (
     0, slice(1, 8), slice(8, 24), slice(24, 30), slice(30, 37), slice(37, 44),
@@ -19,9 +22,9 @@ DQ_WINDOW = 10
 servo rings on the light wrist joint (period 2 ms, ±0.08 rad/s at rest, measured);
 the mean over 10 ms removes it and lags a real robot's clean signal by 5 ms."""
 DQ_RING = 44
-"""Where the last DQ_WINDOW measured joint velocities start (7 each, the newest
+"""Where the last DQ_WINDOW measured joint velocities start (JOINTS each, the newest
 overwriting the oldest): the readers average them, not the robot's loop."""
-STATE_SIZE = DQ_RING + 7 * DQ_WINDOW
+STATE_SIZE = DQ_RING + JOINTS * DQ_WINDOW
 
 # -- the command slot (control law -> link) ----------------------------------------------
 FROM_TIME, VELOCITY, ACCELERATION, LAW_STEP = 0, slice(1, 8), slice(8, 15), 15
@@ -32,4 +35,4 @@ SLOT_SIZE = 16
 
 def joint_velocity(state: np.ndarray) -> np.ndarray:
     """The measured joint velocity, averaged over the last DQ_WINDOW cycles."""
-    return state[DQ_RING:].reshape(DQ_WINDOW, 7).mean(axis=0)
+    return state[DQ_RING:].reshape(DQ_WINDOW, JOINTS).mean(axis=0)

@@ -60,12 +60,20 @@ class SharedBlock:
 
     def read(self) -> np.ndarray:
         """A consistent copy of the block."""
-        a = self._array
         while True:
-            before = a[0]
-            copy = a[1:].copy()
-            if before == a[0] and int(before) % 2 == 0:
+            copy = self.read_once()
+            if copy is not None:
                 return copy
+
+    def read_once(self) -> np.ndarray | None:
+        """A consistent copy, or None if a write was under way: a real-time reader must not
+        spin on a writer that was stopped in the middle of one."""
+        a = self._array
+        before = a[0]
+        copy = a[1:].copy()
+        if before == a[0] and int(before) % 2 == 0:
+            return copy
+        return None
 
     def try_read(self) -> tuple[float, ...] | None:
         """A consistent copy, or None while a write is under way (a reader that must not
