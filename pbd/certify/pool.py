@@ -25,6 +25,9 @@ MAX_ATTEMPTS = 3
 """Runs of one trial before a dying worker makes it an error entry."""
 
 OnResult = Callable[[TrialResult], None]
+Runner = Callable[[TrialJob], TrialResult]
+"""What a worker calls with a job: :func:`run_trial`, or (in tests) a wrapper of it that
+must be picklable (a module-level function or a partial of one)."""
 
 
 @dataclass
@@ -52,6 +55,7 @@ def run_pool(
     on_result: OnResult = lambda _r: None,
     *,
     max_attempts: int = MAX_ATTEMPTS,
+    runner: Runner = run_trial,
 ) -> BackendRun:
     """Run ``jobs`` on ``workers`` spawned processes; ``on_result`` sees each as it ends."""
     queue = list(reversed(jobs))
@@ -67,7 +71,7 @@ def run_pool(
                 while queue and len(running) < workers:
                     job = queue.pop()
                     attempts[job.seed] = attempts.get(job.seed, 0) + 1
-                    running[pool.submit(run_trial, job)] = job
+                    running[pool.submit(runner, job)] = job
                 done, _ = wait(running, return_when=FIRST_COMPLETED)
                 broken = False
                 for future in done:

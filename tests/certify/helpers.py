@@ -60,3 +60,19 @@ def one_tray_examples(dest: Path, *, fragile: bool = False) -> tuple[Path, Path]
         tray["grasp"]["pressure"] = {"min": 32500.0, "max": 34500.0}
         trays.write_text(json.dumps(lib, indent=2) + "\n", encoding="utf-8")
     return task, cell
+
+
+def gated_trial(gate: str, job):
+    """Run ``job`` once the file ``gate``/open exists, after leaving a file named by
+    this worker's pid in ``gate``: a test that sees that file knows the worker is inside
+    a trial, however fast the machine (a pool worker's picklable runner)."""
+    import os
+    import time
+
+    from pbd.certify.trial import run_trial
+
+    folder = Path(gate)
+    (folder / f"inside-{os.getpid()}").touch()
+    while not (folder / "open").exists():
+        time.sleep(0.01)
+    return run_trial(job)

@@ -7,13 +7,13 @@ import os
 import signal
 import threading
 import time
-from pathlib import Path
+from functools import partial
 
 from pbd.certify.pool import run_pool
 from pbd.certify.trial import TrialJob, load_spec, run_trial
 
 from .conftest import TRIALS
-from .helpers import GRASP_POINTER
+from .helpers import GRASP_POINTER, gated_trial
 
 
 def test_a_fragile_grasp_certifies_measurably_lower_and_fails_at_the_grasp(
@@ -43,47 +43,32 @@ def test_a_trial_run_again_gives_the_identical_entry(fragile, spec_file, fragile
     assert again == failed
 
 
-def _pool_workers() -> list[int]:
-    """Pids of this process's multiprocessing workers (not the resource tracker)."""
-    mine, found = os.getpid(), []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            stat = (entry / "stat").read_text()
-            cmd = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode()
-        except OSError:
-            continue
-        ppid = int(stat.rsplit(")", 1)[1].split()[1])
-        if ppid == mine and "multiprocessing" in cmd and "resource_tracker" not in cmd:
-            found.append(int(entry.name))
-    return found
-
-
-def test_a_worker_killed_mid_trial_is_retried_not_failed(fragile, spec_file, fragile_pool):
+def test_a_worker_killed_mid_trial_is_retried_not_failed(
+    fragile, spec_file, fragile_pool, tmp_path
+):
     task, cell = fragile
     spec = load_spec(str(spec_file)).model_dump(mode="json", by_alias=True, exclude_none=True)
     jobs = [TrialJob(str(task), str(cell), spec, seed) for seed in range(4)]
-    first = threading.Event()
     outcome = {}
 
     def run() -> None:
-        outcome["run"] = run_pool(jobs, 2, lambda _r: first.set())
+        outcome["run"] = run_pool(jobs, 2, runner=partial(gated_trial, str(tmp_path)))
 
-    before = set(_pool_workers())  # not ours to kill (none, unless another test leaked one)
     worker = threading.Thread(target=run)
     worker.start()
-    assert first.wait(240), "no trial finished"
-    victims = [pid for pid in _pool_workers() if pid not in before]
-    assert victims
-    time.sleep(0.5)  # the next trial is under way in that worker
-    os.kill(victims[0], signal.SIGKILL)
+    deadline = time.monotonic() + 240
+    while not (inside := sorted(tmp_path.glob("inside-*"))):
+        assert time.monotonic() < deadline, "no worker started a trial"
+        time.sleep(0.02)
+    os.kill(int(inside[0].name.removeprefix("inside-")), signal.SIGKILL)  # held mid-trial
+    (tmp_path / "open").touch()
     worker.join(300)
     assert not worker.is_alive()
     result = outcome["run"]
     assert result.retries >= 1
     by_seed = {r.entry.seed: r.entry for r in result.results}
     assert sorted(by_seed) == [0, 1, 2, 3]
+    assert all(e.outcome != "error" for e in by_seed.values())
     reference = {e.seed: e for e in fragile_pool.entries}
     for seed, entry in by_seed.items():
         assert entry.model_dump() == reference[seed].model_dump(), f"trial {seed} changed"
