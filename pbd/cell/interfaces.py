@@ -239,6 +239,10 @@ class Clock(Protocol):
 
 
 # -- geometry the cell file gives and simulators' ground truth -------------------
+TABLE_Z = 0.0
+"""World height of the table top: the world frame's origin lies on it."""
+
+
 @dataclass(frozen=True)
 class Table:
     """The table top: world z = 0, an axis-aligned rectangle (from the cell file)."""

@@ -12,7 +12,7 @@ from collections.abc import Callable, Mapping
 
 import numpy as np
 
-from pbd.cell.interfaces import Camera, Frame
+from pbd.cell.interfaces import TABLE_Z, Camera, Frame
 from pbd.geometry import Matrix
 from pbd.perception.perceive import Perceiver, PerceptionResult, TagTable, expected_visible
 from pbd.perception.scene_memory import ObjectEstimate, ObjectObservation, SceneMemory
@@ -24,7 +24,7 @@ class CellPerception:
     def __init__(self, camera: Camera, tags: TagTable) -> None:
         self.camera = camera
         self.tags = tags
-        self.perceiver = Perceiver(camera.model, tags)
+        self.perceiver = Perceiver(camera.model, tags, surface_z=TABLE_Z)
         self.last_frame: Frame | None = None
         """The frame of the latest look, and what it saw (recorders show them)."""
         self.last_observations: list[ObjectObservation] = []

@@ -125,9 +125,16 @@ def tag_table(objects: Mapping[str, ObjectType]) -> TagTable:
     for otype in objects.values():
         for k, instance_tag in enumerate(otype.instance_tag_ids):
             instance_id = f"{otype.name}#{instance_tag}"
+            size = (otype.dimensions.x, otype.dimensions.y, otype.dimensions.z)
             mounts += [
                 TagMount(
-                    face.ids[k], face.size, instance_id, otype.name, face.pose.matrix(), face.family
+                    face.ids[k],
+                    face.size,
+                    instance_id,
+                    otype.name,
+                    face.pose.matrix(),
+                    face.family,
+                    object_size=size,
                 )
                 for face in otype.tags
                 if k < len(face.ids)  # a face with fewer ids is not printed on every instance

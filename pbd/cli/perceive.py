@@ -21,7 +21,7 @@ import typer
 from pbd import geometry
 from pbd.bt.engine import load_cell
 from pbd.cell.errors import CellError
-from pbd.cell.interfaces import Cell, GoalRejected, JointGoal, PoseGoal
+from pbd.cell.interfaces import TABLE_Z, Cell, GoalRejected, JointGoal, PoseGoal
 from pbd.cell.perception import describe_viewpoint
 from pbd.cell.registry import cell_configurations, cell_robot, open_cell, tag_table
 from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage, print_invalid, warm_kernels
@@ -143,7 +143,7 @@ def perceive(
             f"{model.width}x{model.height}"
         )
     warm_kernels()
-    result = Perceiver(model, tag_table(objects)).perceive(frame, world_T_camera)
+    result = Perceiver(model, tag_table(objects), surface_z=TABLE_Z).perceive(frame, world_T_camera)
     if as_json:
         doc = {"source": source, "world_T_camera": pose_to_dict(world_T_camera)}
         typer.echo(json.dumps({**doc, **result.to_dict()}, indent=2))

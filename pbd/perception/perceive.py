@@ -35,6 +35,7 @@ from pbd.perception.pose import (
     tag_candidates,
 )
 from pbd.perception.refine import REFUSED, refine_corners
+from pbd.perception.resting import resting_height
 from pbd.perception.scene_memory import ObjectEstimate, ObjectObservation
 from pbd.perception.sim_camera import TAG_DICTIONARIES
 
@@ -58,6 +59,8 @@ class TagMount:
 
     ``upright`` says the object stands on the table (its z axis is world up), which
     fixes the angle between the tag normal and world up and so helps the ambiguity.
+    ``object_size`` (x, y, z about the base's centre) lets the perceiver tell what
+    rests on this object: its top face is a surface others stand on.
     """
 
     tag_id: int
@@ -67,6 +70,7 @@ class TagMount:
     object_T_tag: np.ndarray = field(default_factory=lambda: np.eye(4))
     family: str = "tag36h11"
     upright: bool = True
+    object_size: tuple[float, float, float] | None = None
 
     @cached_property
     def tag_T_object(self) -> Matrix:
@@ -97,6 +101,11 @@ class TagTable:
 
     def get(self, family: str, tag_id: int) -> TagMount | None:
         return self._mounts.get((family, tag_id))
+
+    @cached_property
+    def sizes(self) -> dict[str, tuple[float, float, float]]:
+        """Each instance's size, where its mounts give one."""
+        return {m.instance_id: m.object_size for m in self._mounts.values() if m.object_size}
 
     def for_instance(self, instance_id: str) -> list[TagMount]:
         return [m for m in self._mounts.values() if m.instance_id == instance_id]
@@ -242,6 +251,7 @@ class Perceiver:
         redetect: bool = True,
         roi_detector: TagDetector | None = None,
         world_up: Sequence[float] = WORLD_UP,
+        surface_z: float | None = None,
         candidate_search: str = "without_priors",
         candidates: QuadCandidates | None = None,
         first_look_detector: TagDetector | None = None,
@@ -289,6 +299,7 @@ class Perceiver:
         self.refine = refine
         self.redetect = redetect
         self.world_up = np.asarray(world_up, dtype=float) / np.linalg.norm(world_up)
+        self.surface_z = surface_z
 
     def perceive(
         self,
@@ -347,7 +358,9 @@ class Perceiver:
             )
             tags.append(tp)
             by_instance.setdefault(mount.instance_id, []).append(tp)
-        observations = self._fuse(list(by_instance.values()), world_T_camera, up_cam, stamp)
+        observations = self._fuse(
+            list(by_instance.values()), world_T_camera, up_cam, stamp, priors or {}
+        )
         clock.append(time.perf_counter())
         timings = {
             stage: (end - start) * 1e3
@@ -493,24 +506,44 @@ class Perceiver:
         return out
 
     def _fuse(
-        self, groups: list[list[TagPose]], world_T_camera: Matrix, up_cam: np.ndarray, stamp: float
+        self,
+        groups: list[list[TagPose]],
+        world_T_camera: Matrix,
+        up_cam: np.ndarray,
+        stamp: float,
+        priors: Mapping[str, np.ndarray],
     ) -> list[ObjectObservation]:
         """One observation per instance: its least ambiguous tag seeds the object pose,
-        which is then refined over all its tags' corners (all instances in one solve)."""
+        which is then refined over all its tags' corners (all instances in one solve).
+        With ``surface_z``, a standing object found resting on a surface
+        (:func:`~.resting.resting_height`) is refined again with its base held to it."""
         seeds, obj_pts, img_pts = [], [], []
         for tps in groups:
             seed = max(tps, key=lambda t: t.margin)
             seeds.append(seed.cam_T_tag @ seed.mount.tag_T_object)
             obj_pts.append(np.vstack([t.mount.corners_in_object for t in tps]))
             img_pts.append(np.vstack([t.detection.corners for t in tps]))
+        upright = [all(t.mount.upright for t in tps) for tps in groups]
         refined = refine_object_poses(
-            seeds,
-            obj_pts,
-            img_pts,
-            self.camera,
-            up_cam=up_cam,
-            upright=[all(t.mount.upright for t in tps) for tps in groups],
+            seeds, obj_pts, img_pts, self.camera, up_cam=up_cam, upright=upright
         )
+        if self.surface_z is not None:
+            camera_level = float(self.world_up @ world_T_camera[:3, 3])
+            heights = [
+                resting_height(
+                    world_T_camera @ pose, tps[0].mount.instance_id, self.surface_z, priors,
+                    self.tag_table.sizes, self.world_up,
+                )
+                if standing
+                else None
+                for tps, (pose, _), standing in zip(groups, refined, upright, strict=True)
+            ]  # fmt: skip
+            if any(h is not None for h in heights):
+                refined = refine_object_poses(
+                    [pose for pose, _ in refined], obj_pts, img_pts, self.camera,
+                    up_cam=up_cam, upright=upright,
+                    levels=[None if h is None else h - camera_level for h in heights],
+                )  # fmt: skip
         return [
             ObjectObservation(
                 instance_id=tps[0].mount.instance_id,

@@ -32,7 +32,8 @@ SIGMA_PX = 0.3  # corner noise the candidate choice's reprojection term is scale
 SIGMA_PRIOR_RAD = 0.15
 SIGMA_PLANE_RAD = 0.15
 SIGMA_CORNER_PX = 0.05  # refitted corner noise, for the fusion's MAP weights
-SIGMA_UPRIGHT_RAD = 0.02  # how level a table and how flat an object's base are (~1.1°)
+SIGMA_UPRIGHT_RAD = 0.005  # how level a table, how flat a base, how well the camera knows up (0.3°)
+SIGMA_REST_M = 0.001  # the surface's height as the arm's frame knows it (base calibration)
 
 
 @dataclass(frozen=True)
@@ -106,8 +107,10 @@ def refine_object_poses(
     *,
     up_cam: np.ndarray | None = None,
     upright: Sequence[bool] | None = None,
+    levels: Sequence[float | None] | None = None,
     sigma_px: float = SIGMA_CORNER_PX,
     sigma_up_rad: float = SIGMA_UPRIGHT_RAD,
+    sigma_rest_m: float = SIGMA_REST_M,
     iterations: int = 6,
 ) -> list[tuple[Matrix, float]]:
     """Maximum-a-posteriori pose of every object in one image over all its tags' corners
@@ -118,6 +121,11 @@ def refine_object_poses(
     camera frame) for an object standing on the table (``upright``, default all), the
     deviation of the object's z axis from up (``sigma_up_rad``): the table plane then fixes
     the tilt that a small, far tag measures poorly, leaving yaw and position to the pixels.
+    Given ``levels`` (with ``up_cam``), an object whose level is not None rests on a
+    surface known to lie there: its origin's height along ``up_cam`` (``up_cam · t``,
+    camera frame) is held to it within ``sigma_rest_m``, which fixes the depth that the
+    pixels measure worst (a 40 mm tag at 0.7 m: ±1-2 mm) and, through the line of sight,
+    the position with it.
     Distortion is removed from the corners once, so the fit projects through the ideal
     pinhole. Returns per object the refined ``cam_T_object`` and the RMS reprojection
     error (px).
@@ -131,6 +139,9 @@ def refine_object_poses(
         if up_cam is None
         else (np.ones(len(objs)) if upright is None else np.asarray(upright, dtype=float))
     )
+    rested = [None] * len(objs) if levels is None or up_cam is None else list(levels)
+    level = np.array([0.0 if v is None else v for v in rested])
+    level_weight = np.array([0.0 if v is None else 1.0 / sigma_rest_m for v in rested])
     rot = np.array([np.asarray(s_, dtype=float)[:3, :3] for s_ in seeds])
     t = np.array([np.asarray(s_, dtype=float)[:3, 3] for s_ in seeds])
     rms = _fuse(
@@ -141,6 +152,8 @@ def refine_object_poses(
         np.concatenate(([0], np.cumsum(counts))),
         np.zeros(3) if up_cam is None else np.ascontiguousarray(up_cam, dtype=float),
         weight / sigma_up_rad,
+        level,
+        level_weight,
         np.array([camera.fx, camera.fy, camera.cx, camera.cy]),
         sigma_px,
         rot,
@@ -157,6 +170,8 @@ def _fuse(
     bounds: np.ndarray,
     up: np.ndarray,
     tilt_weight: np.ndarray,
+    level: np.ndarray,
+    level_weight: np.ndarray,
     intrinsics: np.ndarray,
     sigma_px: float,
     rot: np.ndarray,
@@ -178,9 +193,11 @@ def _fuse(
         t_k, t_new = t[k].copy(), np.empty(3)
         jtj, jtj_new = np.empty((6, 6)), np.empty((6, 6))
         jtr, jtr_new = np.empty(6), np.empty(6)
+        rest = level[k], level_weight[k]
         cost = _normal_equations(
-            obj[lo:hi], img[lo:hi], up, tilt_weight[k], intrinsics, sigma_px, r_k, t_k, jtj, jtr
-        )
+            obj[lo:hi], img[lo:hi], up, tilt_weight[k], rest, intrinsics, sigma_px, r_k, t_k,
+            jtj, jtr,
+        )  # fmt: skip
         lam = 1e-3
         for _ in range(iterations):
             for i in range(6):
@@ -197,6 +214,7 @@ def _fuse(
                 img[lo:hi],
                 up,
                 tilt_weight[k],
+                rest,
                 intrinsics,
                 sigma_px,
                 r_new,
@@ -231,6 +249,7 @@ def _normal_equations(
     img: np.ndarray,
     up: np.ndarray,
     tilt_weight: float,
+    rest: tuple[float, float],
     intrinsics: np.ndarray,
     sigma_px: float,
     rot: np.ndarray,
@@ -240,8 +259,9 @@ def _normal_equations(
 ) -> float:
     """Fill ``jtj`` (6x6) and ``jtr`` (6) in (w, dt) for one object; return its cost.
 
-    Residuals: each corner's pinhole reprojection error over ``sigma_px``, and for an
-    upright object ``(z x up) * tilt_weight``."""
+    Residuals: each corner's pinhole reprojection error over ``sigma_px``, for an
+    upright object ``(z x up) * tilt_weight``, and for a resting one (``rest`` = level,
+    weight) ``(up · t - level) * weight``."""
     fx, fy, cx, cy = intrinsics[0], intrinsics[1], intrinsics[2], intrinsics[3]
     jtj[:] = 0.0
     jtr[:] = 0.0
@@ -288,6 +308,14 @@ def _normal_equations(
                 jtr[i] += j_tilt[row, i] * r_tilt[row]
                 for j in range(3):
                     jtj[i, j] += j_tilt[row, i] * j_tilt[row, j]
+    level, level_weight = rest
+    if level_weight > 0.0:
+        r_level = (up[0] * t[0] + up[1] * t[1] + up[2] * t[2] - level) * level_weight
+        cost += r_level * r_level
+        for i in range(3):
+            jtr[3 + i] += up[i] * level_weight * r_level
+            for j in range(3):
+                jtj[3 + i, 3 + j] += up[i] * up[j] * level_weight * level_weight
     return cost
 
 
