@@ -6,7 +6,7 @@ import numpy as np
 
 from pbd import geometry
 from pbd.cell.interfaces import Table
-from pbd.cell.sim.world import FALL_HEIGHT, FLOOR_Z, SimObject, SimWorld
+from pbd.cell.sim.world import FALL_HEIGHT, FLOOR_Z, PRESS_DEPTH, SimObject, SimWorld
 
 TABLE = Table(1.0, 1.0, 0.5, 0.0)
 
@@ -47,3 +47,21 @@ def test_tilted_release_topples() -> None:
     held.pose[:3, :3] = geometry.axis_angle((1, 0, 0), np.radians(10))
     world = SimWorld(TABLE, [held])
     assert world.release("held#2").fell
+
+
+def test_an_object_let_go_a_little_inside_its_support_was_pressed_onto_it() -> None:
+    """Solids do not pass through each other: 2 mm too low is on the plate, not under it."""
+    base = _box("base#1", 0.5, 0.0, 0.0)
+    held = _box("held#2", 0.5, 0.0, base.top_z() - 0.002)
+    world = SimWorld(TABLE, [base, held])
+    release = world.release("held#2")
+    assert release.resting_on == "base#1" and not release.fell
+    assert held.pose[2, 3] == base.top_z()
+    assert np.isclose(release.drop_m, -0.002)
+
+
+def test_an_object_brought_deeper_than_the_press_depth_is_not_on_that_support() -> None:
+    base = _box("base#1", 0.5, 0.0, 0.0)
+    held = _box("held#2", 0.5, 0.0, base.top_z() - PRESS_DEPTH - 0.002)
+    world = SimWorld(TABLE, [base, held])
+    assert world.release("held#2").resting_on == "table"

@@ -4,7 +4,9 @@ No dynamics engine: an object is either held (rigidly attached to the TCP),
 or resting on a support (the table or another object's top face). A released
 object drops straight down onto the highest support under its centre; a drop
 of more than ``FALL_HEIGHT`` or a tilted release counts as a fall, and an
-object with nothing under it falls off the table. That is enough to judge a
+object with nothing under it falls off the table. An object let go up to
+``PRESS_DEPTH`` below a support's top was pressed onto it (it cannot pass through
+a solid): it rests on that support. That is enough to judge a
 placement, and it is exact, so sim runs are repeatable.
 """
 
@@ -20,6 +22,16 @@ from pbd.geometry import Matrix
 
 FALL_HEIGHT = 0.01
 """A release higher than this above the support counts as a fall, m."""
+PRESS_DEPTH = 0.005
+"""How far below a support's top a held object can be brought and still rest on it, m.
+
+Solids do not pass through each other: an object carried onto a support before its
+commanded height is pressed against it, slipping up in the fingers (a parallel grip
+holds by friction) or the arm yielding. Measured: the wafer task's tray placed 1.1 mm
+below the plate's top (the base's calibration error at ``shop-floor``) fell through the
+plate to the table with a 1 mm allowance, a 10 mm "placement error" no real cell shows.
+Deeper than this it is a collision, not a placement (the object rests on what is
+under it instead)."""
 TILT_LIMIT = np.radians(5.0)
 """A release tilted more than this from upright topples, rad."""
 FLOOR_Z = -0.75
@@ -94,7 +106,7 @@ class SimWorld:
             if other is obj or other.held:
                 continue
             top = other.top_z()
-            if top <= bottom + 1e-3 and top > best_z and other.contains_xy(centre):
+            if top <= bottom + PRESS_DEPTH and top > best_z and other.contains_xy(centre):
                 best_z, best = top, other.instance_id
         return best_z, best
 
