@@ -161,3 +161,110 @@ def test_a_place_inside_the_plates_footprint_fails_at_run_time_without_contact(
     )
     plate_top = 0.01
     assert np.all(bottoms[over_plate, 2] >= plate_top - 1e-3)  # never pushed into the plate
+
+
+def _trays_retried(task: dict) -> None:
+    """The stacking task to its trays, with its Retry x2 around [Grasp, Place]."""
+    task["steps"] = task["steps"][:4]
+
+
+def test_a_placement_seen_high_by_the_calibration_is_judged_across_its_support(
+    examples: Path,
+) -> None:
+    """The camera's height of a placed object is as good as the arm's calibration; resting
+    on its support, the tray is judged by where it lies across the plate."""
+    task = _variant(examples, "high", _one_tray)
+    engine, _ = start(task, examples / PANDA_CELL)
+
+    def raise_it(release) -> None:  # seen 3 mm high, 0.2 mm across
+        obj = engine.cell.world.objects[release.instance_id]
+        obj.pose = obj.pose.copy()
+        obj.pose[2, 3] += 0.003
+        obj.pose[0, 3] += 0.0002
+
+    engine.cell.truth.on_release = raise_it
+    try:
+        report = engine.run()
+    finally:
+        engine.close()
+    assert report.success, report.failure
+    assert report.placements[0]["error_m"] < 0.001
+
+
+def test_a_placed_object_seen_well_above_its_support_rests_on_something_else(
+    examples: Path,
+) -> None:
+    task = _variant(examples, "perched", _one_tray)
+    engine, _ = start(task, examples / PANDA_CELL)
+
+    def perch(release) -> None:
+        obj = engine.cell.world.objects[release.instance_id]
+        obj.pose = obj.pose.copy()
+        obj.pose[2, 3] += 0.015
+
+    engine.cell.truth.on_release = perch
+    try:
+        report = engine.run()
+    finally:
+        engine.close()
+    assert not report.success
+    assert "rests on something else: seen 15 mm above where it was meant to rest" in (
+        report.failure
+    )
+
+
+def test_a_retry_after_a_place_off_target_grasps_the_tray_where_it_lies(examples: Path) -> None:
+    """Put down 4 mm off: the retried Grasp takes the tray from where the camera saw it
+    come to rest, and the retried Place puts it right."""
+    task = _variant(examples, "again", _trays_retried)
+    engine, events = start(task, examples / PANDA_CELL)
+    slid: list[str] = []
+
+    def slide_once(release) -> None:
+        if not slid:
+            slid.append(release.instance_id)
+            obj = engine.cell.world.objects[release.instance_id]
+            obj.pose = obj.pose.copy()
+            obj.pose[0, 3] += 0.004
+
+    engine.cell.truth.on_release = slide_once
+    try:
+        report = engine.run()
+    finally:
+        engine.close()
+    assert report.success, report.failure
+    first = [p for p in report.placements if p["object"] == slid[0]]
+    assert [p["error_m"] > 0.003 for p in first] == [True, False]
+    assert first[1]["true_error_m"] < 0.001
+    assert [e.kind for e in events if e.kind == "step_retried"] == ["step_retried"]
+
+
+def test_a_retry_after_a_place_failed_in_the_hand_does_not_grasp_again(
+    examples: Path, monkeypatch
+) -> None:
+    """The Place fails with the tray still held: the retried Grasp finds its work done
+    (it says so in the report) and the retried Place puts the tray down."""
+    from pbd.bt.primitives import place
+    from pbd.bt.primitives.base import StepFailure
+
+    plan, calls = place.PlaceBehaviour.plan, []
+
+    def fail_first(self):
+        calls.append(self.pointer)
+        if len(calls) == 1:
+            raise StepFailure("the cell refused the first approach")
+        return plan(self)
+
+    monkeypatch.setattr(place.PlaceBehaviour, "plan", fail_first)
+    task = _variant(examples, "held", _trays_retried)
+    engine, _ = start(task, examples / PANDA_CELL)
+    try:
+        report = engine.run()
+    finally:
+        engine.close()
+    assert report.success, report.failure
+    grasps = [s for s in report.steps if s.primitive == "Grasp"][:2]
+    assert [g.status for g in grasps] == ["success", "success"]
+    held = grasps[0].label.split()[-1]
+    assert grasps[1].message == f"{held} is already in the hand: nothing to do"
+    assert len(report.placements) == 3 and report.placements[0]["error_m"] < 0.001

@@ -108,6 +108,13 @@ class Primitive(py_trees.behaviour.Behaviour):
 
         return Phase(name, start, lambda: arm.progress().arrived)
 
+    def note(self, message: str) -> None:
+        """Say what this execution did that the plan alone does not show (a retry that
+        found its work done, a target corrected): kept in the run report's step."""
+        if self.record is not None:
+            self.record.message = message
+        self.ctx.emit("note", self.pointer, self.label_now(), message)
+
     def label_now(self) -> str:
         """The label with for-each variables resolved (``Grasp $tray`` -> ``wafer_tray#2``)."""
         label = self.label

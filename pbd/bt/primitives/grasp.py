@@ -21,6 +21,7 @@ from py_trees.common import Status
 
 from pbd import geometry
 from pbd.bt.primitives.base import Phase, Primitive, StepFailure
+from pbd.bt.primitives.look_at import tcp_pose_viewing
 from pbd.cell.interfaces import PoseGoal
 from pbd.dsl.objects import ObjectType
 from pbd.dsl.steps import Grasp
@@ -29,6 +30,12 @@ APPROACH_SPEED = 0.3
 """Fraction of the maximum TCP speed for the last centimetres to the object."""
 MAX_LOOKS = 5
 """Frames the pre-grasp look takes at most to settle a disagreement with the memory."""
+LOOK_DISTANCE = 0.2
+"""Camera distance of the look from above an object the pre-grasp does not show, m. The
+grasp is then aimed at a near sighting: a camera mount 0.002 rad off (``shop-floor``)
+moves it 0.4 mm, against 1.4 mm from a 0.7 m survey. Measured on the sorting example
+(its pre-grasp shows no part) at ``shop-floor``: 22/40 trials without this look, 40/40
+with it, for 11 s more a cycle (0.3 m: 16 s)."""
 REPLAN_DISTANCE = 0.01
 """An object found this far (m) from where it was believed: go to its new pre-grasp first."""
 WIDTH_TOLERANCE = 0.005
@@ -59,7 +66,14 @@ class GraspBehaviour(Primitive):
         if estimate is None:
             raise StepFailure(f"{self.step.object} is not in the scene memory (Perceive it first)")
         if estimate.held:
-            raise StepFailure(f"{estimate.instance_id} is already held")
+            if not ctx.cell.gripper.status().object_detected:
+                raise StepFailure(
+                    f"{estimate.instance_id} is believed held but the gripper holds nothing"
+                )
+            # a retried [Grasp, Place] whose Place failed with the object in the hand:
+            # the grasp's postcondition holds, so the retry retries the Place
+            self.note(f"{estimate.instance_id} is already in the hand: nothing to do")
+            return []
         instance = estimate.instance_id
         self.instance = instance
         gripper, tactile = ctx.cell.gripper, ctx.cell.tactile
@@ -152,10 +166,11 @@ class GraspBehaviour(Primitive):
                 raise StepFailure(f"{instance} slipped out of the gripper while retreating")
             return ctx.cell.arm.progress().arrived
 
-        look = {"replanned": False, "tries": 0}
+        look = {"replanned": False, "tries": 0, "above": False}
 
         def refreshed() -> bool:
-            """Look from the pre-grasp: the object's pose is updated, or it is not there."""
+            """Look from the pre-grasp (or, where it does not show the object, from
+            above it): the object's pose is updated, or it is not there."""
             if look["replanned"]:
                 return ctx.cell.arm.progress().arrived
             last = ctx.memory.get(instance)
@@ -172,7 +187,7 @@ class GraspBehaviour(Primitive):
                     )
                 moved = float(np.linalg.norm(now_est.pose[:3, 3] - target["object"][:3, 3]))
                 target["object"] = now_est.pose
-                if moved > REPLAN_DISTANCE:
+                if moved > REPLAN_DISTANCE or look["above"]:
                     look["replanned"] = True
                     ctx.cell.arm.set_goal(PoseGoal(tcp(0)))
                     return False
@@ -184,11 +199,26 @@ class GraspBehaviour(Primitive):
                     f"({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}) m, seen {last.age(ctx.now()):.1f} s "
                     "ago, and did not find it"
                 )
+            if not look["above"]:
+                return look_from_above(last.pose[:3, 3])
             return True  # not in view from here: trust the last known pose (permanence)
+
+        def look_from_above(point: np.ndarray) -> bool:
+            """The pre-grasp does not show the object: look from above it before the grasp,
+            so the grasp is aimed at a near sighting rather than a distant one."""
+            look["above"] = True
+            goal = PoseGoal(tcp_pose_viewing(ctx.cell, point, LOOK_DISTANCE), 0.002, 0.02)
+            ctx.cell.arm.set_goal(goal)
+            return False
+
+        def arrived_then_refreshed() -> bool:
+            if look["above"] and not look["replanned"] and not ctx.cell.arm.progress().arrived:
+                return False
+            return refreshed()
 
         return [
             Phase("opening and moving to pre-grasp", open_and_go, opened_and_arrived),
-            Phase("looking from pre-grasp", lambda: None, refreshed),
+            Phase("looking from pre-grasp", lambda: None, arrived_then_refreshed),
             self.motion("approaching", lambda: PoseGoal(tcp(1), speed=APPROACH_SPEED)),
             Phase("closing", close, closed),
             Phase("verifying closure", lambda: None, stable),

@@ -11,7 +11,7 @@ import numpy as np
 from pbd import geometry
 from pbd.bt.primitives.base import Phase, Primitive, StepFailure
 from pbd.bt.primitives.frames import point_to_world
-from pbd.cell.interfaces import PoseGoal
+from pbd.cell.interfaces import Cell, PoseGoal
 from pbd.dsl.steps import LookAt
 
 
@@ -24,6 +24,15 @@ def camera_pose_looking_at(point: np.ndarray, distance: float, heading: np.ndarr
     x /= np.linalg.norm(x)
     y = np.cross(z, x)
     return geometry.transform(np.column_stack([x, y, z]), point - distance * z)
+
+
+def tcp_pose_viewing(cell: Cell, point: np.ndarray, distance: float) -> np.ndarray:
+    """The TCP pose that puts the camera ``distance`` above ``point``, looking down, with
+    its current heading."""
+    camera = cell.camera.pose()
+    tcp_T_camera = geometry.invert(cell.arm.tcp_pose()) @ camera
+    wanted = camera_pose_looking_at(point, distance, camera[:3, 0])
+    return wanted @ geometry.invert(tcp_T_camera)
 
 
 class LookAtBehaviour(Primitive):
@@ -40,10 +49,5 @@ class LookAtBehaviour(Primitive):
         return estimate.pose[:3, 3]
 
     def plan(self) -> list[Phase]:
-        cell = self.ctx.cell
-        point = self.target_point()
-        camera = cell.camera.pose()
-        tcp_T_camera = geometry.invert(cell.arm.tcp_pose()) @ camera
-        wanted = camera_pose_looking_at(point, self.step.distance, camera[:3, 0])
-        target = wanted @ geometry.invert(tcp_T_camera)
+        target = tcp_pose_viewing(self.ctx.cell, self.target_point(), self.step.distance)
         return [self.motion("turning the camera", lambda: PoseGoal(target, 0.002, 0.02))]

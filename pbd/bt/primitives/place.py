@@ -5,11 +5,15 @@ top of its stack, with ``stack``); the taught ``target_T_object`` frames and
 the object's actual pose in the hand give the TCP targets, so a grasp that
 was a little off does not shift the placement.
 
+Before the approach, the camera looks from the pre-place: a target seen from
+there (nearer than the survey that found it) corrects the frames.
+
 What decides success is what the camera sees after the release: from the
 post-place pose if the object is in view there, else from a viewpoint above
-where it should be. A placed object seen more than the place tolerance from
-where it was meant to go, lower than that by more than a drop (it fell),
-tilted (it tipped), or not seen at all (missing) fails the step.
+where it should be. A placed object seen more than the place tolerance across
+its support from where it was meant to go, lower than that by more than a drop
+(it fell) or higher (it rests on something else), tilted (it tipped), or not
+seen at all (missing) fails the step.
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ from pbd.bt.context import Placement
 from pbd.bt.primitives.base import Phase, Primitive, StepFailure
 from pbd.bt.primitives.clearance import require_clearance
 from pbd.bt.primitives.frames import pose_to_world
-from pbd.bt.primitives.look_at import camera_pose_looking_at
+from pbd.bt.primitives.look_at import tcp_pose_viewing
 from pbd.cell.clearance import TABLE
 from pbd.cell.interfaces import PoseGoal
 from pbd.dsl.files import TaskFile
@@ -32,9 +36,12 @@ APPROACH_SPEED = 0.3
 REST_CHECK_MARGIN = 0.001
 """Allowance for perception noise when checking the rest pose against the tolerance, m."""
 DROP_LIMIT = 0.01
-"""Seen this much lower than meant (m): the object fell when released."""
+"""Seen this much lower than meant (m): the object fell when released (this much higher:
+it rests on something else)."""
 TILT_LIMIT = np.radians(5.0)
 """Seen tilted this much from the meant attitude (rad): the object tipped."""
+NOTED_CORRECTION = 0.0005
+"""A correction from the pre-place look this large (m) is said in the run report."""
 VERIFY_DISTANCE = 0.3
 """Camera distance of the viewpoint above a placed object, m."""
 VERIFY_LOOKS = 5
@@ -71,24 +78,39 @@ class PlaceBehaviour(Primitive):
         if params is None:
             raise StepFailure(f"{type_name} has no taught placement on {key!r}")
         obj_T_tcp = geometry.invert(held.pose) @ ctx.cell.arm.tcp_pose()
-        pre, at, post = (
-            world_T_target @ p.matrix() @ obj_T_tcp
-            for p in (params.pre_place, params.place, params.post_place)
-        )
-        intended = world_T_target @ params.place.matrix()
-        frames = {"target": world_T_target, "pre_place": pre, "place": at, "post_place": post}
-        self.targets = lambda: frames
+        frames: dict[str, np.ndarray] = {}
+
+        def aim(world_T_target: np.ndarray) -> None:
+            """The TCP frames and the intended rest pose on the target where it is seen."""
+            frames.update(
+                zip(
+                    ("pre_place", "place", "post_place"),
+                    (
+                        world_T_target @ p.matrix() @ obj_T_tcp
+                        for p in (params.pre_place, params.place, params.post_place)
+                    ),
+                    strict=True,
+                ),
+                target=world_T_target,
+            )
+            placement.intended = world_T_target @ params.place.matrix()
+            placement.world_T_target = world_T_target
+
         support = target_instance or TABLE
-        require_clearance(ctx, "moving to pre-place", pre, support=support)
-        require_clearance(ctx, "placing", at, start=pre, support=support)
+        placement = Placement(
+            instance, target_instance or "table", 0.0, False, self.pointer,
+            target_instance=target_instance,
+        )  # fmt: skip
+        aim(world_T_target)
+        self.targets = lambda: frames
+        require_clearance(ctx, "moving to pre-place", frames["pre_place"], support=support)
+        require_clearance(
+            ctx, "placing", frames["place"], start=frames["pre_place"], support=support
+        )
         grasp = ctx.objects[type_name].grasp
         release_width = params.release_width or grasp.gripper.opening_width
         gripper = ctx.cell.gripper
         settle = {"until": 0.0}
-        placement = Placement(
-            instance, target_instance or "table", 0.0, False, self.pointer,
-            intended=intended, world_T_target=world_T_target, target_instance=target_instance,
-        )  # fmt: skip
         looks = {"left": VERIFY_LOOKS, "moved": False}
 
         def release() -> None:
@@ -98,7 +120,7 @@ class PlaceBehaviour(Primitive):
             if gripper.status().object_detected:
                 return False
             estimate = ctx.memory.get(instance)
-            pose = estimate.pose if estimate is not None else intended
+            pose = estimate.pose if estimate is not None else placement.intended
             ctx.memory.detach(instance, pose, ctx.now())
             settle["until"] = ctx.active_time() + params.settle_time
             return True
@@ -108,7 +130,13 @@ class PlaceBehaviour(Primitive):
 
         def go_above() -> bool:
             looks["moved"], looks["left"] = True, VERIFY_LOOKS
-            ctx.cell.arm.set_goal(PoseGoal(self.viewpoint(intended[:3, 3]), 0.002, 0.02))
+            ctx.cell.arm.set_goal(
+                PoseGoal(
+                    tcp_pose_viewing(ctx.cell, placement.intended[:3, 3], VERIFY_DISTANCE),
+                    0.002,
+                    0.02,
+                )
+            )
             return False
 
         def seen_at_rest() -> bool:
@@ -131,26 +159,40 @@ class PlaceBehaviour(Primitive):
                 ctx.stacks[target_instance] = instance
             return True
 
+        def target_refreshed() -> bool:
+            """Look from the pre-place: the target seen from near corrects the frames."""
+            if target_instance is None:
+                return True
+            seen = {o.instance_id: o for o in ctx.look()}.get(target_instance)
+            estimate = ctx.memory.get(target_instance)
+            if seen is not None and estimate is not None and not estimate.held:
+                before = frames["place"][:3, 3].copy()
+                aim(estimate.pose)
+                require_clearance(
+                    ctx, "placing", frames["place"], start=frames["pre_place"], support=support
+                )
+                shift = float(np.linalg.norm(frames["place"][:3, 3] - before))
+                if shift >= NOTED_CORRECTION:
+                    self.note(
+                        f"{target_instance} seen again from the pre-place: the place pose "
+                        f"moved {shift * 1000:.1f} mm"
+                    )
+            return True
+
         return [
-            self.motion("moving to pre-place", lambda: PoseGoal(pre)),
-            self.motion("placing", lambda: PoseGoal(at, speed=APPROACH_SPEED)),
+            self.motion("moving to pre-place", lambda: PoseGoal(frames["pre_place"])),
+            Phase("looking from pre-place", lambda: None, target_refreshed),
+            self.motion("realigning at pre-place", lambda: PoseGoal(frames["pre_place"])),
+            self.motion("placing", lambda: PoseGoal(frames["place"], speed=APPROACH_SPEED)),
             Phase("opening", release, released),
             Phase("settling", lambda: None, settled),
             Phase(
                 "retreating to post-place",
-                lambda: ctx.cell.arm.set_goal(PoseGoal(post)),
+                lambda: ctx.cell.arm.set_goal(PoseGoal(frames["post_place"])),
                 lambda: ctx.cell.arm.progress().arrived,
             ),
             Phase("looking at the placed object", lambda: None, seen_at_rest),
         ]
-
-    def viewpoint(self, point: np.ndarray) -> np.ndarray:
-        """The TCP pose that puts the camera above ``point``, looking down."""
-        cell = self.ctx.cell
-        camera = cell.camera.pose()
-        tcp_T_camera = geometry.invert(cell.arm.tcp_pose()) @ camera
-        wanted = camera_pose_looking_at(point, VERIFY_DISTANCE, camera[:3, 0])
-        return wanted @ geometry.invert(tcp_T_camera)
 
     def verify(
         self, placement: Placement, seen: ObjectObservation | None, tolerance: float
@@ -166,8 +208,12 @@ class PlaceBehaviour(Primitive):
                 f"({intended[0, 3]:.3f}, {intended[1, 3]:.3f}, {intended[2, 3]:.3f}) m"
             )
         offset = seen.pose[:3, 3] - intended[:3, 3]
-        placement.error_m = float(np.linalg.norm(offset))
-        drop = -float(offset[2])
+        up = intended[:3, 2]
+        drop = -float(offset @ up)
+        # On its support the object can only be off across it: the height the camera
+        # gives differs from the support's by the arm's and the mount's calibration
+        # (1-2 mm at shop-floor) however well it rests, so it decides falls, not accuracy.
+        placement.error_m = float(np.linalg.norm(offset + drop * up))
         tilt = float(np.arccos(np.clip(intended[:3, 2] @ seen.pose[:3, 2], -1.0, 1.0)))
         placement.fell = bool(drop > DROP_LIMIT or tilt > TILT_LIMIT)
         self.announce(placement, f"{placement.error_m * 1000:.2f} mm")
@@ -175,6 +221,11 @@ class PlaceBehaviour(Primitive):
             raise StepFailure(
                 f"{instance} fell when released: seen {drop * 1000:.0f} mm below where it was "
                 "meant to rest"
+            )
+        if -drop > DROP_LIMIT:
+            raise StepFailure(
+                f"{instance} rests on something else: seen {-drop * 1000:.0f} mm above where "
+                "it was meant to rest"
             )
         if tilt > TILT_LIMIT:
             raise StepFailure(
