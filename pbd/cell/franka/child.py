@@ -5,6 +5,12 @@ fails in any script without a ``__main__`` guard): the child runs
 ``python -m pbd.cell.franka.child FD``, receives ``(target, args)`` on the
 connection and calls ``target(conn, *args)``. When the parent goes away the
 connection reaches EOF and the child ends.
+
+A child never prints a traceback: the parent reports what went wrong, to the user,
+once. A parent that gave up (no robot at the address: it closed the connection while
+the child was starting) leaves the child nobody to tell, so it ends quietly; any other
+failure is sent to the parent as ``("fault", sentence)`` where the connection still
+holds, and the child exits 1.
 """
 
 from __future__ import annotations
@@ -49,14 +55,25 @@ def stop(process: subprocess.Popen[bytes], timeout_s: float) -> None:
             process.wait(2.0)
 
 
+PARENT_GONE = (EOFError, BrokenPipeError, ConnectionResetError, KeyboardInterrupt)
+"""How a child learns that its parent went away (a Ctrl-C reaches the whole group too)."""
+
+
 def main() -> None:
     conn = Connection(int(sys.argv[1]))
+    target = "the child process"
     try:
         target, args = conn.recv()
-    except EOFError:
+        module, function = target.split(":")
+        getattr(importlib.import_module(module), function)(conn, *args)
+    except PARENT_GONE:
         return
-    module, function = target.split(":")
-    getattr(importlib.import_module(module), function)(conn, *args)
+    except Exception as exc:  # the parent reports it: no traceback here
+        try:
+            conn.send(("fault", f"{target}: {type(exc).__name__}: {exc}"))
+        except (OSError, *PARENT_GONE):
+            pass
+        sys.exit(1)
 
 
 if __name__ == "__main__":

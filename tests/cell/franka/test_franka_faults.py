@@ -99,3 +99,29 @@ def test_cell_check_without_a_robot_exits_2(tmp_path):
     assert result.exit_code == 2
     assert f"cannot connect to the Franka at {host}" in result.output
     assert "Traceback" not in result.output
+
+
+def test_pbd_run_without_a_robot_says_so_once_and_no_child_prints_a_traceback(tmp_path):
+    """The link and control-law processes start while the parent learns that nobody is
+    at the address; the parent reports it (exit 2), its children end quietly."""
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    examples = tmp_path / "examples"
+    shutil.copytree(Path(__file__).resolve().parents[3] / "examples", examples)
+    host = _free_loopback_host()
+    cell = examples / "cells" / "franka_fr3.json"
+    data = json.loads(cell.read_text(encoding="utf-8"))
+    data["franka"]["host"] = host
+    cell.write_text(json.dumps(data), encoding="utf-8")
+    done = subprocess.run(
+        [sys.executable, "-c", "from pbd.cli import main; main()", "run",
+         str(examples / "wafer_tray_stacking.json"), "--cell", str(cell)],
+        capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL,
+    )  # fmt: skip
+    assert done.returncode == 2, done.stderr
+    assert f"cannot connect to the Franka at {host}" in done.stderr
+    assert "Traceback" not in done.stderr + done.stdout
+    assert done.stderr.count("cannot connect") == 1
