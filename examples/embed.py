@@ -18,9 +18,7 @@ import json
 import sys
 from pathlib import Path
 
-from pbd.bt.context import Event
-from pbd.bt.engine import Engine, RunReport
-from pbd.dsl import InvalidFiles
+import pbd
 
 HERE = Path(__file__).resolve().parent
 PAUSE_S = 1.0
@@ -34,7 +32,7 @@ class Bridge:
         self.question: str | None = None
         self.grasp_started = False
 
-    def on_event(self, event: Event) -> None:
+    def on_event(self, event: pbd.Event) -> None:
         """Called by the engine inside ``tick()``: note and forward, never block."""
         if event.kind == "operator":
             self.question = event.message
@@ -46,7 +44,7 @@ class Bridge:
             print(f"{event.time:7.2f}s {event.kind}{where} {event.label}{text}")
 
 
-def drive(engine: Engine) -> RunReport:
+def drive(engine: pbd.Engine) -> pbd.RunReport:
     """The application's own loop: tick, answer the operator, pause and resume."""
     bridge = Bridge()
     engine.subscribe(bridge.on_event)
@@ -74,8 +72,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     try:
-        engine = Engine.load(args.task, args.cell)  # validates both files first
-    except InvalidFiles as exc:
+        engine = pbd.Engine.load(args.task, args.cell)  # validates both files first
+    except pbd.InvalidFiles as exc:
         print(exc, file=sys.stderr)  # every error, each with file:line:column and pointer
         return 1
 

@@ -12,9 +12,6 @@ from typing import NoReturn
 
 import typer
 
-from pbd.control.warmup import warm_up as warm_control
-from pbd.perception.warmup import warm_up as warm_perception_kernels
-
 EXIT_OK = 0
 EXIT_INVALID = 1
 EXIT_USAGE = 2
@@ -42,7 +39,10 @@ def stdout_is_terminal() -> bool:
 def warm_kernels() -> None:
     """Load the compiled perception and control kernels before a command starts its
     work, and say so on stderr when that means compiling them (the first use after
-    installing)."""
+    installing). Imported here: the commands that need no kernels must not load them."""
+    from pbd.control.warmup import warm_up as warm_control
+    from pbd.perception.warmup import warm_up as warm_perception_kernels
+
     notice = threading.Timer(
         1.0,
         lambda: typer.echo(

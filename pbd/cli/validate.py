@@ -9,14 +9,11 @@ from typing import Annotated
 
 import typer
 
-from pbd.bt.cell_checks import cell_checks
-from pbd.bt.clearance_check import clearance_check
-from pbd.bt.joint_checks import configuration_check
-from pbd.bt.reachability import reachability_check
 from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage
 from pbd.cli.output import write_output
-from pbd.dsl.schema import render_schemas
-from pbd.dsl.validate import validate_paths
+from pbd.dsl.cell import CellFile
+from pbd.dsl.validate import ExtraCheck, validate_paths
+from pbd.dsl.workspace import Workspace
 from pbd.files import writable_problem
 
 
@@ -52,8 +49,13 @@ def validate(
         fail_usage(f"{cell}: no such file")
     given = [*files, *([cell] if cell else [])]
     # the robot checks first: reachability and clearance skip a cell that has errors
-    checks = [cell_checks(path) for path in given]
+    checks = [robot_check(path) for path in given]
     if cell:
+        # the robot's stack (Pinocchio, the IK) loads only for the checks that need it
+        from pbd.bt.clearance_check import clearance_check
+        from pbd.bt.joint_checks import configuration_check
+        from pbd.bt.reachability import reachability_check
+
         checks += [reachability_check(path, cell) for path in files]
         checks += [clearance_check(path, cell) for path in files]
         checks += [configuration_check(files, cell, include_cell=False)]
@@ -73,6 +75,19 @@ def validate(
             err=True,
         )
     raise typer.Exit(EXIT_OK if all(r.valid for r in reports) else EXIT_INVALID)
+
+
+def robot_check(path: Path) -> ExtraCheck:
+    """The robot checks of a cell file (:func:`pbd.bt.cell_checks.cell_checks`), loaded only
+    for a cell file: a task or an object library validates without the robot's stack."""
+
+    def check(ws: Workspace) -> None:
+        if isinstance(ws.load(path).model, CellFile):
+            from pbd.bt.cell_checks import cell_checks
+
+            cell_checks(path)(ws)
+
+    return check
 
 
 def expand_folders(paths: list[Path]) -> list[Path]:
@@ -106,6 +121,8 @@ def schema(
     out: Annotated[Path, typer.Option("--out", help="directory to write into")] = Path("schemas"),
 ) -> None:
     """Write the JSON Schemas (draft 2020-12) of task, object library and cell files."""
+    from pbd.dsl.schema import render_schemas
+
     texts = render_schemas()
     for name in texts:
         problem = writable_problem(out / name)
