@@ -31,10 +31,11 @@ from pbd.bt.joint_checks import require_fitting_joints
 from pbd.bt.primitives.base import StepRecord
 from pbd.bt.render import TreeRow, tree_rows
 from pbd.bt.truth import TruthReport
+from pbd.cell.cell_file import cell_configurations, tag_table
 from pbd.cell.errors import CellError
 from pbd.cell.interfaces import Cell
 from pbd.cell.perception import CellPerception
-from pbd.cell.registry import cell_configurations, open_cell, tag_table
+from pbd.cell.registry import open_cell
 from pbd.devices.errors import DeviceError
 from pbd.dsl.cell import CellFile
 from pbd.dsl.step_registry import StepRegistry

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pbd.cell.registry import cell_robot, fits
+from pbd.cell.cell_file import cell_robot, fits
 from pbd.cell.robots import RobotModel
 from pbd.dsl.cell import CellFile
 from pbd.dsl.diagnostics import has_errors, pointer_join

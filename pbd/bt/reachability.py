@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pbd.cell.registry import cell_robot
+from pbd.cell.cell_file import cell_robot
 from pbd.cell.robots import reach
 from pbd.dsl.cell import CellFile
 from pbd.dsl.loader import LoadedFile

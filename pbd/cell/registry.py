@@ -1,64 +1,65 @@
 """Backends by name: the cell file's ``backend`` picks the builder of its cell.
 
-This module and each backend's ``build`` module are the only places that
-know both the cell-file model (``pbd.dsl.cell``) and a backend's classes;
-everything else opens a cell here and sees only :class:`~pbd.cell.interfaces.Cell`.
-A backend's own settings are the cell file's block of the backend's name.
+Backends are found as steps are, by entry point: each package declares its
+:class:`Backend` under the ``pbd.backends`` group (pbd's own three in its
+``pyproject.toml``), and this module imports none of them: a backend's drivers load
+only when a cell file chooses it, and a third party's backend (a UR arm on
+``ur_rtde``, say) is a package of its own that passes the conformance suite
+(``docs/architecture.md``). Everything else opens a cell here and sees only
+:class:`~pbd.cell.interfaces.Cell`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import cache
+from importlib.metadata import EntryPoint, entry_points
 from pathlib import Path
-from typing import get_args
-
-import numpy as np
 
 from pbd.cell.interfaces import Cell
 from pbd.cell.perturbation import CellPerturbation
-from pbd.cell.robots import RobotModel, load_robot
-from pbd.dsl.cell import CellFile
+from pbd.dsl.cell import BACKEND_GROUP, CellFile, installed_backends
 from pbd.dsl.objects import ObjectType
-from pbd.perception.perceive import TagMount, TagTable
 
 Builder = Callable[[CellFile, dict[str, ObjectType], Path], Cell]
 PerturbedBuilder = Callable[[CellFile, dict[str, ObjectType], Path, CellPerturbation], Cell]
 
 
-def _sim(cell: CellFile, objects: dict[str, ObjectType], base_dir: Path) -> Cell:
-    from pbd.cell.sim.build import build_sim_cell
+@dataclass(frozen=True)
+class Backend:
+    """What a backend package declares under the ``pbd.backends`` entry point."""
 
-    return build_sim_cell(cell, objects, base_dir)
-
-
-def _sim_perturbed(
-    cell: CellFile, objects: dict[str, ObjectType], base_dir: Path, perturbation: CellPerturbation
-) -> Cell:
-    from pbd.cell.sim.build import build_sim_cell
-
-    return build_sim_cell(cell, objects, base_dir, perturbation)
+    build: Builder
+    """The cell a cell file describes (the file validated, its object types resolved)."""
+    build_perturbed: PerturbedBuilder | None = None
+    """The same cell with its truth departing from the file as a certification trial drew
+    it; None for a real cell (its truth is its own)."""
 
 
-def _franka(cell: CellFile, objects: dict[str, ObjectType], base_dir: Path) -> Cell:
-    from pbd.cell.franka.build import build_franka_cell
-
-    return build_franka_cell(cell, objects, base_dir)
+class BackendError(ValueError):
+    """A backend that is not installed, or whose entry point does not load."""
 
 
-def _ros2(cell: CellFile, objects: dict[str, ObjectType], base_dir: Path) -> Cell:
-    from pbd.cell.ros2.build import build_ros2_cell
+@cache
+def _entry_points() -> dict[str, EntryPoint]:
+    return {ep.name: ep for ep in entry_points(group=BACKEND_GROUP)}
 
-    return build_ros2_cell(cell, objects, base_dir)
 
-
-BACKENDS: dict[str, Builder] = {"sim": _sim, "franka": _franka, "ros2": _ros2}
-"""Backend name -> builder (imported on use: a backend's drivers load only when chosen)."""
-PERTURBABLE: dict[str, PerturbedBuilder] = {"sim": _sim_perturbed}
-"""Backends that can simulate a :class:`CellPerturbation` (a real cell's truth is its own)."""
-
-assert set(BACKENDS) == set(get_args(CellFile.model_fields["backend"].annotation)), (
-    "the cell file's backend names and the registry must agree"
-)
+def backend(name: str) -> Backend:
+    """The backend of that name, imported now."""
+    ep = _entry_points().get(name)
+    if ep is None:
+        raise BackendError(
+            f"unknown backend {name!r}; installed: {', '.join(installed_backends())}"
+        )
+    try:
+        found = ep.load()
+    except ImportError as exc:
+        raise BackendError(f"the {name} backend does not load ({ep.value}): {exc}") from None
+    if not isinstance(found, Backend):
+        raise BackendError(f"the {name} backend's entry point {ep.value} is not a Backend")
+    return found
 
 
 def open_cell(
@@ -69,74 +70,17 @@ def open_cell(
 ) -> Cell:
     """The cell a cell file describes, built by its backend; a ``perturbation`` (a
     certification trial) needs a backend that simulates it."""
-    if cell.backend not in BACKENDS:
-        known = ", ".join(sorted(BACKENDS))
-        raise ValueError(f"unknown backend {cell.backend!r}; known: {known}")
+    chosen = backend(cell.backend)
     if perturbation is None:
-        return BACKENDS[cell.backend](cell, objects, base_dir)
-    if cell.backend not in PERTURBABLE:
-        able = ", ".join(sorted(PERTURBABLE))
-        raise ValueError(
-            f"the {cell.backend} backend cannot simulate perturbations (only {able} can): "
-            "certify a task on a simulated cell"
+        return chosen.build(cell, objects, base_dir)
+    if chosen.build_perturbed is None:
+        raise BackendError(
+            f"the {cell.backend} backend cannot simulate perturbations: certify a task on a "
+            "simulated cell"
         )
-    return PERTURBABLE[cell.backend](cell, objects, base_dir, perturbation)
+    return chosen.build_perturbed(cell, objects, base_dir, perturbation)
 
 
-def cell_robot(cell: CellFile, base_dir: Path) -> RobotModel:
-    """The cell's robot model: its TCP at ``robot.tcp``, its home the cell's ``home``.
-
-    A ``home`` that does not fit the robot is left out here (the model keeps its
-    own); :mod:`pbd.bt.joint_checks` reports it with its location.
-    """
-    spec = cell.robot
-    robot = load_robot(
-        spec.model,
-        base_dir,
-        tcp_frame=spec.tcp_frame,
-        joints=spec.joints,
-        tool_T_tcp=spec.tcp.matrix(),
-    )
-    home = cell.configurations.get("home")
-    if home is not None and fits(robot, home.joints):
-        robot.home = np.asarray(home.joints, dtype=float)
-    return robot
-
-
-def fits(robot: RobotModel, joints) -> bool:
-    """Whether a joint vector has the robot's joint count and lies within its limits."""
-    q = np.asarray(joints, dtype=float)
-    return q.shape == (robot.nq,) and robot.within_limits(q)
-
-
-def cell_configurations(cell: CellFile, robot: RobotModel) -> dict[str, np.ndarray]:
-    """The cell's named joint configurations; ``home`` is always one of them."""
-    named = {name: np.asarray(c.joints, dtype=float) for name, c in cell.configurations.items()}
-    return {"home": robot.home.copy(), **named}
-
-
-def tag_table(objects: Mapping[str, ObjectType]) -> TagTable:
-    """Which tag names which instance of which type, and where it sits on it.
-
-    Instance k of a type carries the k-th id of each tag face; the table is
-    built from the types alone, so it serves any cell, real or simulated.
-    """
-    mounts = []
-    for otype in objects.values():
-        for k, instance_tag in enumerate(otype.instance_tag_ids):
-            instance_id = f"{otype.name}#{instance_tag}"
-            size = (otype.dimensions.x, otype.dimensions.y, otype.dimensions.z)
-            mounts += [
-                TagMount(
-                    face.ids[k],
-                    face.size,
-                    instance_id,
-                    otype.name,
-                    face.pose.matrix(),
-                    face.family,
-                    object_size=size,
-                )
-                for face in otype.tags
-                if k < len(face.ids)  # a face with fewer ids is not printed on every instance
-            ]
-    return TagTable(mounts)
+def simulates_perturbations(name: str) -> bool:
+    """Whether the backend of that name can run certification trials."""
+    return backend(name).build_perturbed is not None

@@ -22,7 +22,7 @@ from pathlib import Path
 from pbd.bt.engine import Engine, RunReport, load_cell
 from pbd.bt.joint_checks import require_fitting_joints
 from pbd.cell.errors import CellError
-from pbd.cell.registry import PERTURBABLE, open_cell
+from pbd.cell.registry import open_cell, simulates_perturbations
 from pbd.certify.sample import TrialDraw, draw_trial
 from pbd.devices.errors import DeviceError
 from pbd.dsl.certification import TrialEntry
@@ -74,10 +74,9 @@ def check_inputs(task: Path, cell: Path) -> None:
     load_task(task)
     cell_file, _, _ = load_cell(cell)
     require_fitting_joints(task, cell)
-    if cell_file.backend not in PERTURBABLE:
+    if not simulates_perturbations(cell_file.backend):
         raise ValueError(
-            f"its backend is {cell_file.backend}, a real cell: trials need a simulated one "
-            f"({', '.join(sorted(PERTURBABLE))})"
+            f"its backend is {cell_file.backend}, a real cell: trials need a simulated one"
         )
 
 

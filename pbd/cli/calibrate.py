@@ -22,9 +22,10 @@ import numpy as np
 import typer
 
 from pbd.bt.engine import load_cell
+from pbd.cell.cell_file import cell_configurations
 from pbd.cell.errors import CellError
 from pbd.cell.handeye import capture_views
-from pbd.cell.registry import cell_configurations, open_cell
+from pbd.cell.registry import open_cell
 from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage, print_invalid, warm_kernels
 from pbd.cli.output import check_output, write_output
 from pbd.dsl.cell import MountCalibration

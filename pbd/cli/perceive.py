@@ -20,10 +20,11 @@ import typer
 
 from pbd import geometry
 from pbd.bt.engine import load_cell
+from pbd.cell.cell_file import cell_configurations, cell_robot, tag_table
 from pbd.cell.errors import CellError
 from pbd.cell.interfaces import TABLE_Z, Cell, GoalRejected, JointGoal, PoseGoal
 from pbd.cell.perception import describe_viewpoint
-from pbd.cell.registry import cell_configurations, cell_robot, open_cell, tag_table
+from pbd.cell.registry import open_cell
 from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage, print_invalid, warm_kernels
 from pbd.cli.output import check_output, write_output
 from pbd.dsl.cell import CellFile

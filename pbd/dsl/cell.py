@@ -13,7 +13,9 @@ it is): a cell that validates builds and runs, never crashes or stalls.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Annotated, Literal
+from functools import cache
+from importlib.metadata import entry_points
+from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, Field, ValidationInfo, field_validator, model_validator
 
@@ -615,13 +617,31 @@ class SafetySpec(Strict):
         return self
 
 
+BACKEND_GROUP = "pbd.backends"
+"""The entry-point group backends are installed under (``pbd.cell.registry`` loads them)."""
+SHIPPED_BACKENDS = ("sim", "franka", "ros2")
+
+
+@cache
+def installed_backends() -> tuple[str, ...]:
+    """The names of the installed backends, read from the entry points (nothing imported)."""
+    return tuple(sorted({ep.name for ep in entry_points(group=BACKEND_GROUP)}))
+
+
 class CellFile(DocumentBase):
     """A work cell: robot, camera, gripper, devices, backend and (sim) scene."""
 
     kind: Literal["cell"] = "cell"
     name: str = Field(min_length=1)
-    backend: Literal["sim", "franka", "ros2"] = Field(
-        "sim", description="which backend runs the cell; its settings are the block of that name"
+    backend: str = Field(
+        "sim",
+        pattern=NAME_PATTERN,
+        description=(
+            "which backend runs the cell (an installed one: pbd ships sim, franka and ros2); "
+            "its settings are the block of that name, or for another backend its entry "
+            "in 'settings'"
+        ),
+        json_schema_extra={"examples": list(SHIPPED_BACKENDS)},
     )
     robot: RobotSpec = Field(default_factory=RobotSpec)
     camera: CameraSpec
@@ -635,6 +655,10 @@ class CellFile(DocumentBase):
     sim: SimSpec = Field(default_factory=SimSpec, description="settings of the sim backend")
     franka: FrankaSpec | None = Field(None, description="settings of the franka backend")
     ros2: Ros2Spec | None = Field(None, description="settings of the ros2 backend")
+    settings: dict[str, dict[str, Any]] = Field(
+        default_factory=dict,
+        description="settings of backends pbd does not ship, under each backend's name",
+    )
     safety: SafetySpec = Field(default_factory=SafetySpec)
     registrations: dict[str, InputRegistration] = Field(
         default_factory=dict, description="input devices registered to the world, by name"
@@ -643,6 +667,14 @@ class CellFile(DocumentBase):
         default_factory=dict,
         description="named joint configurations of this cell's robot; home defaults to the model's",
     )
+
+    @field_validator("backend")
+    @classmethod
+    def _installed(cls, name: str) -> str:
+        known = installed_backends()
+        if name not in known:
+            raise ValueError(f"no backend {name!r} is installed (installed: {', '.join(known)})")
+        return name
 
     @model_validator(mode="after")
     def _backend_block(self) -> CellFile:

@@ -14,9 +14,9 @@ from collections import deque
 
 import numpy as np
 
+from pbd.cell.cell_file import tag_table
 from pbd.cell.interfaces import Cell
 from pbd.cell.perception import CellPerception
-from pbd.cell.registry import tag_table
 from pbd.dsl.objects import ObjectType
 from pbd.geometry import Matrix
 from pbd.perception.scene_memory import ObjectEstimate, ObjectObservation, SceneMemory, nearest

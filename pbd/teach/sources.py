@@ -472,6 +472,12 @@ def tls_context(cert: Path, key: Path) -> ssl.SSLContext:
     return context
 
 
+OPEN_TIMEOUT_S = 30.0
+"""How long a client may take over the TLS and WebSocket handshakes. websockets' 10 s
+closed a client mid-handshake on a loaded machine (a CI run beside two busy cores: the
+server closed before answering); a headset on a busy network needs the margin too."""
+
+
 class WebSocketPoseSource:
     """Pose stream over WebSocket (browser-based XR, WebXR): one JSON sample per message.
 
@@ -498,7 +504,10 @@ class WebSocketPoseSource:
         self.secret = secret
         self.authenticated = secret is not None
         self.inbox = StreamInbox("websocket")
-        self.server = serve(self._handle, host, port, ssl=ssl_context, max_size=MAX_MESSAGE_BYTES)
+        self.server = serve(
+            self._handle, host, port, ssl=ssl_context, max_size=MAX_MESSAGE_BYTES,
+            open_timeout=OPEN_TIMEOUT_S,
+        )  # fmt: skip
         self.address: tuple[str, int] = self.server.socket.getsockname()[:2]
         self.scheme = "wss" if ssl_context is not None else "ws"
         self._thread = threading.Thread(

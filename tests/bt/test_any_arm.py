@@ -19,8 +19,9 @@ from typer.testing import CliRunner
 
 from pbd import geometry
 from pbd.bt.engine import load_cell
+from pbd.cell.cell_file import cell_configurations, tag_table
 from pbd.cell.perception import CellPerception
-from pbd.cell.registry import cell_configurations, open_cell, tag_table
+from pbd.cell.registry import open_cell
 from pbd.cell.robots import reach
 from pbd.cli import app
 from pbd.control.robot import TOOL_FRAME, RobotModel, builtin_urdf_path

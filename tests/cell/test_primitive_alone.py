@@ -16,8 +16,8 @@ from pbd.bt.context import Event, RunContext
 from pbd.bt.engine import load_cell
 from pbd.bt.primitives.base import Phase, Primitive
 from pbd.bt.primitives.grasp import GraspBehaviour
+from pbd.cell.cell_file import tag_table
 from pbd.cell.perception import CellPerception
-from pbd.cell.registry import tag_table
 from pbd.dsl.steps import Grasp
 from pbd.perception.scene_memory import ObjectObservation, SceneMemory
 

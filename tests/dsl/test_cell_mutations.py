@@ -42,7 +42,8 @@ import sys
 from pathlib import Path
 from pbd.bt.engine import load_cell
 from pbd.cell.perception import CellPerception
-from pbd.cell.registry import open_cell, tag_table
+from pbd.cell.cell_file import tag_table
+from pbd.cell.registry import open_cell
 for line in sys.stdin:
     path = Path(line.strip())
     print("start", path, flush=True)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from pbd.cell.cell_file import cell_robot, safety_limits, table_of
 from pbd.cell.errors import CellError
 from pbd.cell.franka.arm import FrankaArm, FrankaClock
 from pbd.cell.franka.camera import SourceCamera, open_source
@@ -12,8 +13,7 @@ from pbd.cell.franka.limits import keep_within
 from pbd.cell.franka.link_config import LinkConfig
 from pbd.cell.franka.robot_link import RobotLink
 from pbd.cell.interfaces import CameraMount, GripperLimits, GripperStatus
-from pbd.cell.registry import cell_robot
-from pbd.cell.sim.build import safety_limits, table_of
+from pbd.cell.registry import Backend
 from pbd.dsl.cell import CellFile
 from pbd.dsl.objects import ObjectType
 from pbd.perception.camera import CameraModel
@@ -96,3 +96,7 @@ def build_franka_cell(cell: CellFile, objects: dict[str, ObjectType], base_dir: 
     )
     del objects  # a real cell's scene is what its camera sees, not a list in the file
     return FrankaCell(cell.name, link, arm, gripper, camera, clock, table_of(cell), safety)
+
+
+BACKEND = Backend(build=build_franka_cell)
+"""The ``franka`` backend's entry point (``pbd.backends``)."""

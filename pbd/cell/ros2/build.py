@@ -6,15 +6,15 @@ from pathlib import Path
 
 import numpy as np
 
+from pbd.cell.cell_file import cell_robot, safety_limits, table_of
 from pbd.cell.errors import CellError
 from pbd.cell.interfaces import CameraMount, GripperLimits
-from pbd.cell.registry import cell_robot
+from pbd.cell.registry import Backend
 from pbd.cell.ros2.arm import Ros2Arm
 from pbd.cell.ros2.camera import Ros2Camera
 from pbd.cell.ros2.cell import Ros2Cell
 from pbd.cell.ros2.gripper import Ros2Gripper
 from pbd.cell.ros2.link import Commands, JointSample, LinkTopics, RobotLink
-from pbd.cell.sim.build import safety_limits, table_of
 from pbd.dsl.cell import CellFile
 from pbd.dsl.objects import ObjectType
 from pbd.perception.camera import CameraModel
@@ -100,3 +100,7 @@ def build_ros2_cell(cell: CellFile, objects: dict[str, ObjectType], base_dir: Pa
     return Ros2Cell(
         cell.name, node, link, arm, gripper, camera, table_of(cell), safety_limits(cell)
     )
+
+
+BACKEND = Backend(build=build_ros2_cell)
+"""The ``ros2`` backend's entry point (``pbd.backends``)."""

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pbd.cell.interfaces import CameraMount, GripperLimits, Table, TagFaceSpec
+from pbd.cell.cell_file import cell_configurations, cell_robot, fits, safety_limits, table_of
+from pbd.cell.interfaces import CameraMount, GripperLimits, TagFaceSpec
 from pbd.cell.perturbation import CellPerturbation
-from pbd.cell.registry import cell_configurations, cell_robot, fits
+from pbd.cell.registry import Backend
 from pbd.cell.sim.cell import SimCell
 from pbd.cell.sim.world import SimObject, SimWorld
-from pbd.control.safety import SafetyLimits
 from pbd.dsl.cell import CalibrationBoard, CellFile
 from pbd.dsl.objects import ObjectType
 from pbd.perception.board import AprilGrid
@@ -33,29 +33,6 @@ def board_object(spec: CalibrationBoard) -> SceneObject:
     """The calibration board as the camera renders it."""
     grid = AprilGrid(spec.rows, spec.cols, spec.tag_size, spec.spacing, spec.family, spec.first_id)
     return grid.sim_object(spec.pose.matrix())
-
-
-def table_of(cell: CellFile) -> Table:
-    t = cell.scene.table
-    return Table(t.size_x, t.size_y, t.center_x, t.center_y)
-
-
-def safety_limits(cell: CellFile) -> SafetyLimits:
-    """The cell file's safety block; the default box is the table up to ``max_height``."""
-    s, t = cell.safety, table_of(cell)
-    if s.workspace_min is not None and s.workspace_max is not None:
-        lo, hi = tuple(s.workspace_min.array()), tuple(s.workspace_max.array())
-    else:
-        lo = (t.center_x - t.size_x / 2, t.center_y - t.size_y / 2, 0.0)
-        hi = (t.center_x + t.size_x / 2, t.center_y + t.size_y / 2, s.max_height)
-    return SafetyLimits(
-        workspace_min=lo,
-        workspace_max=hi,
-        max_linear_speed=s.max_tcp_speed,
-        max_angular_speed=s.max_tcp_angular_speed,
-        max_linear_accel=s.max_tcp_accel,
-        max_angular_accel=s.max_tcp_angular_accel,
-    )
 
 
 def build_sim_cell(
@@ -99,3 +76,11 @@ def build_sim_cell(
         seed=cell.sim.seed,
         perturbation=perturbation,
     )
+
+
+def _build_nominal(cell: CellFile, objects: dict[str, ObjectType], base_dir: Path) -> SimCell:
+    return build_sim_cell(cell, objects, base_dir)
+
+
+BACKEND = Backend(build=_build_nominal, build_perturbed=build_sim_cell)
+"""The ``sim`` backend's entry point (``pbd.backends``)."""

@@ -41,9 +41,9 @@ from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import Float64MultiArray, String
 
 from pbd.bt.engine import load_cell
+from pbd.cell.cell_file import cell_robot, table_of
 from pbd.cell.interfaces import CameraMount, GripperLimits
-from pbd.cell.registry import cell_robot
-from pbd.cell.sim.build import sim_object, table_of
+from pbd.cell.sim.build import sim_object
 from pbd.cell.sim.camera import RenderedCamera
 from pbd.cell.sim.gripper import SimGripper
 from pbd.cell.sim.world import SimWorld
