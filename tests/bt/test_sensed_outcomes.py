@@ -168,25 +168,39 @@ def _trays_retried(task: dict) -> None:
     task["steps"] = task["steps"][:4]
 
 
+def _run_moving_on_release(
+    examples: Path, name: str, change, offset, *, times: int | None = None
+) -> tuple[object, list, list[str]]:
+    """Run a variant of the stacking task; the simulator moves each released object by
+    ``offset`` (world, m), the first ``times`` releases only when given. (report, events,
+    the instances moved)."""
+    task = _variant(examples, name, change)
+    engine, events = start(task, examples / PANDA_CELL)
+    moved: list[str] = []
+
+    def move(release) -> None:
+        if times is None or len(moved) < times:
+            moved.append(release.instance_id)
+            obj = engine.cell.world.objects[release.instance_id]
+            obj.pose = obj.pose.copy()
+            obj.pose[:3, 3] += offset
+
+    engine.cell.truth.on_release = move
+    try:
+        report = engine.run()
+    finally:
+        engine.close()
+    return report, events, moved
+
+
 def test_a_placement_seen_high_by_the_calibration_is_judged_across_its_support(
     examples: Path,
 ) -> None:
     """The camera's height of a placed object is as good as the arm's calibration; resting
     on its support, the tray is judged by where it lies across the plate."""
-    task = _variant(examples, "high", _one_tray)
-    engine, _ = start(task, examples / PANDA_CELL)
-
-    def raise_it(release) -> None:  # seen 3 mm high, 0.2 mm across
-        obj = engine.cell.world.objects[release.instance_id]
-        obj.pose = obj.pose.copy()
-        obj.pose[2, 3] += 0.003
-        obj.pose[0, 3] += 0.0002
-
-    engine.cell.truth.on_release = raise_it
-    try:
-        report = engine.run()
-    finally:
-        engine.close()
+    report, _, _ = _run_moving_on_release(  # seen 3 mm high, 0.2 mm across
+        examples, "high", _one_tray, (0.0002, 0.0, 0.003)
+    )
     assert report.success, report.failure
     assert report.placements[0]["error_m"] < 0.001
 
@@ -194,19 +208,7 @@ def test_a_placement_seen_high_by_the_calibration_is_judged_across_its_support(
 def test_a_placed_object_seen_well_above_its_support_rests_on_something_else(
     examples: Path,
 ) -> None:
-    task = _variant(examples, "perched", _one_tray)
-    engine, _ = start(task, examples / PANDA_CELL)
-
-    def perch(release) -> None:
-        obj = engine.cell.world.objects[release.instance_id]
-        obj.pose = obj.pose.copy()
-        obj.pose[2, 3] += 0.015
-
-    engine.cell.truth.on_release = perch
-    try:
-        report = engine.run()
-    finally:
-        engine.close()
+    report, _, _ = _run_moving_on_release(examples, "perched", _one_tray, (0.0, 0.0, 0.015))
     assert not report.success
     assert "rests on something else: seen 15 mm above where it was meant to rest" in (
         report.failure
@@ -216,22 +218,9 @@ def test_a_placed_object_seen_well_above_its_support_rests_on_something_else(
 def test_a_retry_after_a_place_off_target_grasps_the_tray_where_it_lies(examples: Path) -> None:
     """Put down 4 mm off: the retried Grasp takes the tray from where the camera saw it
     come to rest, and the retried Place puts it right."""
-    task = _variant(examples, "again", _trays_retried)
-    engine, events = start(task, examples / PANDA_CELL)
-    slid: list[str] = []
-
-    def slide_once(release) -> None:
-        if not slid:
-            slid.append(release.instance_id)
-            obj = engine.cell.world.objects[release.instance_id]
-            obj.pose = obj.pose.copy()
-            obj.pose[0, 3] += 0.004
-
-    engine.cell.truth.on_release = slide_once
-    try:
-        report = engine.run()
-    finally:
-        engine.close()
+    report, events, slid = _run_moving_on_release(
+        examples, "again", _trays_retried, (0.004, 0.0, 0.0), times=1
+    )
     assert report.success, report.failure
     first = [p for p in report.placements if p["object"] == slid[0]]
     assert [p["error_m"] > 0.003 for p in first] == [True, False]
