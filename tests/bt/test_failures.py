@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -122,6 +123,9 @@ def test_run_fails_clearly_at_the_unreachable_grasp(examples: Path, far_cell: Pa
     assert {s.pointer for s in failed} == {"/steps/3/steps/0/steps/0"}
     assert report.failure.startswith("step Grasp wafer_tray#3 (/steps/3/steps/0/steps/0): ")
     assert f"timed out after {GRASP_TIMEOUT_S:g} s while in '" in report.failure
+    # where the arm got to: the cause is a goal it cannot reach, not the object
+    far = re.search(r"\(the TCP (\d+\.\d) mm, \d+\.\d deg from its goal\)$", report.failure)
+    assert far is not None and float(far.group(1)) > 1.0, report.failure
     assert result.engine.cell.world.objects["wafer_tray#3"].resting_on == "table"
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
 import py_trees
 from py_trees.common import Status
 
@@ -162,9 +163,23 @@ class Primitive(py_trees.behaviour.Behaviour):
         if self.timeout is not None and elapsed > self.timeout:
             phase = self.phases[self._index].name
             return self._finish(
-                Status.FAILURE, f"timed out after {self.timeout:g} s while in '{phase}'"
+                Status.FAILURE,
+                f"timed out after {self.timeout:g} s while in '{phase}'{self._how_far()}",
             )
         return Status.RUNNING
+
+    def _how_far(self) -> str:
+        """Where the arm was against its goal (a timeout's cause is often a goal the arm
+        cannot quite reach), or nothing when it had arrived."""
+        progress = self.ctx.cell.arm.progress()
+        if progress.arrived:
+            return ""
+        if progress.joint_error > 0.0:
+            return f" (the arm {np.degrees(progress.joint_error):.1f} deg from its joint goal)"
+        return (
+            f" (the TCP {progress.position_error * 1000:.1f} mm, "
+            f"{np.degrees(progress.orientation_error):.1f} deg from its goal)"
+        )
 
     def _finish(self, status: Status, message: str) -> Status:
         self.feedback_message = message or status.value
