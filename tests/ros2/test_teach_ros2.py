@@ -19,6 +19,8 @@ from typer.testing import CliRunner
 pytest.importorskip("cyclonedds", reason="the ros2 extra is not installed: pip install 'pbd[ros2]'")
 pytest.importorskip("rclpy", reason="the ros2-test extra is not installed (rclpy wheels)")
 
+from interruptible import PBD
+
 from pbd import geometry
 from pbd.cli import app
 from pbd.ros2 import loopback
@@ -31,7 +33,6 @@ from ros2.tf_reader import TfReader
 from teach.helpers import TAUGHT_GRASP, copy_examples, sim_cell, tray_demo
 
 DRIVER = Path(__file__).with_name("teach_driver.py")
-PBD = [sys.executable, "-c", "from pbd.cli import main; main()"]
 
 
 @pytest.fixture(scope="module")

@@ -80,9 +80,13 @@ class AttackedRelay:
             self.sent += len(attacks) + 1
             self.previous = good
         got = self.udp.read()
-        end = time.monotonic() + 2.0
+        # Loopback loses nothing, but the source's reader thread may be seconds late on a
+        # loaded machine: wait for it to count every datagram sent (2 s was too short
+        # beside two busy cores: the keyframe's sample came after the session moved on).
+        end = time.monotonic() + 60.0
         while self.udp.stats.received < self.sent and time.monotonic() < end:
-            got = self.udp.read() or got  # loopback delivers at once; this waits for stragglers
+            got = self.udp.read() or got
+            time.sleep(0.0005)
         return got
 
     def close(self) -> None:

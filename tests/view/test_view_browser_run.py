@@ -14,13 +14,13 @@ import os
 import re
 import signal
 import subprocess
-import sys
 import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from interruptible import PBD
 
 from .chromium import CHROMIUM, Chromium
 from .conftest import REPO
@@ -105,7 +105,7 @@ class Output:
 def test_the_run_panel_starts_answers_pauses_and_stops_a_run(examples: Path, tmp_path: Path):
     env = {**os.environ, "PYTHONPATH": str(REPO), "OPENBLAS_NUM_THREADS": "1"}
     cmd = [
-        sys.executable, "-c", "from pbd.cli import main; main()", "run",
+        *PBD, "run",
         str(examples / "sort_parts.json"), "--cell", str(examples / "cells/sim_sorting.json"),
         "--view", "--port", "0",
     ]  # fmt: skip

@@ -6,10 +6,10 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import urllib.request
 from pathlib import Path
 
+from interruptible import PBD
 from typer.testing import CliRunner
 
 from pbd.cli import app
@@ -45,7 +45,7 @@ def test_bad_port_is_a_usage_error(examples: Path) -> None:
 def test_serves_the_cell_until_interrupted(examples: Path) -> None:
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     cmd = [
-        sys.executable, "-c", "from pbd.cli import main; main()", "view",
+        *PBD, "view",
         "--cell", str(examples / CELL), "--task", str(examples / TASK), "--port", "0",
     ]  # fmt: skip
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
