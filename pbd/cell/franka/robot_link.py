@@ -19,6 +19,8 @@ CONNECT_TIMEOUT_S = 60.0
 (each child imports pbd)."""
 REPLY_TIMEOUT_S = 30.0
 CLOSE_TIMEOUT_S = 10.0
+READER_JOIN_S = 5.0
+"""Longest wait for the event reader to see the ended process's EOF before closing."""
 
 
 class RobotLink:
@@ -32,6 +34,7 @@ class RobotLink:
         self._replies: dict[str, list[Any]] = {}
         self._cv = threading.Condition()
         self._closed = False
+        self._reader: threading.Thread | None = None
         kind, payload = self._first_message()
         if kind != "ready":
             self._reap()
@@ -139,5 +142,10 @@ class RobotLink:
 
     def _reap(self, timeout_s: float = 0.0) -> None:
         child.stop(self.process, timeout_s)
+        if self._reader is not None:
+            # the process has ended, so its end of the connection is closed: the reader
+            # sees EOF and returns. Closed under a reader still in recv(), the connection
+            # failed there with a TypeError (seen once in a loaded suite run)
+            self._reader.join(READER_JOIN_S)
         self._conn.close()
         self.block.close()
