@@ -201,7 +201,11 @@ class GraspBehaviour(Primitive):
                 )
             if not look["above"]:
                 return look_from_above(last.pose[:3, 3])
-            return True  # not in view from here: trust the last known pose (permanence)
+            # not in view from above either: trust the last known pose (permanence), and
+            # approach it from the pre-grasp as taught
+            look["replanned"] = True
+            ctx.cell.arm.set_goal(PoseGoal(tcp(0)))
+            return False
 
         def look_from_above(point: np.ndarray) -> bool:
             """The pre-grasp does not show the object: look from above it before the grasp,

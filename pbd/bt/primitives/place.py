@@ -82,17 +82,11 @@ class PlaceBehaviour(Primitive):
 
         def aim(world_T_target: np.ndarray) -> None:
             """The TCP frames and the intended rest pose on the target where it is seen."""
-            frames.update(
-                zip(
-                    ("pre_place", "place", "post_place"),
-                    (
-                        world_T_target @ p.matrix() @ obj_T_tcp
-                        for p in (params.pre_place, params.place, params.post_place)
-                    ),
-                    strict=True,
-                ),
-                target=world_T_target,
+            pre, at, post = (
+                world_T_target @ p.matrix() @ obj_T_tcp
+                for p in (params.pre_place, params.place, params.post_place)
             )
+            frames.update(target=world_T_target, pre_place=pre, place=at, post_place=post)
             placement.intended = world_T_target @ params.place.matrix()
             placement.world_T_target = world_T_target
 
