@@ -468,14 +468,14 @@ def tls_context(cert: Path, key: Path) -> ssl.SSLContext:
     """A server TLS context for ``wss://`` (raises OSError / ssl.SSLError on bad files)."""
     context = ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER)
     context.minimum_version = ssl.TLSVersion.TLSv1_2
+    # No TLS 1.3 session tickets: the server wrote them after the handshake while its
+    # reader thread waited on the same socket, and the client's upgrade request then
+    # went unread (measured: 2 of 300 loopback handshakes hung until the client gave
+    # up; none in 300 without tickets). A pose stream opens one connection a session,
+    # so it never resumes with a ticket anyway.
+    context.num_tickets = 0
     context.load_cert_chain(cert, key)
     return context
-
-
-OPEN_TIMEOUT_S = 30.0
-"""How long a client may take over the TLS and WebSocket handshakes. websockets' 10 s
-closed a client mid-handshake on a loaded machine (a CI run beside two busy cores: the
-server closed before answering); a headset on a busy network needs the margin too."""
 
 
 class WebSocketPoseSource:
@@ -504,10 +504,7 @@ class WebSocketPoseSource:
         self.secret = secret
         self.authenticated = secret is not None
         self.inbox = StreamInbox("websocket")
-        self.server = serve(
-            self._handle, host, port, ssl=ssl_context, max_size=MAX_MESSAGE_BYTES,
-            open_timeout=OPEN_TIMEOUT_S,
-        )  # fmt: skip
+        self.server = serve(self._handle, host, port, ssl=ssl_context, max_size=MAX_MESSAGE_BYTES)
         self.address: tuple[str, int] = self.server.socket.getsockname()[:2]
         self.scheme = "wss" if ssl_context is not None else "ws"
         self._thread = threading.Thread(
