@@ -13,13 +13,11 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from functools import cache
-from importlib.metadata import EntryPoint, entry_points
 from pathlib import Path
 
 from pbd.cell.interfaces import Cell
 from pbd.cell.perturbation import CellPerturbation
-from pbd.dsl.cell import BACKEND_GROUP, CellFile, installed_backends
+from pbd.dsl.cell import CellFile, backend_entry_points, installed_backends
 from pbd.dsl.objects import ObjectType
 
 Builder = Callable[[CellFile, dict[str, ObjectType], Path], Cell]
@@ -41,14 +39,9 @@ class BackendError(ValueError):
     """A backend that is not installed, or whose entry point does not load."""
 
 
-@cache
-def _entry_points() -> dict[str, EntryPoint]:
-    return {ep.name: ep for ep in entry_points(group=BACKEND_GROUP)}
-
-
 def backend(name: str) -> Backend:
     """The backend of that name, imported now."""
-    ep = _entry_points().get(name)
+    ep = backend_entry_points().get(name)
     if ep is None:
         raise BackendError(
             f"unknown backend {name!r}; installed: {', '.join(installed_backends())}"

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from functools import cache
-from importlib.metadata import entry_points
+from importlib.metadata import EntryPoint, entry_points
 from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, Field, ValidationInfo, field_validator, model_validator
@@ -623,9 +623,14 @@ SHIPPED_BACKENDS = ("sim", "franka", "ros2")
 
 
 @cache
+def backend_entry_points() -> dict[str, EntryPoint]:
+    """The installed backends' entry points by name (read once; nothing imported)."""
+    return {ep.name: ep for ep in entry_points(group=BACKEND_GROUP)}
+
+
 def installed_backends() -> tuple[str, ...]:
-    """The names of the installed backends, read from the entry points (nothing imported)."""
-    return tuple(sorted({ep.name for ep in entry_points(group=BACKEND_GROUP)}))
+    """The names of the installed backends."""
+    return tuple(sorted(backend_entry_points()))
 
 
 class CellFile(DocumentBase):

@@ -193,10 +193,9 @@ def _fuse(
         t_k, t_new = t[k].copy(), np.empty(3)
         jtj, jtj_new = np.empty((6, 6)), np.empty((6, 6))
         jtr, jtr_new = np.empty(6), np.empty(6)
-        rest = level[k], level_weight[k]
         cost = _normal_equations(
-            obj[lo:hi], img[lo:hi], up, tilt_weight[k], rest, intrinsics, sigma_px, r_k, t_k,
-            jtj, jtr,
+            obj[lo:hi], img[lo:hi], up, tilt_weight[k], level[k], level_weight[k], intrinsics,
+            sigma_px, r_k, t_k, jtj, jtr,
         )  # fmt: skip
         lam = 1e-3
         for _ in range(iterations):
@@ -214,7 +213,8 @@ def _fuse(
                 img[lo:hi],
                 up,
                 tilt_weight[k],
-                rest,
+                level[k],
+                level_weight[k],
                 intrinsics,
                 sigma_px,
                 r_new,
@@ -249,7 +249,8 @@ def _normal_equations(
     img: np.ndarray,
     up: np.ndarray,
     tilt_weight: float,
-    rest: tuple[float, float],
+    level: float,
+    level_weight: float,
     intrinsics: np.ndarray,
     sigma_px: float,
     rot: np.ndarray,
@@ -260,8 +261,8 @@ def _normal_equations(
     """Fill ``jtj`` (6x6) and ``jtr`` (6) in (w, dt) for one object; return its cost.
 
     Residuals: each corner's pinhole reprojection error over ``sigma_px``, for an
-    upright object ``(z x up) * tilt_weight``, and for a resting one (``rest`` = level,
-    weight) ``(up · t - level) * weight``."""
+    upright object ``(z x up) * tilt_weight``, and for a resting one
+    ``(up · t - level) * level_weight``."""
     fx, fy, cx, cy = intrinsics[0], intrinsics[1], intrinsics[2], intrinsics[3]
     jtj[:] = 0.0
     jtr[:] = 0.0
@@ -308,7 +309,6 @@ def _normal_equations(
                 jtr[i] += j_tilt[row, i] * r_tilt[row]
                 for j in range(3):
                     jtj[i, j] += j_tilt[row, i] * j_tilt[row, j]
-    level, level_weight = rest
     if level_weight > 0.0:
         r_level = (up[0] * t[0] + up[1] * t[1] + up[2] * t[2] - level) * level_weight
         cost += r_level * r_level

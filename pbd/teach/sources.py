@@ -315,8 +315,23 @@ class StreamInbox:
         self._buttons: set[str] = set()
         self._last_stamp = -math.inf
         self._logged: set[str] = set()
+        self._handled = 0
+        self._arrived = threading.Condition()
 
     def put(self, data: bytes, sender: str) -> None:
+        self._put(data, sender)
+        with self._arrived:
+            self._handled += 1
+            self._arrived.notify_all()
+
+    def wait_handled(self, count: int, timeout_s: float) -> bool:
+        """Block until ``count`` messages in all have been taken in (counted, and a good
+        one readable), or ``timeout_s``: a consumer on a clock of its own (a replay, a
+        test's relay) waits for the stream rather than polling it."""
+        with self._arrived:
+            return self._arrived.wait_for(lambda: self._handled >= count, timeout_s)
+
+    def _put(self, data: bytes, sender: str) -> None:
         with self._lock:
             self.stats.received += 1
             try:

@@ -23,7 +23,7 @@ from pbd.cell import registry
 from pbd.cell.interfaces import CameraMount, GripperLimits, JointGoal, Table
 from pbd.control.robot import RobotModel
 from pbd.control.safety import SafetyLimits
-from pbd.dsl.cell import BACKEND_GROUP, CellFile
+from pbd.dsl.cell import BACKEND_GROUP, CellFile, backend_entry_points
 from pbd.dsl.objects import ObjectType
 from pbd.dsl.validate import load_task
 from pbd.perception.camera import CameraModel
@@ -87,7 +87,7 @@ def minimal_engine(monkeypatch: pytest.MonkeyPatch) -> Iterator[Callable[[Path],
     """Engines on the example Panda cell file with its backend switched to ``minimal``."""
     # installed as a third party's backend is: an entry point in the pbd.backends group
     minimal = EntryPoint("minimal", f"{__name__}:MINIMAL", BACKEND_GROUP)
-    monkeypatch.setitem(registry._entry_points(), "minimal", minimal)
+    monkeypatch.setitem(backend_entry_points(), "minimal", minimal)
     cell_file, objects, _ = load_cell(SIM_CELL)
     cell_file = cell_file.model_copy(update={"backend": "minimal"})
     engines: list[Engine] = []

@@ -63,16 +63,16 @@ def one_tray_examples(dest: Path, *, fragile: bool = False) -> tuple[Path, Path]
 
 
 def gated_trial(gate: str, job):
-    """Run ``job`` once the file ``gate``/open exists, after leaving a file named by
-    this worker's pid in ``gate``: a test that sees that file knows the worker is inside
-    a trial, however fast the machine (a pool worker's picklable runner)."""
+    """Run ``job`` once the test lets it: connect to the test's socket at ``gate``, say
+    this worker's pid and wait for the answer, so the test knows a worker is inside a
+    trial however fast the machine (a pool worker's picklable runner)."""
     import os
-    import time
+    import socket
 
     from pbd.certify.trial import run_trial
 
-    folder = Path(gate)
-    (folder / f"inside-{os.getpid()}").touch()
-    while not (folder / "open").exists():
-        time.sleep(0.01)
+    with socket.socket(socket.AF_UNIX) as test:
+        test.connect(gate)
+        test.sendall(f"{os.getpid()}\n".encode())
+        test.recv(1)  # the go (or the test gone)
     return run_trial(job)

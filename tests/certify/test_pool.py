@@ -3,10 +3,11 @@ and a worker that dies mid-trial costs a retry, never a task failure."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
+import socket
 import threading
-import time
 from functools import partial
 
 from pbd.certify.pool import run_pool
@@ -50,19 +51,34 @@ def test_a_worker_killed_mid_trial_is_retried_not_failed(
     spec = load_spec(str(spec_file)).model_dump(mode="json", by_alias=True, exclude_none=True)
     jobs = [TrialJob(str(task), str(cell), spec, seed) for seed in range(4)]
     outcome = {}
+    gate = socket.socket(socket.AF_UNIX)
+    gate.bind(str(tmp_path / "gate"))
+    gate.listen(8)
+    gate.settimeout(240)
 
     def run() -> None:
-        outcome["run"] = run_pool(jobs, 2, runner=partial(gated_trial, str(tmp_path)))
+        outcome["run"] = run_pool(jobs, 2, runner=partial(gated_trial, str(tmp_path / "gate")))
+
+    def let_every_trial_go() -> None:
+        gate.settimeout(None)
+        with contextlib.suppress(OSError):  # the gate closed: the pool is done
+            while True:
+                waiting, _ = gate.accept()
+                with waiting:
+                    waiting.makefile().readline()  # its pid
+                    waiting.sendall(b"g")
 
     worker = threading.Thread(target=run)
     worker.start()
-    deadline = time.monotonic() + 240
-    while not (inside := sorted(tmp_path.glob("inside-*"))):
-        assert time.monotonic() < deadline, "no worker started a trial"
-        time.sleep(0.02)
-    os.kill(int(inside[0].name.removeprefix("inside-")), signal.SIGKILL)  # held mid-trial
-    (tmp_path / "open").touch()
-    worker.join(300)
+    try:
+        first, _ = gate.accept()  # a worker is inside a trial, held there
+        with first:
+            os.kill(int(first.makefile().readline()), signal.SIGKILL)
+        releaser = threading.Thread(target=let_every_trial_go, daemon=True)
+        releaser.start()
+        worker.join(300)
+    finally:
+        gate.close()
     assert not worker.is_alive()
     result = outcome["run"]
     assert result.retries >= 1

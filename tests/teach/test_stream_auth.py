@@ -79,15 +79,11 @@ class AttackedRelay:
                 self.tx.sendto(data, self.udp.address)
             self.sent += len(attacks) + 1
             self.previous = good
-        got = self.udp.read()
         # Loopback loses nothing, but the source's reader thread may be seconds late on a
-        # loaded machine: wait for it to count every datagram sent (2 s was too short
-        # beside two busy cores: the keyframe's sample came after the session moved on).
-        end = time.monotonic() + 60.0
-        while self.udp.stats.received < self.sent and time.monotonic() < end:
-            got = self.udp.read() or got
-            time.sleep(0.0005)
-        return got
+        # loaded machine: wait for it to take in every datagram sent (a 2 s bound was too
+        # short beside two busy cores: the save's sample came after the session moved on).
+        assert self.udp.inbox.wait_handled(self.sent, 60.0), "datagrams not taken in"
+        return self.udp.read()
 
     def close(self) -> None:
         self.tx.close()

@@ -78,9 +78,5 @@ def build_sim_cell(
     )
 
 
-def _build_nominal(cell: CellFile, objects: dict[str, ObjectType], base_dir: Path) -> SimCell:
-    return build_sim_cell(cell, objects, base_dir)
-
-
-BACKEND = Backend(build=_build_nominal, build_perturbed=build_sim_cell)
-"""The ``sim`` backend's entry point (``pbd.backends``)."""
+BACKEND = Backend(build=build_sim_cell, build_perturbed=build_sim_cell)
+"""The ``sim`` backend's entry point (``pbd.backends``): nominal, or as a trial draws it."""
