@@ -33,6 +33,7 @@ def cell_checks(cell_path: Path) -> Callable[[Workspace], None]:
         lf = ws.load(cell_path)
         if isinstance(lf.model, CellFile):
             check_world_frames(lf, lf.model)
+            check_obstacles(lf, lf.model, cell_path.parent)
             check_robot(lf, lf.model)
             if not lf.diagnostics:
                 configurations(ws)
@@ -42,13 +43,52 @@ def cell_checks(cell_path: Path) -> Callable[[Workspace], None]:
 
 def check_world_frames(lf: LoadedFile, cell: CellFile) -> None:
     """The robot base and the registrations are poses in the world (the cell reads them so)."""
-    written = [("/robot/base/frame", cell.robot.base.frame)] + [
-        (pointer_join("/registrations", name, "world_T_input", "frame"), reg.world_T_input.frame)
-        for name, reg in cell.registrations.items()
+    written = [
+        ("/robot/base/frame", cell.robot.base.frame),
+        *(
+            (
+                pointer_join("/registrations", name, "world_T_input", "frame"),
+                reg.world_T_input.frame,
+            )
+            for name, reg in cell.registrations.items()
+        ),
+        *(
+            (f"/scene/obstacles/{i}/pose/frame", obstacle.pose.frame)
+            for i, obstacle in enumerate(cell.scene.obstacles)
+        ),
     ]
     for pointer, frame in written:
         if frame != "world":
             lf.diag("error", "frame", f"expected a pose in 'world', found {frame!r}", pointer)
+
+
+def check_obstacles(lf: LoadedFile, cell: CellFile, base: Path) -> None:
+    """Every obstacle has its own name (errors and the viewer name it), and every mesh
+    obstacle names a file that exists and loads as a mesh with volume."""
+    from pbd.motion.shapes import MeshProblem, load_mesh_hull
+
+    first: dict[str, int] = {}
+    for i, obstacle in enumerate(cell.scene.obstacles):
+        if obstacle.name in first:
+            lf.diag(
+                "error",
+                "duplicate",
+                f"obstacle {obstacle.name!r} is already /scene/obstacles/{first[obstacle.name]}",
+                f"/scene/obstacles/{i}/name",
+            )
+        first.setdefault(obstacle.name, i)
+        shape = obstacle.shape
+        if shape.type != "mesh":
+            continue
+        pointer = f"/scene/obstacles/{i}/shape/file"
+        path = base / shape.file
+        if not path.is_file():
+            lf.diag("error", "missing-file", f"no mesh file {str(path)!r}", pointer)
+            continue
+        try:
+            load_mesh_hull(path, (shape.scale.x, shape.scale.y, shape.scale.z))
+        except MeshProblem as problem:
+            lf.diag("error", "mesh", f"cannot use {str(path)!r} as a mesh: {problem}", pointer)
 
 
 def check_robot(lf: LoadedFile, cell: CellFile) -> None:

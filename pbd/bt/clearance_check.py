@@ -48,7 +48,7 @@ from pbd.dsl.objects import ObjectType
 from pbd.dsl.step_registry import StepWalker, Visit
 from pbd.dsl.workspace import ResolvedTask, Workspace
 
-CELL_CHECK_CODES = frozenset({"unreachable", "collision"})
+CELL_CHECK_CODES = frozenset({"unreachable", "collision", "motion"})
 """Errors of the checks against a cell: they do not stop one another."""
 
 

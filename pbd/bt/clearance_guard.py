@@ -20,24 +20,12 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
 from pbd import geometry
+from pbd.cell.cell_file import gripper_geometry
 from pbd.cell.clearance import FRANKA_HAND, Clearance, GripperGeometry, Held, Obstacle, Query
-from pbd.dsl.cell import CellFile, GripperSpec, TableSpec
+from pbd.dsl.cell import CellFile, TableSpec
 from pbd.dsl.objects import ObjectType
 from pbd.geometry import Matrix
 from pbd.perception.scene_memory import ObjectEstimate
-
-
-def gripper_geometry(spec: GripperSpec) -> GripperGeometry:
-    """The gripper's boxes as the cell file gives them (a Franka Hand by default)."""
-    g = spec.geometry
-    if g is None:
-        return FRANKA_HAND
-    return GripperGeometry(
-        flange_to_tcp=g.flange_to_tcp,
-        hand=(g.hand.x, g.hand.y, g.hand.z),
-        finger=(g.finger.x, g.finger.y, g.finger.z),
-        finger_tip=g.finger_tip,
-    )
 
 
 def table_obstacle(table: TableSpec) -> Obstacle:

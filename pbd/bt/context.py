@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from pbd.bt.clearance_guard import ClearanceGuard
+from pbd.bt.motion_guard import MotionGuard
 from pbd.cell.interfaces import Cell
 from pbd.cell.perception import CellPerception
 from pbd.dsl.objects import ObjectType
@@ -108,6 +109,8 @@ class RunContext:
         self.paused_wall_since: float | None = None
         self.clearance: ClearanceGuard | None = None
         """The clearance rule every goal is checked against (None: not checked)."""
+        self.motion: MotionGuard | None = None
+        """What every transfer is checked and planned in (None: transfers are plain goals)."""
         self.configurations: dict[str, Matrix] = {}
         """The cell's named joint configurations (Move looks in its task's own first)."""
 

@@ -28,6 +28,7 @@ from pbd.bt.clearance_guard import ClearanceGuard
 from pbd.bt.compiler import Compiler, step_title
 from pbd.bt.context import Event, RunContext
 from pbd.bt.joint_checks import require_fitting_joints
+from pbd.bt.motion_guard import MotionGuard
 from pbd.bt.primitives.base import StepRecord
 from pbd.bt.render import TreeRow, tree_rows
 from pbd.bt.truth import TruthReport
@@ -131,6 +132,8 @@ class Engine:
                               wall=wall_clock)  # fmt: skip
         self.ctx.configurations = cell_configurations(cell_file, self.cell.robot)
         self.ctx.clearance = ClearanceGuard.from_cell(cell_file, objects)
+        if self.cell.robot.urdf is not None:
+            self.ctx.motion = MotionGuard.from_cell(cell_file, cell_dir, objects, self.cell.robot)
         if self.cell.truth is not None:
             self.subscribe(TruthReport(self.cell.truth, self.ctx.placements))
         self.compiler = Compiler(self.ctx)

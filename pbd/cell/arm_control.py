@@ -11,6 +11,8 @@ on the real arm:
   acceleration; world frame) -> QP differential IK;
 - joint goals: the joint-space mover, scaled as a whole so the TCP keeps within
   the same speed and box limits;
+- trajectories (a checked transfer): the trajectory's velocity as feed-forward and
+  :data:`TRACKING_GAIN` on the error to its position, scaled by the same filter;
 - hold: decelerate within the joint acceleration limits (a stop never jerks).
 
 A pose goal whose target lies outside the workspace box is refused before the
@@ -25,7 +27,14 @@ from collections.abc import Callable
 import numpy as np
 
 from pbd import geometry
-from pbd.cell.interfaces import Goal, GoalRejected, JointGoal, PoseGoal, Progress
+from pbd.cell.interfaces import (
+    Goal,
+    GoalRejected,
+    JointGoal,
+    PoseGoal,
+    Progress,
+    TrajectoryGoal,
+)
 from pbd.control.controller import JointController, PoseController
 from pbd.control.robot import RobotModel
 from pbd.control.safety import SafetyFilter, SafetyLimits
@@ -39,6 +48,10 @@ SETTLED_TCP_SPEED = 0.002
 motion can keep the joints near ``SETTLED_SPEED`` while the TCP still drifts."""
 SETTLED_TCP_ROTATION = 0.01
 """Largest TCP angular speed (rad/s) at which a pose goal counts as arrived."""
+
+TRACKING_GAIN = 20.0
+"""Feedback on a trajectory's position error, 1/s: the feed-forward carries the motion,
+this takes up what the arm lags (a servo's delay, a filter's scaling)."""
 
 StateFn = Callable[[], tuple[np.ndarray, np.ndarray]]
 """Returns the measured (q, dq) now."""
@@ -70,7 +83,11 @@ class ArmController:
         self._max_linear = self.pose_controller.pid.max_linear_speed
         self._max_angular = self.pose_controller.pid.max_angular_speed
         self.goal: Goal | None = None
+        self._elapsed = 0.0
+        """Time since the goal was set, s (a trajectory's clock)."""
         self._tracking = False
+        self._trajectory_end: tuple[Goal | None, Matrix] = (None, np.eye(4))
+        """A trajectory's end TCP pose (base frame), computed once per goal."""
         self._target_in_base: tuple[Goal | None, Matrix] = (None, np.eye(4))
         """The pose goal's target in the base frame, computed once per goal."""
 
@@ -87,6 +104,7 @@ class ArmController:
             )
         q, dq = self._state()
         self.goal = goal
+        self._elapsed = 0.0
         if isinstance(goal, PoseGoal):
             self.pose_controller.reset(q)
             self.filter.reset(self._tcp_twist(q, dq))
@@ -134,6 +152,15 @@ class ArmController:
         if isinstance(goal, JointGoal):
             err = float(np.max(np.abs(goal.q - q)))
             return Progress(err <= goal.tolerance and settled, 0.0, 0.0, err)
+        if isinstance(goal, TrajectoryGoal):  # at its end and still (it stops nowhere else)
+            if self._trajectory_end[0] is not goal:
+                self._trajectory_end = (goal, self.model.fk(goal.trajectory.end))
+            end, pose = self._trajectory_end[1], self.model.fk(q)
+            pos = math.dist(end[:3, 3].tolist(), pose[:3, 3].tolist())
+            rot = rotation_angle(pose[:3, :3], end[:3, :3])
+            ok = pos <= goal.position_tolerance and rot <= goal.orientation_tolerance
+            err = float(np.max(np.abs(goal.trajectory.end - q)))
+            return Progress(ok and settled, pos, rot, err)
         return Progress(settled, 0.0, 0.0)
 
     # -- one control period -----------------------------------------------------
@@ -146,16 +173,29 @@ class ArmController:
             return self.pose_controller.step(q, self._target_in_base[1], dt)
         if isinstance(goal, JointGoal):
             qdot = self.joint_controller.step(q, goal.q, dt)
-            pose, jac = self.model.kinematics(q)
-            twist = self._to_world(jac @ qdot)
-            position = (self.world_T_base @ pose)[:3, 3]
-            scale = self.filter.scale(twist, position, dt, min(goal.speed, 1.0))
+            qdot, scale = self._within_filter(q, qdot, dt, min(goal.speed, 1.0))
             if scale < 1.0:
-                qdot = qdot * scale
                 self.joint_controller.reset(qdot)
             return qdot
+        if isinstance(goal, TrajectoryGoal):
+            self._elapsed += dt
+            q_ref, dq_ref = goal.trajectory.sample(self._elapsed)
+            qdot = np.clip(
+                dq_ref + TRACKING_GAIN * (q_ref - q), -self.model.v_max, self.model.v_max
+            )
+            return self._within_filter(q, qdot, dt, 1.0)[0]
         dv = self.model.a_max * dt
         return dq - np.clip(dq, -dv, dv)
+
+    def _within_filter(
+        self, q: np.ndarray, qdot: np.ndarray, dt: float, speed: float
+    ) -> tuple[np.ndarray, float]:
+        """``qdot`` scaled as a whole so the TCP keeps the speed and box limits (and the scale)."""
+        pose, jac = self.model.kinematics(q)
+        twist = self._to_world(jac @ qdot)
+        position = (self.world_T_base @ pose)[:3, 3]
+        scale = self.filter.scale(twist, position, dt, speed)
+        return (qdot * scale if scale < 1.0 else qdot), scale
 
     # -- frames -------------------------------------------------------------------
     def _to_world(self, twist: np.ndarray) -> np.ndarray:

@@ -1,5 +1,6 @@
 """What every backend and checker reads from a cell file: the robot, its named
-configurations, the tag table, the table and the safety limits.
+configurations, the tag table, the table, the safety limits, and the cell's geometry
+as the motion scene's bodies (the table, the obstacles, the gripper).
 
 The one place (besides :mod:`pbd.cell.registry` and each backend's ``build``) that
 knows both the cell-file model (``pbd.dsl.cell``) and the cell's own types: the
@@ -13,11 +14,16 @@ from pathlib import Path
 
 import numpy as np
 
+from pbd import geometry
+from pbd.cell.clearance import FRANKA_HAND, TABLE, TABLE_THICKNESS, GripperGeometry
 from pbd.cell.interfaces import Table
 from pbd.cell.robots import RobotModel, load_robot
 from pbd.control.safety import SafetyLimits
-from pbd.dsl.cell import CellFile
+from pbd.dsl.cell import CellFile, GripperSpec, ObstacleShape
 from pbd.dsl.objects import ObjectType
+from pbd.motion import shapes
+from pbd.motion.robot_collision import FINGER_WIDTH, ToolBody, finger_boxes
+from pbd.motion.scene import Body
 from pbd.perception.perceive import TagMount, TagTable
 
 
@@ -101,4 +107,53 @@ def safety_limits(cell: CellFile) -> SafetyLimits:
         max_angular_speed=s.max_tcp_angular_speed,
         max_linear_accel=s.max_tcp_accel,
         max_angular_accel=s.max_tcp_angular_accel,
+        max_linear_jerk=s.max_tcp_jerk,
     )
+
+
+def gripper_geometry(spec: GripperSpec) -> GripperGeometry:
+    """The gripper's boxes as the cell file gives them (a Franka Hand by default)."""
+    g = spec.geometry
+    if g is None:
+        return FRANKA_HAND
+    return GripperGeometry(
+        flange_to_tcp=g.flange_to_tcp,
+        hand=(g.hand.x, g.hand.y, g.hand.z),
+        finger=(g.finger.x, g.finger.y, g.finger.z),
+        finger_tip=g.finger_tip,
+    )
+
+
+def gripper_tool(cell: CellFile) -> list[ToolBody]:
+    """The gripper as the motion scene's tool bodies (its hand and two fingers)."""
+    g = gripper_geometry(cell.gripper)
+    return finger_boxes(g.flange_to_tcp, g.hand, g.finger, g.finger_tip, FINGER_WIDTH)
+
+
+def static_bodies(cell: CellFile, base_dir: Path) -> list[Body]:
+    """The table (a slab under z = 0) and the cell's obstacles, as the motion scene's bodies."""
+    t = cell.scene.table
+    slab = geometry.transform(None, (t.center_x, t.center_y, -TABLE_THICKNESS / 2))
+    bodies = [Body(TABLE, shapes.Box((t.size_x, t.size_y, TABLE_THICKNESS)), slab, "table")]
+    for obstacle in cell.scene.obstacles:
+        shape = obstacle_shape(obstacle.shape, base_dir)
+        bodies.append(Body(obstacle.name, shape, obstacle.pose.matrix(), "obstacle"))
+    return bodies
+
+
+def obstacle_shape(shape: ObstacleShape, base_dir: Path) -> shapes.Shape:
+    """A cell file's obstacle shape in the motion scene's terms (a mesh's file resolved)."""
+    if shape.type == "box":
+        return shapes.Box((shape.size.x, shape.size.y, shape.size.z))
+    if shape.type == "cylinder":
+        return shapes.Cylinder(shape.radius, shape.length)
+    scale = (shape.scale.x, shape.scale.y, shape.scale.z)
+    return shapes.Mesh((base_dir / shape.file).resolve(), scale)
+
+
+def object_body(name: str, size: tuple[float, float, float], world_T_object) -> Body:
+    """A known object as a box body (its frame at the centre of its bottom face, z up)."""
+    centre = np.asarray(world_T_object, dtype=float) @ geometry.transform(
+        None, (0.0, 0.0, size[2] / 2)
+    )
+    return Body(name, shapes.Box(size), centre, "object")

@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pbd import geometry
-from pbd.geometry import Matrix
+from pbd.geometry import Matrix, interpolate
 
 CONTACT_ALLOWANCE = 0.001
 """How far the fingers may press into the object they grasp, m (pads are compliant)."""
@@ -346,38 +346,3 @@ def sweep_fractions(start: Matrix, goal: Matrix, reach: float = 0.0) -> np.ndarr
     turn = geometry.rotation_angle(start[:3, :3], goal[:3, :3])
     n = max(1, math.ceil((travel + turn * reach) / SWEEP_STEP))
     return np.linspace(0.0, 1.0, n + 1)
-
-
-def interpolate(start: Matrix, goal: Matrix, fractions: np.ndarray) -> np.ndarray:
-    """Poses (S, 4, 4) at ``fractions`` of the way: straight line, constant-axis turn."""
-    fractions = np.asarray(fractions, dtype=float)
-    relative = start[:3, :3].T @ goal[:3, :3]
-    angle = geometry.rotation_angle(np.eye(3), relative)
-    poses = np.tile(np.eye(4), (len(fractions), 1, 1))
-    poses[:, :3, 3] = start[:3, 3] + fractions[:, None] * (goal[:3, 3] - start[:3, 3])
-    if angle < 1e-9:
-        poses[:, :3, :3] = start[:3, :3]
-        return poses
-    axis = _rotation_axis(relative, angle)
-    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
-    a = fractions[:, None, None] * angle
-    turn = np.eye(3) + np.sin(a) * k + (1.0 - np.cos(a)) * (k @ k)
-    poses[:, :3, :3] = start[:3, :3] @ turn
-    return poses
-
-
-def _rotation_axis(rotation: Matrix, angle: float) -> np.ndarray:
-    """Unit axis of a rotation by ``angle`` (robust near pi, where the skew part vanishes)."""
-    skew = np.array(
-        [
-            rotation[2, 1] - rotation[1, 2],
-            rotation[0, 2] - rotation[2, 0],
-            rotation[1, 0] - rotation[0, 1],
-        ]
-    )
-    if angle < math.pi - 1e-3:
-        return skew / (2.0 * math.sin(angle))
-    sym = (rotation + np.eye(3)) / 2.0  # = axis axis^T at pi
-    column = sym[:, int(np.argmax(np.diag(sym)))]
-    axis = column / np.linalg.norm(column)
-    return axis if axis @ skew >= 0.0 else -axis

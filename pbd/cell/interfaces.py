@@ -26,6 +26,7 @@ from pbd.control.safety import SafetyLimits
 from pbd.devices.gripper import Gripper as DeviceGripper
 from pbd.devices.gripper import GripperStatus
 from pbd.geometry import Matrix
+from pbd.motion.trajectory import JointTrajectory
 from pbd.perception.camera import CameraModel
 
 __all__ = [
@@ -48,6 +49,7 @@ __all__ = [
     "Table",
     "Tactile",
     "TagFaceSpec",
+    "TrajectoryGoal",
     "TrueObject",
 ]
 
@@ -72,7 +74,18 @@ class JointGoal:
     speed: float = 1.0
 
 
-Goal = PoseGoal | JointGoal
+@dataclass(frozen=True)
+class TrajectoryGoal:
+    """Follow ``trajectory`` (joint positions and velocities in time) from when it is set:
+    a transfer the scene checked, tracked with its velocity as feed-forward."""
+
+    trajectory: JointTrajectory
+    position_tolerance: float = 0.0005
+    """How close the TCP must come to where the trajectory's end puts it, m (as a pose goal)."""
+    orientation_tolerance: float = 0.005
+
+
+Goal = PoseGoal | JointGoal | TrajectoryGoal
 
 
 @dataclass(frozen=True)

@@ -20,9 +20,10 @@ import typer
 
 from pbd import geometry
 from pbd.bt.engine import load_cell
+from pbd.bt.motion_guard import MotionGuard, TransferRefused
 from pbd.cell.cell_file import cell_configurations, cell_robot, tag_table
 from pbd.cell.errors import CellError
-from pbd.cell.interfaces import TABLE_Z, Cell, GoalRejected, JointGoal, PoseGoal
+from pbd.cell.interfaces import TABLE_Z, Cell, Goal, GoalRejected, JointGoal
 from pbd.cell.perception import describe_viewpoint
 from pbd.cell.registry import open_cell
 from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage, print_invalid, warm_kernels
@@ -191,11 +192,14 @@ def _cell_frame(cell_file: CellFile, cell: Path, objects, task: TaskFile | None,
         where = "home"
         if name is not None:
             q = _configuration(cell_file, opened, task, name)
-            _move(opened, JointGoal(q, speed=MOVE_SPEED))
+            if not opened.arm.model.within_limits(q):
+                typer.echo("error: that configuration is outside the joint limits", err=True)
+                raise typer.Exit(EXIT_INVALID)
+            _move(opened, _transfer(cell_file, cell, objects, opened, JointGoal(q)))
             where = f"configuration {name}"
         elif from_ is not None:
             target, where = _viewpoint(opened, task, from_)
-            _move(opened, PoseGoal(target, speed=MOVE_SPEED))
+            _move(opened, _transfer(cell_file, cell, objects, opened, target))
         shot = opened.camera.capture()
         return shot.image, shot.world_T_camera, f"{cell_file.name} camera from {where}"
     finally:
@@ -235,11 +239,26 @@ def _viewpoint(cell: Cell, task: TaskFile | None, spec: str) -> tuple[np.ndarray
     return frames[pose.frame] @ pose.matrix(), f"pose {spec}"
 
 
-def _move(cell: Cell, goal: JointGoal | PoseGoal) -> None:
+def _transfer(
+    cell_file: CellFile, cell_path: Path, objects, cell: Cell, target: np.ndarray | JointGoal
+) -> Goal:
+    """The viewpoint as the run moves there: solved with the run's IK, checked against the
+    table and the cell's obstacles (the objects are not known yet) and planned around what
+    blocks it; exit 1 naming why when it cannot be made."""
+    guard = MotionGuard.from_cell(cell_file, cell_path.parent, objects, cell.robot)
+    arm = cell.arm
+    scene = guard.scene([], arm.tcp_pose(), width=cell.gripper.status().width_m)
+    try:
+        if isinstance(target, JointGoal):
+            return guard.transfer_to_joints(scene, arm.state().q, target.q, speed=MOVE_SPEED).goal
+        return guard.transfer(scene, arm.state().q, target, speed=MOVE_SPEED).goal
+    except TransferRefused as refused:
+        typer.echo(f"error: the arm cannot move to that viewpoint: {refused}", err=True)
+        raise typer.Exit(EXIT_INVALID) from None
+
+
+def _move(cell: Cell, goal: Goal) -> None:
     """Drive the arm to ``goal`` and let it settle; exit 1 when it cannot get there."""
-    if isinstance(goal, JointGoal) and not cell.arm.model.within_limits(goal.q):
-        typer.echo("error: that configuration is outside the joint limits", err=True)
-        raise typer.Exit(EXIT_INVALID)
     try:
         cell.arm.set_goal(goal)
     except GoalRejected as exc:
@@ -249,10 +268,14 @@ def _move(cell: Cell, goal: JointGoal | PoseGoal) -> None:
     while not cell.arm.progress().arrived:
         if cell.clock.now() > deadline:
             p = cell.arm.progress()
+            far = (
+                f"{np.degrees(p.joint_error):.1f} deg from its joint goal"
+                if p.joint_error > 0.0
+                else f"{p.position_error * 1000:.1f} mm, {np.degrees(p.orientation_error):.1f}"
+                " deg away"
+            )
             typer.echo(
-                f"error: the arm did not reach that viewpoint in {MOVE_LIMIT_S:g} s "
-                f"(still {p.position_error * 1000:.1f} mm, {np.degrees(p.orientation_error):.1f}"
-                " deg away): is it reachable?",
+                f"error: the arm did not reach that viewpoint in {MOVE_LIMIT_S:g} s (still {far})",
                 err=True,
             )
             raise typer.Exit(EXIT_INVALID)

@@ -40,8 +40,10 @@ def validate(
     A cell file's robot block is checked against the robot (model, frames, joints).
     With --cell, every grasp and place frame of the tasks must also be reachable
     at the cell's object poses, keep the gripper and what it holds clear of the
-    table and the other objects, and every joint vector and named configuration
-    must fit the cell's robot. Exit 0 when every file is valid, 1 when one is
+    table and the other objects, every motion between them must keep the whole
+    arm clear of the table, the obstacles and the objects (transfers the straight
+    joint motion cannot make are planned, and listed), and every joint vector and
+    named configuration must fit the cell's robot. Exit 0 when every file is valid, 1 when one is
     not, 2 on usage errors.
     """
     files = expand_folders(files)
@@ -54,18 +56,30 @@ def validate(
         # the robot's stack (Pinocchio, the IK) loads only for the checks that need it
         from pbd.bt.clearance_check import clearance_check
         from pbd.bt.joint_checks import configuration_check
+        from pbd.bt.motion_check import MotionReport, motion_check
         from pbd.bt.reachability import reachability_check
 
+        motions = MotionReport()
         checks += [reachability_check(path, cell) for path in files]
         checks += [clearance_check(path, cell) for path in files]
+        checks += [motion_check(path, cell, motions) for path in files]
         checks += [configuration_check(files, cell, include_cell=False)]
     reports = validate_paths(given, strict=strict, extra_checks=checks)
+    planned = motions.planned if cell else []
     if output is OutputFormat.json:
-        typer.echo(json.dumps({"files": [r.as_json() for r in reports]}, indent=2))
+        document: dict = {"files": [r.as_json() for r in reports]}
+        if cell:
+            document["motions"] = {
+                "checked": motions.motions,
+                "planned": [{"file": f, "pointer": p, "motion": m} for f, p, m in planned],
+            }
+        typer.echo(json.dumps(document, indent=2))
     else:
         for report in reports:
             for d in report.diagnostics:
                 typer.echo(d.format_text())
+        for file, pointer, motion in planned:
+            typer.echo(f"{file}: {pointer}: planned[transfer]: {motion}")
         bad = sum(not r.valid for r in reports)
         errors = sum(d.severity == "error" for r in reports for d in r.diagnostics)
         warnings = sum(d.severity == "warning" for r in reports for d in r.diagnostics)

@@ -156,8 +156,11 @@ class RobotModel:
         a_max: Vector,
         home: Vector,
         name: str = "robot",
+        urdf: Path | None = None,
     ) -> None:
         self.model = model
+        self.urdf = urdf
+        """The URDF the model came from (its collision geometry: :mod:`pbd.motion`)."""
         self.data = model.createData()
         self.name = name
         self.nq = int(model.nq)
@@ -299,6 +302,7 @@ class RobotModel:
             acc,
             start,
             name=name or path.stem,
+            urdf=path.resolve(),
         )
 
     def _frame_id(self, frame: str) -> int:

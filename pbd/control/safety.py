@@ -29,7 +29,7 @@ Vector = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class SafetyLimits:
-    """TCP limits (m, m/s, m/s², rad/s, rad/s²); the box is in the filter's frame."""
+    """TCP limits (m, m/s, m/s², m/s³, rad/s, rad/s²); the box is in the filter's frame."""
 
     workspace_min: tuple[float, float, float] = (-0.9, -0.9, 0.0)
     workspace_max: tuple[float, float, float] = (0.9, 0.9, 1.2)
@@ -37,6 +37,7 @@ class SafetyLimits:
     max_angular_speed: float = 1.0
     max_linear_accel: float = 2.0
     max_angular_accel: float = 8.0
+    max_linear_jerk: float = 20.0
 
     def __post_init__(self) -> None:
         if any(lo >= hi for lo, hi in zip(self.workspace_min, self.workspace_max, strict=True)):
@@ -46,6 +47,7 @@ class SafetyLimits:
             self.max_angular_speed,
             self.max_linear_accel,
             self.max_angular_accel,
+            self.max_linear_jerk,
         )
         if min(values) <= 0:
             raise ValueError("speed and acceleration limits must be positive")

@@ -525,11 +525,71 @@ class Ros2Spec(Strict):
     camera: Ros2CameraSpec = Field(default_factory=Ros2CameraSpec)
 
 
+class ObstacleSize(Strict):
+    """A box's full lengths along its own axes, m."""
+
+    x: float = Field(ge=0.001, le=10.0, description="m, full length: 1 mm to 10 m")
+    y: float = Field(ge=0.001, le=10.0, description="m, full length: 1 mm to 10 m")
+    z: float = Field(ge=0.001, le=10.0, description="m, full length: 1 mm to 10 m")
+
+
+class BoxShape(Strict):
+    """A box centred on the obstacle's pose (as URDF and MoveIt place one)."""
+
+    type: Literal["box"] = "box"
+    size: ObstacleSize
+
+
+class CylinderShape(Strict):
+    """A cylinder centred on the obstacle's pose, its axis along the pose's z."""
+
+    type: Literal["cylinder"] = "cylinder"
+    radius: float = Field(ge=0.001, le=5.0, description="m: 1 mm to 5 m")
+    length: float = Field(ge=0.001, le=10.0, description="m, along z: 1 mm to 10 m")
+
+
+class MeshScale(Strict):
+    """Scale of a mesh's coordinates per axis (a mesh drawn in mm has 0.001)."""
+
+    x: float = Field(1.0, ge=1e-4, le=1e3, description="1e-4 to 1000")
+    y: float = Field(1.0, ge=1e-4, le=1e3, description="1e-4 to 1000")
+    z: float = Field(1.0, ge=1e-4, le=1e3, description="1e-4 to 1000")
+
+
+class MeshShape(Strict):
+    """A mesh file (STL, OBJ or DAE) in the obstacle's frame; checked as its convex hull."""
+
+    type: Literal["mesh"] = "mesh"
+    file: str = Field(
+        min_length=1,
+        pattern=r"(?i)^.+\.(stl|obj|dae)$",
+        description="an .stl, .obj or .dae file, relative to the cell file",
+    )
+    scale: MeshScale = Field(default_factory=MeshScale)
+
+
+ObstacleShape = Annotated[BoxShape | CylinderShape | MeshShape, Field(discriminator="type")]
+
+
+class ObstacleSpec(Strict):
+    """Static geometry of the cell (a machine, a wall, a shelf): the arm, the gripper and
+    what it holds must keep out of it; it carries no tag and is never perceived."""
+
+    name: str = Field(pattern=NAME_PATTERN, description="a name that errors and the viewer show")
+    pose: WorldPose = Field(
+        description="world_T_shape: for a box or a cylinder its centre; for a mesh its origin"
+    )
+    shape: ObstacleShape
+
+
 class SceneSpec(Strict):
-    """What the simulated cell starts with."""
+    """The table, the objects the simulated cell starts with, and the static obstacles."""
 
     table: TableSpec = Field(default_factory=TableSpec)
     instances: list[InstanceSpec] = Field(default_factory=list)
+    obstacles: list[ObstacleSpec] = Field(
+        default_factory=list, description="static geometry the motions keep clear of"
+    )
 
 
 class InputRegistration(Strict):
@@ -602,6 +662,12 @@ class SafetySpec(Strict):
         2.0, gt=0, le=10.0, description="TCP angular speed limit, rad/s"
     )
     max_tcp_accel: float = Field(2.0, gt=0, le=20.0, description="TCP linear acceleration, m/s²")
+    max_tcp_jerk: float = Field(
+        20.0,
+        gt=0,
+        le=1000.0,
+        description="TCP linear jerk of planned motions, m/s³: 20 reaches 2 m/s² in 0.1 s",
+    )
     max_tcp_angular_accel: float = Field(
         8.0, gt=0, le=80.0, description="TCP angular acceleration, rad/s²"
     )

@@ -129,6 +129,12 @@ def _report_schema_error(loaded: LoadedFile, error: dict, step_types: tuple[str,
             hint = f" (did you mean {close[0]!r}?)" if close else ""
         loaded.diag("error", "unknown-field", f"unknown field {name!r}{hint}", pointer)
         return
+    tags = str(error.get("ctx", {}).get("expected_tags", ""))
+    if etype == "union_tag_invalid" and tags and not any(f"'{t}'" in tags for t in step_types):
+        tag = node.get("type") if isinstance(node, dict) else None  # a shape's, not a step's
+        message = f"unknown type {tag!r}: expected one of {tags}"
+        loaded.diag("error", "value", message, pointer_join(pointer, "type"))
+        return
     if etype in ("union_tag_not_found", "union_tag_invalid"):
         expected = ", ".join(step_types)
         tag = node.get("type") if isinstance(node, dict) else None

@@ -10,7 +10,11 @@
   Limits: published joint position, velocity and acceleration limits. The
   `acceleration` attribute on <limit> is a pbd extension (standard URDF parsers
   ignore unknown attributes); pbd.control.robot reads it.
-  Geometry: simple cylinders and boxes (visual = collision), not the meshes.
+  Geometry: visuals are simple cylinders and boxes; collision geometry is Franka's
+  published collision meshes (franka_description, as packaged by example-robot-data
+  6.0.0; Apache-2.0, panda_collision/LICENSE), checked as convex hulls
+  (pbd.motion). The fingers carry no collision geometry here: the gripper's
+  finger boxes at the current opening stand for them (pbd.motion.scene).
   No inertials: pbd controls kinematically.
 -->
 <robot name="panda">
@@ -19,48 +23,46 @@
 
   <link name="panda_link0">
     <visual><origin xyz="0 0 0.07"/><geometry><cylinder radius="0.08" length="0.14"/></geometry><material name="white"/></visual>
-    <collision><origin xyz="0 0 0.07"/><geometry><cylinder radius="0.08" length="0.14"/></geometry></collision>
+    <collision><geometry><mesh filename="panda_collision/link0.stl"/></geometry></collision>
   </link>
   <link name="panda_link1">
     <visual><origin xyz="0 0 -0.095"/><geometry><cylinder radius="0.065" length="0.19"/></geometry><material name="white"/></visual>
-    <collision><origin xyz="0 0 -0.095"/><geometry><cylinder radius="0.065" length="0.19"/></geometry></collision>
+    <collision><geometry><mesh filename="panda_collision/link1.stl"/></geometry></collision>
   </link>
   <link name="panda_link2">
     <visual><origin xyz="0 -0.158 0" rpy="1.5707963267948966 0 0"/><geometry><cylinder radius="0.06" length="0.25"/></geometry><material name="white"/></visual>
-    <collision><origin xyz="0 -0.158 0" rpy="1.5707963267948966 0 0"/><geometry><cylinder radius="0.06" length="0.25"/></geometry></collision>
+    <collision><geometry><mesh filename="panda_collision/link2.stl"/></geometry></collision>
   </link>
   <link name="panda_link3">
     <visual><origin xyz="0.04 0 -0.06"/><geometry><cylinder radius="0.06" length="0.12"/></geometry><material name="white"/></visual>
-    <collision><origin xyz="0.04 0 -0.06"/><geometry><cylinder radius="0.06" length="0.12"/></geometry></collision>
+    <collision><geometry><mesh filename="panda_collision/link3.stl"/></geometry></collision>
   </link>
   <link name="panda_link4">
     <visual><origin xyz="-0.0825 0.19 0" rpy="1.5707963267948966 0 0"/><geometry><cylinder radius="0.055" length="0.26"/></geometry><material name="white"/></visual>
-    <collision><origin xyz="-0.0825 0.19 0" rpy="1.5707963267948966 0 0"/><geometry><cylinder radius="0.055" length="0.26"/></geometry></collision>
+    <collision><geometry><mesh filename="panda_collision/link4.stl"/></geometry></collision>
   </link>
   <link name="panda_link5">
     <visual><origin xyz="0 0.04 -0.13"/><geometry><cylinder radius="0.055" length="0.2"/></geometry><material name="white"/></visual>
-    <collision><origin xyz="0 0.04 -0.13"/><geometry><cylinder radius="0.055" length="0.2"/></geometry></collision>
+    <collision><geometry><mesh filename="panda_collision/link5.stl"/></geometry></collision>
   </link>
   <link name="panda_link6">
     <visual><origin xyz="0.044 0 0" rpy="0 1.5707963267948966 0"/><geometry><cylinder radius="0.05" length="0.13"/></geometry><material name="white"/></visual>
-    <collision><origin xyz="0.044 0 0" rpy="0 1.5707963267948966 0"/><geometry><cylinder radius="0.05" length="0.13"/></geometry></collision>
+    <collision><geometry><mesh filename="panda_collision/link6.stl"/></geometry></collision>
   </link>
   <link name="panda_link7">
     <visual><origin xyz="0 0 0.06"/><geometry><cylinder radius="0.045" length="0.1"/></geometry><material name="dark"/></visual>
-    <collision><origin xyz="0 0 0.06"/><geometry><cylinder radius="0.045" length="0.1"/></geometry></collision>
+    <collision><geometry><mesh filename="panda_collision/link7.stl"/></geometry></collision>
   </link>
   <link name="panda_link8"/>
   <link name="panda_hand">
     <visual><origin xyz="0 0 0.03"/><geometry><box size="0.05 0.2 0.06"/></geometry><material name="white"/></visual>
-    <collision><origin xyz="0 0 0.03"/><geometry><box size="0.05 0.2 0.06"/></geometry></collision>
+    <collision><geometry><mesh filename="panda_collision/hand.stl"/></geometry></collision>
   </link>
   <link name="panda_leftfinger">
     <visual><origin xyz="0 0.01 0.027"/><geometry><box size="0.02 0.02 0.054"/></geometry><material name="dark"/></visual>
-    <collision><origin xyz="0 0.01 0.027"/><geometry><box size="0.02 0.02 0.054"/></geometry></collision>
   </link>
   <link name="panda_rightfinger">
     <visual><origin xyz="0 -0.01 0.027"/><geometry><box size="0.02 0.02 0.054"/></geometry><material name="dark"/></visual>
-    <collision><origin xyz="0 -0.01 0.027"/><geometry><box size="0.02 0.02 0.054"/></geometry></collision>
   </link>
   <link name="panda_tcp"/>
 

@@ -7,7 +7,10 @@
   instance id), and the taught frames of the current step (``world`` ->
   ``taught/<name>``);
 - ``/tf_static`` (latched): ``world`` -> the robot's base link, the camera mount's
-  frame -> ``camera_optical_frame``;
+  frame -> ``camera_optical_frame``, ``world`` -> ``obstacle/<name>`` for each static
+  obstacle;
+- ``/pbd/obstacles`` (visualization_msgs/MarkerArray, latched): the static obstacles
+  as RViz and Foxglove draw them (a cube, a cylinder, a mesh by ``file://`` URI);
 - ``/pbd/objects`` (std_msgs/String, JSON, latched): the instances with confidence,
   held, lost and last seen, whenever that changes;
 - ``/pbd/events`` (std_msgs/String, JSON): what the run or the session tells.
@@ -23,17 +26,46 @@ from __future__ import annotations
 import json
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, is_dataclass
-from typing import Any, Protocol
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from pbd.geometry import Matrix
+from pbd.motion.shapes import Box, Cylinder
 from pbd.ros2 import qos
-from pbd.ros2.msgs import Header, JointState, String, time_of
+from pbd.ros2.msgs import (
+    ColorRGBA,
+    Header,
+    JointState,
+    Marker,
+    MarkerArray,
+    String,
+    Vector3,
+    pose_of_matrix,
+    time_of,
+)
 from pbd.ros2.node import Node
-from pbd.ros2.tf import CAMERA_FRAME, TAUGHT_PREFIX, WORLD, Stamp, TfBroadcaster, Throttle, stamped
+from pbd.ros2.tf import (
+    CAMERA_FRAME,
+    OBSTACLE_PREFIX,
+    TAUGHT_PREFIX,
+    WORLD,
+    Stamp,
+    TfBroadcaster,
+    Throttle,
+    stamped,
+)
+
+if TYPE_CHECKING:
+    from pbd.motion.scene import Body
+
+OBSTACLE_NS = "obstacles"
+"""The markers' namespace on ``/pbd/obstacles`` (an RViz Marker display lists it)."""
+OBSTACLE_COLOR = ColorRGBA(0.59, 0.62, 0.67, 0.45)
+"""The viewer's obstacle colour (``pbd.view.scene.OBSTACLE_RGB``), see-through alike."""
 
 
 class _Estimate(Protocol):
@@ -44,6 +76,33 @@ class _Estimate(Protocol):
     last_seen: float
     held: bool
     lost: bool
+
+
+def obstacle_markers(obstacles: Sequence[Body], t: float) -> MarkerArray:
+    """The obstacles as one marker each, in ``world``, after a DELETEALL (a latched array
+    replaces what an earlier run showed, even with fewer obstacles).
+
+    Scales are RViz's: a cube's full lengths, a cylinder's diameter twice and its length,
+    a mesh's per-axis scale. A mesh is named by a ``file://`` URI: RViz and Foxglove on
+    this machine (or one sharing the path) load it.
+    """
+    header = Header(time_of(t), WORLD)
+    markers = [Marker(header=header, ns=OBSTACLE_NS, action=Marker.DELETEALL)]
+    for i, body in enumerate(obstacles):
+        shape = body.shape
+        marker = Marker(header=header, ns=OBSTACLE_NS, id=i, action=Marker.ADD,
+                        pose=pose_of_matrix(np.asarray(body.pose, dtype=float)),
+                        color=OBSTACLE_COLOR, text=body.name)  # fmt: skip
+        if isinstance(shape, Box):
+            marker.type, marker.scale = Marker.CUBE, Vector3(*map(float, shape.size))
+        elif isinstance(shape, Cylinder):
+            d = 2.0 * float(shape.radius)
+            marker.type, marker.scale = Marker.CYLINDER, Vector3(d, d, float(shape.length))
+        else:
+            marker.type, marker.scale = Marker.MESH_RESOURCE, Vector3(*map(float, shape.scale))
+            marker.mesh_resource = Path(shape.path).resolve().as_uri()
+        markers.append(marker)
+    return MarkerArray(markers)
 
 
 def json_safe(value: Any) -> Any:
@@ -76,7 +135,12 @@ class CellBridge:
         *,
         joint_states: bool = True,
         stamp: Stamp = time.time,
+        obstacles: Sequence[Body] = (),
     ) -> None:
+        """``obstacles``: the static bodies of the cell's scene model (``pose`` in world),
+        published once as static frames and markers: they never move. Only bodies of
+        kind ``obstacle`` are (the table and the objects are not obstacles here)."""
+        obstacles = [b for b in obstacles if b.kind == "obstacle"]
         self.node = node
         self.cell = cell
         self.memory = memory
@@ -86,6 +150,7 @@ class CellBridge:
         self._joints = node.publisher("/joint_states", JointState) if joint_states else None
         self._objects = node.publisher("/pbd/objects", String, qos.latched())
         self._events = node.publisher("/pbd/events", String, qos.default(100))
+        self._obstacles = node.publisher("/pbd/obstacles", MarkerArray, qos.latched())
         self._last_objects = ""
         self._throttle = Throttle()
         links = self.robot.link_poses(self.robot.home)
@@ -102,8 +167,10 @@ class CellBridge:
             [
                 stamped(WORLD, self.base_link, cell.arm.world_T_base, t),
                 stamped(mount.frame, CAMERA_FRAME, mount.frame_T_camera, t),
+                *(stamped(WORLD, OBSTACLE_PREFIX + b.name, b.pose, t) for b in obstacles),
             ]
         )
+        self._obstacles.publish(obstacle_markers(obstacles, t))
 
     # -- events -------------------------------------------------------------------------
     def event_subscribers(self) -> int:

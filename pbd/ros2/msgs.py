@@ -23,12 +23,18 @@ from pbd.geometry import Matrix
 
 __all__ = [
     "CameraInfo",
+    "ColorRGBA",
+    "CompressedImage",
+    "Duration",
     "Float64MultiArray",
     "Gid",
     "Header",
     "Image",
     "JointState",
     "Joy",
+    "Marker",
+    "MarkerArray",
+    "MeshFile",
     "MultiArrayDimension",
     "MultiArrayLayout",
     "NodeEntitiesInfo",
@@ -43,6 +49,7 @@ __all__ = [
     "Time",
     "Transform",
     "TransformStamped",
+    "UVCoordinate",
     "Vector3",
     "matrix_of_pose",
     "matrix_of_transform",
@@ -69,6 +76,13 @@ class Time(IdlStruct, typename=_ros("builtin_interfaces/Time")):
 
 @dataclass
 @annotate.final
+class Duration(IdlStruct, typename=_ros("builtin_interfaces/Duration")):
+    sec: int32 = 0
+    nanosec: uint32 = 0
+
+
+@dataclass
+@annotate.final
 class Header(IdlStruct, typename=_ros("std_msgs/Header")):
     stamp: Time = field(default_factory=Time)
     frame_id: str = ""
@@ -78,6 +92,15 @@ class Header(IdlStruct, typename=_ros("std_msgs/Header")):
 @annotate.final
 class String(IdlStruct, typename=_ros("std_msgs/String")):
     data: str = ""
+
+
+@dataclass
+@annotate.final
+class ColorRGBA(IdlStruct, typename=_ros("std_msgs/ColorRGBA")):
+    r: float32 = 0.0
+    g: float32 = 0.0
+    b: float32 = 0.0
+    a: float32 = 0.0
 
 
 @dataclass
@@ -188,6 +211,14 @@ class Image(IdlStruct, typename=_ros("sensor_msgs/Image")):
 
 @dataclass
 @annotate.final
+class CompressedImage(IdlStruct, typename=_ros("sensor_msgs/CompressedImage")):
+    header: Header = field(default_factory=Header)
+    format: str = ""
+    data: sequence[uint8] = b""  # type: ignore[assignment]  # bytes: see _as_octets
+
+
+@dataclass
+@annotate.final
 class RegionOfInterest(IdlStruct, typename=_ros("sensor_msgs/RegionOfInterest")):
     x_offset: uint32 = 0
     y_offset: uint32 = 0
@@ -229,7 +260,66 @@ def _as_octets(cls: type[IdlStruct], member: str) -> None:
     idl.v2_machine.members_machines[member] = BytesMachine()
 
 
+# -- visualization_msgs ----------------------------------------------------------------
+@dataclass
+@annotate.final
+class UVCoordinate(IdlStruct, typename=_ros("visualization_msgs/UVCoordinate")):
+    u: float32 = 0.0
+    v: float32 = 0.0
+
+
+@dataclass
+@annotate.final
+class MeshFile(IdlStruct, typename=_ros("visualization_msgs/MeshFile")):
+    filename: str = ""
+    data: sequence[uint8] = b""  # type: ignore[assignment]  # bytes: see _as_octets
+
+
+@dataclass
+@annotate.final
+class Marker(IdlStruct, typename=_ros("visualization_msgs/Marker")):
+    """A shape RViz and Foxglove draw; ``type`` and ``action`` take the class constants
+    (the .msg's constants: unannotated, so neither dataclass fields nor IDL members)."""
+
+    CUBE = 1
+    SPHERE = 2
+    CYLINDER = 3
+    TEXT_VIEW_FACING = 9
+    MESH_RESOURCE = 10
+    ADD = 0
+    DELETE = 2
+    DELETEALL = 3
+
+    header: Header = field(default_factory=Header)
+    ns: str = ""
+    id: int32 = 0
+    type: int32 = 0
+    action: int32 = 0
+    pose: Pose = field(default_factory=Pose)
+    scale: Vector3 = field(default_factory=Vector3)
+    color: ColorRGBA = field(default_factory=ColorRGBA)
+    lifetime: Duration = field(default_factory=Duration)
+    frame_locked: bool = False
+    points: sequence[Point] = field(default_factory=list)
+    colors: sequence[ColorRGBA] = field(default_factory=list)
+    texture_resource: str = ""
+    texture: CompressedImage = field(default_factory=CompressedImage)
+    uv_coordinates: sequence[UVCoordinate] = field(default_factory=list)
+    text: str = ""
+    mesh_resource: str = ""
+    mesh_file: MeshFile = field(default_factory=MeshFile)
+    mesh_use_embedded_materials: bool = False
+
+
+@dataclass
+@annotate.final
+class MarkerArray(IdlStruct, typename=_ros("visualization_msgs/MarkerArray")):
+    markers: sequence[Marker] = field(default_factory=list)
+
+
 _as_octets(Image, "data")
+_as_octets(CompressedImage, "data")
+_as_octets(MeshFile, "data")
 
 
 # -- rmw_dds_common: the ROS graph -----------------------------------------------------

@@ -3,7 +3,8 @@
 Frames (REP-103, docs/ros2.md): ``world`` is the cell's world frame; the robot's
 links keep their URDF names; ``camera_optical_frame`` hangs from the camera mount's
 frame; every object instance is a frame named by its instance id
-(``wafer_tray#1``); the taught frames of the current step are ``taught/<name>``.
+(``wafer_tray#1``); the taught frames of the current step are ``taught/<name>``;
+each static obstacle of the cell is ``obstacle/<name>`` (static, in ``world``).
 """
 
 from __future__ import annotations
@@ -21,6 +22,9 @@ WORLD = "world"
 CAMERA_FRAME = "camera_optical_frame"
 TAUGHT_PREFIX = "taught/"
 """Child frame ids of the taught frames: ``taught/pre_grasp``, ``taught/object``, ..."""
+OBSTACLE_PREFIX = "obstacle/"
+"""Child frame ids of the static obstacles: ``obstacle/wall``; the frame is the shape's
+pose (a box's or a cylinder's centre, a mesh's origin), as MoveIt's collision objects."""
 REFRESH_S = 1.0
 """A frame that did not move is republished this often (s of the ROS clock)."""
 

@@ -1,8 +1,11 @@
-"""The cell's scene graph in viser: robot, table, objects, frames and memory.
+"""The cell's scene graph in viser: robot, table, obstacles, objects, frames and memory.
 
 Node names (stable; tests and integrators query them):
 
 * ``/table``; ``/robot/<link>`` with ``/robot/<link>/shape<i>`` children;
+* ``/obstacles/<name>``: each static obstacle (a box or a cylinder at its centre, a
+  mesh at its origin), semi-transparent so the arm behind it shows, with a
+  ``label`` child;
 * ``/tcp`` and ``/camera`` (optical frame, with ``/camera/frustum``);
 * ``/objects/<instance>`` (ground truth of the simulated world) with ``box``,
   ``tag<k>`` (textured quad) and ``label`` children;
@@ -20,9 +23,10 @@ a node's pose only when it changed, so a static scene costs no traffic.
 
 from __future__ import annotations
 
+import logging
 import math
 import zlib
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -34,9 +38,11 @@ from pbd import geometry
 from pbd.cell.interfaces import Cell, TrueObject
 from pbd.dsl.objects import ObjectType
 from pbd.geometry import Matrix
+from pbd.motion.scene import Body
+from pbd.motion.shapes import Box, Cylinder
 from pbd.view.poses import to_viser
 from pbd.view.tags import tag_image
-from pbd.view.urdf_shapes import LinkShape, finger_axes, load_link_shapes
+from pbd.view.urdf_shapes import LinkShape, finger_axes, load_link_shapes, load_mesh
 
 GRASP_KEYS = ("pre_grasp", "grasp", "post_grasp")
 PLACE_KEYS = ("pre_place", "place", "post_place")
@@ -44,6 +50,13 @@ FRESH_S = 1.0
 """An instance seen within this many seconds counts as in view: no ghost."""
 FADE_S = 30.0
 """Ghost opacity halves roughly every ``FADE_S * ln 2`` seconds of age."""
+
+OBSTACLE_RGB = (150, 158, 170)
+OBSTACLE_OPACITY = 0.45
+"""Obstacles are a neutral grey-blue, see-through: they are context, and the arm or an
+object behind a wall must still show."""
+
+log = logging.getLogger(__name__)
 
 FRESH_RGB = (255, 190, 40)
 STALE_RGB = (150, 150, 150)
@@ -143,10 +156,16 @@ class CellScene:
         *,
         objects: Mapping[str, ObjectType],
         urdf: Path | None = None,
+        obstacles: Sequence[Body] = (),
     ) -> None:
+        """``obstacles``: the static bodies of the cell's scene model (world poses; a
+        box's or cylinder's pose is its centre), drawn once: they never move. Only
+        bodies of kind ``obstacle`` are drawn here: the table and the objects have
+        their own nodes."""
         self.server = server
         self.cell = cell
         self.objects = objects
+        self.obstacles = [b for b in obstacles if b.kind == "obstacle"]
         self._shapes: list[LinkShape] = load_link_shapes(urdf) if urdf is not None else []
         joints = cell.arm.model.joint_names
         self._fingers = finger_axes(urdf, joints) if urdf is not None else {}
@@ -180,6 +199,8 @@ class CellScene:
             dimensions=(table.size_x, table.size_y, 0.02),
             position=(table.center_x, table.center_y, -0.01),
         )
+        for body in self.obstacles:
+            self._build_obstacle(body)
         self._build_robot()
         self._tcp = scene.add_frame("/tcp", axes_length=0.08, axes_radius=0.004)
         self._camera = scene.add_frame("/camera", axes_length=0.05, axes_radius=0.003)
@@ -217,6 +238,28 @@ class CellScene:
         if not self._shapes:  # no URDF geometry: a sphere at every link origin
             for link in links:
                 scene.add_icosphere(f"/robot/{link}/shape0", radius=0.03, color=(200, 200, 200))
+
+    def _build_obstacle(self, body: Body) -> None:
+        """One obstacle at its world pose; a mesh that does not load is logged, not drawn
+        (``pbd validate`` reports it with its location)."""
+        scene = self.server.scene
+        name = f"/obstacles/{body.name}"
+        wxyz, position = to_viser(body.pose)
+        style = {"color": OBSTACLE_RGB, "opacity": OBSTACLE_OPACITY, "wxyz": wxyz,
+                 "position": position}  # fmt: skip
+        shape = body.shape
+        if isinstance(shape, Box):
+            scene.add_box(name, dimensions=shape.size, **style)
+        elif isinstance(shape, Cylinder):
+            scene.add_cylinder(name, radius=shape.radius, height=shape.length, **style)
+        else:
+            try:
+                vertices, faces = load_mesh(shape.path, shape.scale)
+            except ValueError as problem:
+                log.warning("obstacle %s not drawn: %s", body.name, problem)
+                return
+            scene.add_mesh_simple(name, vertices, faces, side="double", **style)
+        scene.add_label(f"{name}/label", body.name)
 
     def _build_object(self, instance_id: str, object_type: str, size, tags) -> None:
         scene = self.server.scene

@@ -5,6 +5,10 @@ meshes), so the viewer draws those primitives at the link poses the
 controller's own kinematics compute (``RobotModel.link_poses``): what the
 browser shows is exactly the arm the controller moves, with no second URDF
 parser or kinematic tree to drift from it. Meshes are skipped (logged once).
+
+:func:`load_mesh` reads a mesh file (STL, OBJ, DAE) for drawing, with Coal's
+loader (Assimp): the reader the collision checks use (:mod:`pbd.motion.shapes`),
+so the viewer draws the triangles the checks took the convex hull of.
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
+import coal
 import numpy as np
 
 from pbd import geometry
@@ -136,3 +141,18 @@ def finger_axes(path: Path, arm_joints: list[str]) -> dict[str, np.ndarray]:
             axis = np.array([1.0, 0.0, 0.0])  # the URDF default
         out[child.attrib["link"]] = axis / np.linalg.norm(axis)
     return out
+
+
+def load_mesh(path: Path, scale: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices N x 3 in m, triangles M x 3 vertex indices) of a mesh file, scaled.
+
+    Raises ValueError with the loader's reason when the file does not load.
+    """
+    try:
+        mesh = coal.MeshLoader().load(str(path), np.asarray(scale, dtype=float))
+    except Exception as exc:  # Assimp's reasons arrive as RuntimeError text
+        raise ValueError(f"{path}: {str(exc).strip().splitlines()[-1]}") from exc
+    vertices = np.asarray(mesh.vertices(), dtype=np.float32).reshape(-1, 3)
+    triangles = [mesh.tri_indices(i) for i in range(mesh.num_tris)]
+    faces = np.array([(t[0], t[1], t[2]) for t in triangles], dtype=np.uint32).reshape(-1, 3)
+    return vertices, faces

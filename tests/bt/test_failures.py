@@ -122,9 +122,12 @@ def test_run_fails_clearly_at_the_unreachable_grasp(examples: Path, far_cell: Pa
     assert [s.label for s in failed] == ["Grasp wafer_tray#3"] * 2
     assert {s.pointer for s in failed} == {"/steps/3/steps/0/steps/0"}
     assert report.failure.startswith("step Grasp wafer_tray#3 (/steps/3/steps/0/steps/0): ")
-    assert f"timed out after {GRASP_TIMEOUT_S:g} s while in '" in report.failure
-    # where the arm got to: the cause is a goal it cannot reach, not the object
-    far = re.search(r"\(the TCP (\d+\.\d) mm, \d+\.\d deg from its goal\)$", report.failure)
+    # the cause is named before the arm moves: a goal it cannot reach, not the object
+    far = re.search(
+        r"moving to pre-grasp: the pose is not reachable within the joint limits \(the IK "
+        r"misses it by (\d+\.\d) mm, \d+\.\d deg\); the arm did not move there$",
+        report.failure,
+    )
     assert far is not None and float(far.group(1)) > 1.0, report.failure
     assert result.engine.cell.world.objects["wafer_tray#3"].resting_on == "table"
 

@@ -32,8 +32,16 @@ from pbd.cell.interfaces import (
     JointGoal,
     PoseGoal,
     Tactile,
+    TrajectoryGoal,
 )
-from pbd.geometry import Matrix, rotation_angle
+from pbd.control.reach import solve_ik
+from pbd.geometry import Matrix, invert, rotation_angle
+from pbd.motion.paths import through
+from pbd.motion.planner import plan_transfer
+from pbd.motion.robot_collision import robot_collision
+from pbd.motion.scene import Body, MotionScene
+from pbd.motion.shapes import Box
+from pbd.motion.trajectory import time_parameterize
 
 from .rigs import RIGS, Rig
 
@@ -247,6 +255,55 @@ def test_joint_goal_arrives(rig: Rig) -> None:
     pose = arm.tcp_pose()
     after = state_tcp(rig, arm.state().q)
     assert np.allclose(pose, before, atol=1e-6 + float(np.max(np.abs(after - before))))
+
+
+POST = 0.06
+"""Edge of the cube set in the way of the straight joint motion, m."""
+
+
+def _scene_with_a_post(rig: Rig, q_start: np.ndarray, q_goal: np.ndarray) -> MotionScene:
+    """The table, and a cube where the TCP passes halfway along the straight joint motion
+    (left out if it would touch the arm at either end)."""
+    cell = rig.cell
+    t = cell.table
+    slab = np.eye(4)
+    slab[:3, 3] = (t.center_x, t.center_y, -0.5)
+    table = Body("table", Box((t.size_x, t.size_y, 1.0)), slab, "table")
+    collision = robot_collision(cell.robot)
+    middle = state_tcp(rig, 0.5 * (q_start + q_goal))
+    post = Body("post", Box((POST, POST, POST)), middle)
+    scene = MotionScene(collision, cell.arm.world_T_base, [table, post])
+    if scene.contact(q_start) is None and scene.contact(q_goal) is None:
+        return scene
+    return MotionScene(collision, cell.arm.world_T_base, [table])
+
+
+def test_a_planned_trajectory_arrives_and_its_recorded_joints_are_clear(rig: Rig) -> None:
+    cell, arm = rig.cell, rig.cell.arm
+    if cell.robot.urdf is None:
+        pytest.skip("the backend's robot has no URDF, so no collision model")
+    go(rig, rig.free_tcp)
+    q_start = arm.state().q
+    ik = solve_ik(cell.robot, invert(arm.world_T_base) @ rig.target_tcp, q_start)
+    assert ik.success
+    scene = _scene_with_a_post(rig, q_start, ik.q)
+    plan = plan_transfer(scene, q_start, ik.q)
+    trajectory = time_parameterize(cell.robot, plan.waypoints, tcp_limits=cell.safety)
+    goal = TrajectoryGoal(trajectory)
+    recorded = [q_start]
+    arm.set_goal(goal)
+    assert arm.goal is goal
+
+    def arrived() -> bool:
+        recorded.append(arm.state().q)
+        return arm.progress().arrived
+
+    assert wait_until(rig, arrived, trajectory.duration + MOVE_TIMEOUT_S), arm.progress()
+    assert near(
+        state_tcp(rig, arm.state().q), state_tcp(rig, trajectory.end), goal.position_tolerance
+    )
+    assert near(arm.tcp_pose(), rig.target_tcp, 0.002)
+    assert scene.first_contact(through(recorded)) is None
 
 
 def test_hold_while_moving_decelerates_within_the_joint_limits_and_comes_to_rest(rig: Rig) -> None:

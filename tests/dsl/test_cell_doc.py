@@ -21,6 +21,8 @@ MODELS: dict[str, type[BaseModel]] = {
     for m in (
         cell.CellFile, cell.RobotSpec, cell.CameraSpec, cell.GripperSpec, cell.DeviceSpec,
         cell.SceneSpec, cell.TableSpec, cell.InstanceSpec, cell.SimSpec, cell.SafetySpec,
+        cell.ObstacleSpec, cell.BoxShape, cell.ObstacleSize, cell.CylinderShape, cell.MeshShape,
+        cell.MeshScale,
         cell.InputRegistration, cell.FrankaSpec, cell.FrankaMargins, cell.LoadSpec,
         cell.CollisionSpec, cell.MountCalibration, cell.CalibrationBoard,
         cell.Ros2Spec, cell.Ros2GripperSpec, cell.Ros2CameraSpec,

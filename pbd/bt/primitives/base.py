@@ -174,7 +174,7 @@ class Primitive(py_trees.behaviour.Behaviour):
         progress = self.ctx.cell.arm.progress()
         if progress.arrived:
             return ""
-        if progress.joint_error > 0.0:
+        if progress.joint_error > 0.0 and progress.position_error == 0.0:
             return f" (the arm {np.degrees(progress.joint_error):.1f} deg from its joint goal)"
         return (
             f" (the TCP {progress.position_error * 1000:.1f} mm, "

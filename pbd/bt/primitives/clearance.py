@@ -1,18 +1,24 @@
-"""The clearance rule at run time: a goal whose path would drive the gripper or what it
-holds into the table or a perceived object fails its step before the arm moves.
+"""The clearance rules at run time: a goal whose motion would drive the arm, the gripper
+or what it holds into something fails its step before the arm moves.
 
-The same geometry as ``pbd validate --cell`` (:mod:`pbd.bt.clearance_guard`), at the
-poses the scene memory holds now, from where the TCP is now to the goal.
+The same geometry as ``pbd validate --cell`` at the poses the scene memory holds now:
+straight TCP lines (approaches, retreats) against the hand's clearance
+(:mod:`pbd.bt.clearance_guard`); transfers in joint space against the whole arm, and
+planned around what blocks them (:mod:`pbd.bt.motion_guard`).
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import numpy as np
 
 from pbd.bt.clearance_guard import held_in_hand
 from pbd.bt.context import RunContext
-from pbd.bt.primitives.base import StepFailure
+from pbd.bt.motion_guard import TransferRefused
+from pbd.bt.primitives.base import Phase, Primitive, StepFailure
 from pbd.cell.clearance import Held
+from pbd.cell.interfaces import Goal, JointGoal, PoseGoal
 
 
 def held_now(ctx: RunContext) -> Held | None:
@@ -45,3 +51,111 @@ def require_clearance(
     )
     if clearance.collides:
         raise StepFailure(f"{what}: {clearance.describe()}; the arm did not move there")
+
+
+def transfer_goal(
+    ctx: RunContext,
+    what: str,
+    target: np.ndarray | JointGoal,
+    *,
+    grasping: str | None = None,
+    support: str | None = None,
+    speed: float = 1.0,
+    note=None,
+) -> Goal:
+    """The goal that takes the arm to ``target`` (a world TCP pose, or joints) as a checked
+    transfer; a :class:`StepFailure` naming why when it cannot be made.
+
+    ``note``: told what was planned when the straight joint motion was blocked.
+    Without a motion guard (a cell with no collision model) the goal is the plain one.
+    """
+    guard = ctx.motion
+    if guard is None:
+        if isinstance(target, JointGoal):
+            return target
+        require_clearance(ctx, what, target, support=support)
+        return PoseGoal(target, speed=speed)
+    arm = ctx.cell.arm
+    q_now = arm.state().q
+    scene = guard.scene_from(
+        ctx.memory.instances(),
+        q_now,
+        arm.tcp_pose(),
+        width=ctx.cell.gripper.status().width_m,
+        grasping=grasping,
+        support=support,
+    )
+    try:
+        if isinstance(target, JointGoal):
+            transfer = guard.transfer_to_joints(scene, q_now, target.q, speed=target.speed)
+        else:
+            transfer = guard.transfer(scene, q_now, target, speed=speed)
+    except TransferRefused as refused:
+        raise StepFailure(f"{what}: {refused}; the arm did not move there") from refused
+    plan = transfer.plan
+    if plan.planned and note is not None and plan.blocked_by is not None:
+        note(
+            f"{what}: the straight motion was blocked ({plan.blocked_by.describe()}); "
+            f"planned around it through {len(plan.waypoints) - 2} waypoint(s)"
+        )
+    return transfer.goal
+
+
+def line_goal(
+    ctx: RunContext,
+    what: str,
+    goal: np.ndarray,
+    *,
+    speed: float = 1.0,
+    grasping: str | None = None,
+    support: str | None = None,
+) -> Goal:
+    """The goal of a straight TCP line (an approach, a retreat) from where the arm is:
+    the checked joint path as a trajectory once the whole arm is proven clear along it;
+    a :class:`StepFailure` if it is not. Without a motion guard, the plain pose goal."""
+    guard = ctx.motion
+    if guard is None:
+        return PoseGoal(goal, speed=speed)
+    arm = ctx.cell.arm
+    q_now = arm.state().q
+    scene = guard.scene_from(
+        ctx.memory.instances(),
+        q_now,
+        arm.tcp_pose(),
+        width=ctx.cell.gripper.status().width_m,
+        grasping=grasping,
+        support=support,
+    )
+    try:
+        return guard.line(scene, q_now, arm.tcp_pose(), goal, speed=speed)
+    except TransferRefused as refused:
+        raise StepFailure(f"{what}: {refused}; the arm did not move there") from refused
+
+
+def first_free_transfer(ctx: RunContext, what: str, targets: list[np.ndarray], **rules) -> Goal:
+    """The transfer to the first of ``targets`` that can be made (views of one point from
+    several headings); the first one's failure when none can."""
+    first: StepFailure | None = None
+    for target in targets:
+        try:
+            return transfer_goal(ctx, what, target, **rules)
+        except StepFailure as failure:
+            first = first or failure
+    assert first is not None
+    raise first
+
+
+def transfer_phase(
+    primitive: Primitive,
+    name: str,
+    target: Callable[[], np.ndarray | JointGoal],
+    **rules,
+) -> Phase:
+    """A phase that makes a checked transfer to ``target()`` (computed when it starts)."""
+    ctx = primitive.ctx
+    arm = ctx.cell.arm
+
+    def start() -> None:
+        arm.set_goal(transfer_goal(ctx, name, target(), note=primitive.note, **rules))
+
+    return Phase(name, start, lambda: arm.progress().arrived)

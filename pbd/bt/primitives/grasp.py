@@ -21,8 +21,8 @@ from py_trees.common import Status
 
 from pbd import geometry
 from pbd.bt.primitives.base import Phase, Primitive, StepFailure
-from pbd.bt.primitives.look_at import tcp_pose_viewing
-from pbd.cell.interfaces import PoseGoal
+from pbd.bt.primitives.clearance import first_free_transfer, line_goal, transfer_goal
+from pbd.bt.primitives.look_at import VIEW_TURNS, tcp_pose_viewing
 from pbd.dsl.objects import ObjectType
 from pbd.dsl.steps import Grasp
 
@@ -98,9 +98,14 @@ class GraspBehaviour(Primitive):
         def open_fingers() -> None:
             gripper.move(opening, gripper.limits.max_speed)
 
+        def go(what: str, world_T_tcp: np.ndarray) -> None:
+            """A checked transfer (the object's own box may touch the open fingers)."""
+            goal = transfer_goal(ctx, what, world_T_tcp, grasping=instance, note=self.note)
+            ctx.cell.arm.set_goal(goal)
+
         def open_and_go() -> None:
             open_fingers()
-            ctx.cell.arm.set_goal(PoseGoal(tcp(0)))
+            go("moving to pre-grasp", tcp(0))
 
         def opened_and_arrived() -> bool:
             return ctx.cell.arm.progress().arrived and not gripper.status().moving
@@ -189,7 +194,7 @@ class GraspBehaviour(Primitive):
                 target["object"] = now_est.pose
                 if moved > REPLAN_DISTANCE or look["above"]:
                     look["replanned"] = True
-                    ctx.cell.arm.set_goal(PoseGoal(tcp(0)))
+                    go("moving to the corrected pre-grasp", tcp(0))
                     return False
                 return True
             if instance in ctx.eyes.expected_in_view([last]):
@@ -204,14 +209,15 @@ class GraspBehaviour(Primitive):
             # not in view from above either: trust the last known pose (permanence), and
             # approach it from the pre-grasp as taught
             look["replanned"] = True
-            ctx.cell.arm.set_goal(PoseGoal(tcp(0)))
+            go("moving to pre-grasp", tcp(0))
             return False
 
         def look_from_above(point: np.ndarray) -> bool:
             """The pre-grasp does not show the object: look from above it before the grasp,
             so the grasp is aimed at a near sighting rather than a distant one."""
             look["above"] = True
-            goal = PoseGoal(tcp_pose_viewing(ctx.cell, point, LOOK_DISTANCE), 0.002, 0.02)
+            views = [tcp_pose_viewing(ctx.cell, point, LOOK_DISTANCE, t) for t in VIEW_TURNS]
+            goal = first_free_transfer(ctx, "looking from above", views, note=self.note)
             ctx.cell.arm.set_goal(goal)
             return False
 
@@ -223,12 +229,17 @@ class GraspBehaviour(Primitive):
         return [
             Phase("opening and moving to pre-grasp", open_and_go, opened_and_arrived),
             Phase("looking from pre-grasp", lambda: None, arrived_then_refreshed),
-            self.motion("approaching", lambda: PoseGoal(tcp(1), speed=APPROACH_SPEED)),
+            self.motion(
+                "approaching",
+                lambda: line_goal(
+                    ctx, "approaching", tcp(1), speed=APPROACH_SPEED, grasping=instance
+                ),
+            ),
             Phase("closing", close, closed),
             Phase("verifying closure", lambda: None, stable),
             Phase(
                 "retreating to post-grasp",
-                lambda: ctx.cell.arm.set_goal(PoseGoal(tcp(2))),
+                lambda: ctx.cell.arm.set_goal(line_goal(ctx, "retreating to post-grasp", tcp(2))),
                 still_holding,
             ),
         ]

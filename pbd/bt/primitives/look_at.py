@@ -10,8 +10,9 @@ import numpy as np
 
 from pbd import geometry
 from pbd.bt.primitives.base import Phase, Primitive, StepFailure
+from pbd.bt.primitives.clearance import transfer_phase
 from pbd.bt.primitives.frames import point_to_world
-from pbd.cell.interfaces import Cell, PoseGoal
+from pbd.cell.interfaces import Cell
 from pbd.dsl.steps import LookAt
 
 
@@ -26,12 +27,20 @@ def camera_pose_looking_at(point: np.ndarray, distance: float, heading: np.ndarr
     return geometry.transform(np.column_stack([x, y, z]), point - distance * z)
 
 
-def tcp_pose_viewing(cell: Cell, point: np.ndarray, distance: float) -> np.ndarray:
+VIEW_TURNS = (0.0, np.pi / 2, -np.pi / 2, np.pi)
+"""Headings a view from above is tried at, turned from the camera's own about the vertical:
+where the hand at one heading would meet an obstacle, another may be free."""
+
+
+def tcp_pose_viewing(
+    cell: Cell, point: np.ndarray, distance: float, turn: float = 0.0
+) -> np.ndarray:
     """The TCP pose that puts the camera ``distance`` above ``point``, looking down, with
-    its current heading."""
+    its current heading turned ``turn`` rad about the vertical."""
     camera = cell.camera.pose()
     tcp_T_camera = geometry.invert(cell.arm.tcp_pose()) @ camera
-    wanted = camera_pose_looking_at(point, distance, camera[:3, 0])
+    heading = geometry.axis_angle((0.0, 0.0, 1.0), turn) @ camera[:3, 0]
+    wanted = camera_pose_looking_at(point, distance, heading)
     return wanted @ geometry.invert(tcp_T_camera)
 
 
@@ -50,4 +59,4 @@ class LookAtBehaviour(Primitive):
 
     def plan(self) -> list[Phase]:
         target = tcp_pose_viewing(self.ctx.cell, self.target_point(), self.step.distance)
-        return [self.motion("turning the camera", lambda: PoseGoal(target, 0.002, 0.02))]
+        return [transfer_phase(self, "turning the camera", lambda: target)]

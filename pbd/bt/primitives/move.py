@@ -7,9 +7,9 @@ from collections.abc import Sequence
 import numpy as np
 
 from pbd.bt.primitives.base import Phase, Primitive, StepFailure
-from pbd.bt.primitives.clearance import require_clearance
+from pbd.bt.primitives.clearance import transfer_phase
 from pbd.bt.primitives.frames import pose_to_world
-from pbd.cell.interfaces import JointGoal, PoseGoal
+from pbd.cell.interfaces import JointGoal
 from pbd.dsl.files import TaskFile
 from pbd.dsl.steps import Move
 
@@ -31,18 +31,11 @@ class MoveBehaviour(Primitive):
             if not arm.model.within_limits(q):
                 raise StepFailure("joint target is outside the joint limits")
             goal = JointGoal(q, tolerance=step.tolerance.orientation, speed=step.speed)
-            return [self.motion("moving joints", lambda: goal)]
+            return [transfer_phase(self, "moving joints", lambda: goal)]
         pose = step.pose if step.pose is not None else self.task.poses[step.to]
         target = pose_to_world(self.ctx, pose)
-        require_clearance(self.ctx, "moving the TCP", target)
         self.targets = lambda: {"move": target}
-        tol = step.tolerance
-        return [
-            self.motion(
-                "moving TCP",
-                lambda: PoseGoal(target, tol.position, tol.orientation, step.speed),
-            )
-        ]
+        return [transfer_phase(self, "moving TCP", lambda: target, speed=step.speed)]
 
     def _joints(self) -> Sequence[float] | np.ndarray:
         """The step's joints, or its configuration: the task's own, else the cell's."""

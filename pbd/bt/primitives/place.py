@@ -23,9 +23,14 @@ import numpy as np
 from pbd import geometry
 from pbd.bt.context import Placement
 from pbd.bt.primitives.base import Phase, Primitive, StepFailure
-from pbd.bt.primitives.clearance import require_clearance
+from pbd.bt.primitives.clearance import (
+    first_free_transfer,
+    line_goal,
+    require_clearance,
+    transfer_phase,
+)
 from pbd.bt.primitives.frames import pose_to_world
-from pbd.bt.primitives.look_at import tcp_pose_viewing
+from pbd.bt.primitives.look_at import VIEW_TURNS, tcp_pose_viewing
 from pbd.cell.clearance import TABLE
 from pbd.cell.interfaces import PoseGoal
 from pbd.dsl.files import TaskFile
@@ -97,7 +102,6 @@ class PlaceBehaviour(Primitive):
         )  # fmt: skip
         aim(world_T_target)
         self.targets = lambda: frames
-        require_clearance(ctx, "moving to pre-place", frames["pre_place"], support=support)
         require_clearance(
             ctx, "placing", frames["place"], start=frames["pre_place"], support=support
         )
@@ -124,13 +128,10 @@ class PlaceBehaviour(Primitive):
 
         def go_above() -> bool:
             looks["moved"], looks["left"] = True, VERIFY_LOOKS
-            ctx.cell.arm.set_goal(
-                PoseGoal(
-                    tcp_pose_viewing(ctx.cell, placement.intended[:3, 3], VERIFY_DISTANCE),
-                    0.002,
-                    0.02,
-                )
-            )
+            point = placement.intended[:3, 3]
+            views = [tcp_pose_viewing(ctx.cell, point, VERIFY_DISTANCE, t) for t in VIEW_TURNS]
+            goal = first_free_transfer(ctx, "looking at the placed object", views, note=self.note)
+            ctx.cell.arm.set_goal(goal)
             return False
 
         def seen_at_rest() -> bool:
@@ -174,15 +175,26 @@ class PlaceBehaviour(Primitive):
             return True
 
         return [
-            self.motion("moving to pre-place", lambda: PoseGoal(frames["pre_place"])),
+            transfer_phase(
+                self, "moving to pre-place", lambda: frames["pre_place"], support=support
+            ),
             Phase("looking from pre-place", lambda: None, target_refreshed),
             self.motion("realigning at pre-place", lambda: PoseGoal(frames["pre_place"])),
-            self.motion("placing", lambda: PoseGoal(frames["place"], speed=APPROACH_SPEED)),
+            self.motion(
+                "placing",
+                lambda: line_goal(
+                    ctx, "placing", frames["place"], speed=APPROACH_SPEED, support=support
+                ),
+            ),
             Phase("opening", release, released),
             Phase("settling", lambda: None, settled),
             Phase(
                 "retreating to post-place",
-                lambda: ctx.cell.arm.set_goal(PoseGoal(frames["post_place"])),
+                lambda: ctx.cell.arm.set_goal(
+                    line_goal(
+                        ctx, "retreating to post-place", frames["post_place"], grasping=instance
+                    )
+                ),
                 lambda: ctx.cell.arm.progress().arrived,
             ),
             Phase("looking at the placed object", lambda: None, seen_at_rest),

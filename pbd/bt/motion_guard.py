@@ -1,0 +1,232 @@
+"""Transfers at run time: every joint-space motion checked, and planned where blocked.
+
+A transfer (to a pre-grasp, a pre-place, a Move's pose, a viewpoint) is solved with the
+same IK validate proves poses with (:func:`pbd.control.reach.solve_ik`, seeded at the
+arm's configuration now), checked in the motion scene at the poses the scene memory
+holds, planned around what blocks it, and sent as a trajectory the arm controller
+tracks. A transfer that cannot be made fails its step before the arm moves, naming
+why: the pose is out of reach (how far the IK misses), the goal configuration
+touches something, or no path was found.
+
+    guard = MotionGuard.from_cell(cell_file, cell_dir, objects, cell.robot)   # once
+    goal = guard.transfer(what, memory.instances(), q_now, world_T_target, width=...)
+    arm.set_goal(goal)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pbd import geometry
+from pbd.cell.cell_file import gripper_tool, object_body, safety_limits, static_bodies
+from pbd.cell.interfaces import TrajectoryGoal
+from pbd.control.reach import solve_ik
+from pbd.control.robot import RobotModel
+from pbd.control.safety import SafetyLimits
+from pbd.dsl.cell import CellFile
+from pbd.dsl.objects import ObjectType
+from pbd.geometry import Matrix
+from pbd.motion.paths import CartesianPath, cartesian_line
+from pbd.motion.planner import NoPath, Plan, plan_transfer
+from pbd.motion.robot_collision import RobotCollision, robot_collision
+from pbd.motion.scene import Body, Held, MotionScene
+from pbd.motion.trajectory import time_parameterize
+from pbd.perception.scene_memory import ObjectEstimate
+
+CARRY_SPEED = 0.5
+"""The fraction of the cell's limits a held object is moved at (its speeds halved, its
+accelerations quartered): what the grasp's friction must hold against. Measured on
+franky-sim (MuJoCo's contacts, the Franka Hand on a wafer tray): at the full limits a
+tray slid 2-4 mm in the fingers over one transfer, at half 0.6-1.2 mm."""
+
+
+def _speed(scene: MotionScene, speed: float) -> float:
+    return min(speed, CARRY_SPEED) if scene.held is not None else speed
+
+
+class TransferRefused(Exception):
+    """A transfer the arm must not start; the message says why."""
+
+
+@dataclass(frozen=True)
+class Transfer:
+    """A checked transfer: the goal to send, and what was planned."""
+
+    goal: TrajectoryGoal
+    plan: Plan
+
+
+@dataclass
+class MotionGuard:
+    """What every transfer of a run shares: the robot's collision model and the cell's
+    static bodies."""
+
+    robot: RobotModel
+    world_T_base: Matrix
+    collision: RobotCollision
+    static: list[Body]
+    objects: Mapping[str, ObjectType]
+    tcp_limits: SafetyLimits
+
+    @staticmethod
+    def from_cell(
+        cell: CellFile, cell_dir: Path, objects: Mapping[str, ObjectType], robot: RobotModel
+    ) -> MotionGuard:
+        return MotionGuard(
+            robot,
+            cell.robot.base.matrix(),
+            robot_collision(robot, gripper_tool(cell)),
+            static_bodies(cell, cell_dir),
+            objects,
+            safety_limits(cell),
+        )
+
+    def scene(
+        self,
+        estimates: Iterable[ObjectEstimate],
+        world_T_tcp: Matrix,
+        *,
+        width: float,
+        grasping: str | None = None,
+        support: str | None = None,
+    ) -> MotionScene:
+        """The motion scene at the memory's poses: the held object in the hand where the
+        memory has it, every other object neither lost nor held as a body."""
+        bodies, held = list(self.static), None
+        for e in estimates:
+            otype = self.objects.get(e.object_type)
+            if otype is None or e.lost:
+                continue
+            d = otype.dimensions
+            size = (d.x, d.y, d.z)
+            if e.held:
+                tcp_T_object = geometry.invert(world_T_tcp) @ e.pose
+                centre = tcp_T_object @ geometry.transform(None, (0.0, 0.0, d.z / 2))
+                held = Held(e.instance_id, size, centre)
+            else:
+                bodies.append(object_body(e.instance_id, size, e.pose))
+        return MotionScene(
+            self.collision,
+            self.world_T_base,
+            bodies,
+            width=width,
+            held=held,
+            grasping=grasping,
+            support=support,
+        )
+
+    def scene_from(
+        self,
+        estimates: Iterable[ObjectEstimate],
+        q_now: np.ndarray,
+        world_T_tcp: Matrix,
+        *,
+        width: float,
+        grasping: str | None = None,
+        support: str | None = None,
+    ) -> MotionScene:
+        """The motion scene for a motion starting at ``q_now``: as :meth:`scene`, and a
+        held object resting where it is now (just grasped, its pose an estimate a few
+        millimetres into its support) may leave what it rests on."""
+        estimates = list(estimates)
+        scene = self.scene(estimates, world_T_tcp, width=width, grasping=grasping, support=support)
+        if scene.held is None or support is not None:
+            return scene
+        resting = scene.held_contact(q_now)
+        if resting is None:
+            return scene
+        return self.scene(estimates, world_T_tcp, width=width, grasping=grasping, support=resting)
+
+    def transfer(
+        self,
+        scene: MotionScene,
+        q_now: np.ndarray,
+        world_T_target: Matrix,
+        *,
+        speed: float = 1.0,
+    ) -> Transfer:
+        """The trajectory from ``q_now`` to the TCP at ``world_T_target``, proven clear: the
+        TCP's straight line where the arm can follow it clear of everything (the way a
+        taught motion goes, a carried object kept as it was held), else a joint motion to
+        the IK's solution, planned where the straight joint motion is blocked;
+        :class:`TransferRefused` naming why when none can be made."""
+        start = self.world_T_base @ self.robot.fk(q_now)
+        try:  # the TCP's straight line first: what is carried stays level, as it was taught
+            path = self.line_path(scene, q_now, start, world_T_target)
+        except TransferRefused:
+            pass
+        else:
+            trajectory = time_parameterize(
+                self.robot,
+                path.waypoints,
+                speed=_speed(scene, speed),
+                tcp_limits=self.tcp_limits,
+                stops=False,
+            )
+            return Transfer(TrajectoryGoal(trajectory), Plan(path.waypoints, planned=False))
+        base_T_target = geometry.invert(self.world_T_base) @ world_T_target
+        ik = solve_ik(self.robot, base_T_target, q_now)
+        if not ik.success:
+            raise TransferRefused(
+                f"the pose is not reachable within the joint limits (the IK misses it by "
+                f"{ik.position_error * 1000:.1f} mm, {np.degrees(ik.rotation_error):.1f} deg)"
+            )
+        return self.transfer_to_joints(scene, q_now, ik.q, speed=speed)
+
+    def line(
+        self,
+        scene: MotionScene,
+        q_now: np.ndarray,
+        world_T_start: Matrix,
+        world_T_goal: Matrix,
+        *,
+        speed: float = 1.0,
+    ) -> TrajectoryGoal:
+        """The trajectory along the straight TCP line from ``world_T_start`` (where the arm
+        is, at ``q_now``) to ``world_T_goal``, once the whole arm is proven clear along it:
+        what is sent is the joint path that was checked."""
+        path = self.line_path(scene, q_now, world_T_start, world_T_goal)
+        trajectory = time_parameterize(
+            self.robot,
+            path.waypoints,
+            speed=_speed(scene, speed),
+            tcp_limits=self.tcp_limits,
+            stops=False,
+        )
+        return TrajectoryGoal(trajectory)
+
+    def line_path(
+        self, scene: MotionScene, q_now: np.ndarray, world_T_start: Matrix, world_T_goal: Matrix
+    ) -> CartesianPath:
+        """The joints of the straight TCP line, proven clear; :class:`TransferRefused`."""
+        base_T_world = geometry.invert(self.world_T_base)
+        path = cartesian_line(
+            self.robot, base_T_world @ world_T_start, base_T_world @ world_T_goal, q_now
+        )
+        if not path.reached:
+            raise TransferRefused(
+                f"the straight line leaves the arm's reach (the IK misses it by "
+                f"{path.miss_m * 1000:.1f} mm, {np.degrees(path.miss_rad):.1f} deg)"
+            )
+        hit = scene.first_contact(path.q)
+        if hit is not None:
+            fraction = hit[0] / max(len(path.q) - 1, 1)
+            raise TransferRefused(f"{hit[1].describe()} ({fraction:.0%} of the way)")
+        return path
+
+    def transfer_to_joints(
+        self, scene: MotionScene, q_now: np.ndarray, q_goal: np.ndarray, *, speed: float = 1.0
+    ) -> Transfer:
+        """The trajectory from ``q_now`` to ``q_goal``, checked and planned where blocked."""
+        try:
+            plan = plan_transfer(scene, q_now, q_goal)
+        except NoPath as exc:
+            raise TransferRefused(str(exc)) from exc
+        trajectory = time_parameterize(
+            self.robot, plan.waypoints, speed=_speed(scene, speed), tcp_limits=self.tcp_limits
+        )
+        return Transfer(TrajectoryGoal(trajectory), plan)

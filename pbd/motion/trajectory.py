@@ -1,0 +1,228 @@
+"""Time along a joint path: what the arm controller tracks, for every motion of a step.
+
+A path is a polyline in joint space: the line the scene checked. It is run with a
+jerk-limited, time-optimal profile of its path parameter s (s = 0 at the first
+waypoint, k at the k-th; Ruckig computes it, ~2 µs), so the arm never leaves the
+polyline. Two ways to cut it into profiles:
+
+- ``stops=True`` (a planned transfer: few waypoints, sharp corners): one profile
+  per segment, the arm at rest at each corner;
+- ``stops=False`` (an approach or a retreat: a straight TCP line solved every few
+  millimetres, so its segments turn by tiny angles): one profile over the whole
+  polyline, never stopping on the way.
+
+A profile's limits on ds/dt, d²s/dt² and d³s/dt³ are the largest that keep every joint
+within its velocity, acceleration and jerk limits on every segment it covers and the
+TCP within the cell's jerk limit; then the profile is slowed in time until the TCP's
+sampled motion keeps the cell's linear and angular speed and acceleration limits (a
+joint motion's turn, its centripetal part, counts there).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from pbd.control.robot import RobotModel
+from pbd.control.safety import SafetyLimits
+
+SAMPLE_PERIOD = 0.002
+"""Spacing of a profile's samples, s (the fastest control loop here runs at 1 kHz and
+interpolates between them)."""
+JERK_PER_ACCELERATION = 10.0
+"""A joint's jerk limit per unit of its acceleration limit, 1/s (URDFs carry no jerk
+limits; 10/s reaches full acceleration in 0.1 s, Franka publishes 7.5-20/s)."""
+TCP_SAMPLES_PER_S = 100
+"""How often the TCP's motion is sampled to check a profile against the TCP limits, 1/s
+(10 ms: a trapezoid's corners are blunted by no more than that)."""
+
+
+@dataclass(frozen=True)
+class Profile:
+    """The path parameter s in time along a polyline of waypoints (s = i at ``points[i]``):
+    a jerk-limited, time-optimal profile from rest to rest (Ruckig), kept as samples so a
+    trajectory pickles to another process (the Franka backend's control law)."""
+
+    points: np.ndarray
+    """(k + 1, n) waypoints."""
+    s: np.ndarray
+    """s at every :data:`SAMPLE_PERIOD` from 0, the last at the end."""
+    ds: np.ndarray
+    """ds/dt at the same instants."""
+    curve: CubicSpline | None = None
+    """q(s) as a C² spline through the points (a line solved every few millimetres: its
+    joint velocity then turns smoothly where a polyline's would step at every point);
+    None: straight between the points."""
+
+    @property
+    def duration(self) -> float:
+        return (len(self.s) - 1) * SAMPLE_PERIOD
+
+    def slowed(self, k: float) -> Profile:
+        """The same motion ``k`` times slower (k >= 1)."""
+        if k <= 1.0:
+            return self
+        n = len(self.s) - 1
+        t_old = np.arange(n + 1) * SAMPLE_PERIOD
+        steps = max(1, math.ceil(n * k))
+        t_new = np.linspace(0.0, t_old[-1], steps + 1)
+        return Profile(
+            self.points, np.interp(t_new, t_old, self.s), np.interp(t_new, t_old, self.ds) / k
+        )
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(q, dq) at ``t`` seconds into the profile."""
+        if len(self.s) < 2:
+            return self.points[0].copy(), np.zeros_like(self.points[0])
+        x = min(max(t / SAMPLE_PERIOD, 0.0), len(self.s) - 1.0)
+        i = min(int(x), len(self.s) - 2)
+        f = x - i
+        s = self.s[i] + f * (self.s[i + 1] - self.s[i])
+        ds = self.ds[i] + f * (self.ds[i + 1] - self.ds[i])
+        if self.curve is not None:
+            return self.curve(s), self.curve(s, 1) * ds
+        k = min(int(s), len(self.points) - 2)
+        delta = self.points[k + 1] - self.points[k]
+        return self.points[k] + (s - k) * delta, ds * delta
+
+
+@dataclass(frozen=True)
+class JointTrajectory:
+    """Joint positions and velocities in time through a list of waypoints."""
+
+    profiles: tuple[Profile, ...]
+
+    @property
+    def duration(self) -> float:
+        return sum(p.duration for p in self.profiles)
+
+    @property
+    def end(self) -> np.ndarray:
+        return self.profiles[-1].points[-1]
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(q, dq) at ``t`` seconds from the start (held at the end after it)."""
+        for profile in self.profiles:
+            if t < profile.duration:
+                return profile.sample(t)
+            t -= profile.duration
+        return self.end.copy(), np.zeros_like(self.end)
+
+
+def time_parameterize(
+    robot: RobotModel,
+    waypoints: list[np.ndarray],
+    *,
+    speed: float = 1.0,
+    tcp_limits: SafetyLimits | None = None,
+    stops: bool = True,
+) -> JointTrajectory:
+    """The trajectory through ``waypoints`` at ``speed``: the limits' motion slowed in time
+    by that fraction, so speeds scale by it and accelerations by its square (an approach at
+    0.3 lands as gently as a tenth of the acceleration allows). ``tcp_limits``: the
+    cell's TCP speed and acceleration limits at full speed (linear and angular)."""
+    points: list[np.ndarray] = []
+    for q in (np.asarray(w, dtype=float) for w in waypoints):
+        if not points or np.max(np.abs(q - points[-1])) > 1e-12:  # no zero-length segment
+            points.append(q)
+    if len(points) < 2:
+        rest = Profile(np.array([points[0], points[0]]), np.zeros(1), np.zeros(1))
+        return JointTrajectory((rest,))
+    scale = min(max(speed, 1e-3), 1.0)
+    v_max, a_max = robot.v_max * scale, robot.a_max * scale**2
+    j_max = robot.a_max * JERK_PER_ACCELERATION * scale**3
+    runs = [points[i : i + 2] for i in range(len(points) - 1)] if stops else [points]
+    profiles = []
+    for run in runs:
+        array = np.array(run)
+        deltas = np.abs(np.diff(array, axis=0))
+        peak = float(np.min(v_max / np.maximum(deltas, 1e-12)))
+        accel = float(np.min(a_max / np.maximum(deltas, 1e-12)))
+        jerk = float(np.min(j_max / np.maximum(deltas, 1e-12)))
+        if tcp_limits is not None:  # the TCP's jerk, through the largest rate of the path
+            jerk = min(jerk, tcp_limits.max_linear_jerk * scale**3 / _tcp_rate(robot, array))
+        profile = _profile(array, peak, accel, jerk)
+        if len(array) > 2:  # through the points, smoothly (clamped: at rest at both ends)
+            curve = CubicSpline(np.arange(len(array)), array, bc_type="natural")
+            profile = Profile(profile.points, profile.s, profile.ds, curve)
+        if tcp_limits is not None:
+            profile = profile.slowed(_tcp_excess(robot, profile, tcp_limits, scale))
+        profiles.append(profile)
+    return JointTrajectory(tuple(profiles))
+
+
+def _profile(points: np.ndarray, peak: float, accel: float, jerk: float) -> Profile:
+    """The time-optimal profile of s from 0 to the polyline's end within the three limits."""
+    from ruckig import InputParameter, Result, Ruckig, Trajectory
+
+    length = float(len(points) - 1)
+    given = InputParameter(1)
+    given.current_position, given.target_position = [0.0], [length]
+    given.max_velocity, given.max_acceleration, given.max_jerk = [peak], [accel], [jerk]
+    found = Trajectory(1)
+    if Ruckig(1).calculate(given, found) not in (Result.Working, Result.Finished):
+        raise ValueError(
+            f"no profile for a path of {length:g} within {peak:g}, {accel:g}, {jerk:g}"
+        )
+    n = max(1, math.ceil(found.duration / SAMPLE_PERIOD))
+    times = np.arange(n + 1) * SAMPLE_PERIOD
+    s, ds = np.empty(n + 1), np.empty(n + 1)
+    for i, t in enumerate(times):
+        position, velocity, _ = found.at_time(min(float(t), found.duration))
+        s[i], ds[i] = position[0], velocity[0]
+    s[-1], ds[-1] = length, 0.0
+    return Profile(points, s, ds)
+
+
+def _tcp_rate(robot: RobotModel, points: np.ndarray) -> float:
+    """The largest TCP speed per unit of ds/dt along the polyline, m (never below 0.1 mm)."""
+    rate = 1e-4
+    for start, end in itertools.pairwise(points):
+        for q in (start, end):
+            rate = max(rate, float(np.linalg.norm(robot.jacobian(q)[:3] @ (end - start))))
+    return rate
+
+
+def _tcp_excess(robot: RobotModel, profile: Profile, limits: SafetyLimits, scale: float) -> float:
+    """How many times slower ``profile`` must run for the TCP to keep ``limits`` (scaled
+    by ``scale``, accelerations by its square): the TCP's motion sampled at
+    :data:`TCP_SAMPLES_PER_S` and differentiated, so the turn of a joint motion (its
+    centripetal part) counts too. Slowing a profile k times divides its speeds by k and
+    its accelerations by k²."""
+    n = max(8, int(profile.duration * TCP_SAMPLES_PER_S))
+    dt = profile.duration / n
+    poses = [robot.fk(profile.sample(i * dt)[0]) for i in range(n + 1)]
+    positions = np.array([p[:3, 3] for p in poses])
+    velocity = np.diff(positions, axis=0) / dt
+    spin = np.array(
+        [_rotation_vector(a[:3, :3].T @ b[:3, :3]) / dt for a, b in itertools.pairwise(poses)]
+    )
+    ratios = [
+        np.max(np.linalg.norm(velocity, axis=1)) / (limits.max_linear_speed * scale),
+        np.max(np.linalg.norm(spin, axis=1)) / (limits.max_angular_speed * scale),
+    ]
+    if n >= 2:
+        accel = np.linalg.norm(np.diff(velocity, axis=0), axis=1) / dt
+        angular = np.linalg.norm(np.diff(spin, axis=0), axis=1) / dt
+        ratios.append(math.sqrt(np.max(accel) / (limits.max_linear_accel * scale**2)))
+        ratios.append(math.sqrt(np.max(angular) / (limits.max_angular_accel * scale**2)))
+    return max(1.0, *ratios)
+
+
+def _rotation_vector(rotation: np.ndarray) -> np.ndarray:
+    """The axis times the angle of a small rotation (in the frame it is written in)."""
+    angle = math.acos(max(-1.0, min(1.0, (float(np.trace(rotation)) - 1.0) / 2.0)))
+    if angle < 1e-12:
+        return np.zeros(3)
+    skew = np.array(
+        [
+            rotation[2, 1] - rotation[1, 2],
+            rotation[0, 2] - rotation[2, 0],
+            rotation[1, 0] - rotation[0, 1],
+        ]
+    )
+    return skew * (angle / (2.0 * math.sin(angle)))
