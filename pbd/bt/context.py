@@ -60,6 +60,8 @@ class Placement:
     """world_T_object the task meant, from the target's perceived pose."""
     world_T_target: Matrix | None = field(default=None, repr=False)
     target_instance: str | None = None
+    time_s: float = 0.0
+    """When the placement was checked, cell time since the run started, s."""
 
     def report(self) -> dict[str, Any]:
         """The placement as the run report gives it (JSON-ready)."""
@@ -71,6 +73,7 @@ class Placement:
             "error_source": self.error_source,
             "true_error_m": self.true_error_m,
             "fell": self.fell,
+            "time_s": self.time_s,
         }
 
 

@@ -73,7 +73,25 @@ class RunReport:
         data["steps"] = [
             {k: v for k, v in asdict(s).items() if k not in ("started",)} for s in self.steps
         ]
+        data["time_shares_s"] = self.time_shares()
+        data["cycle_times_s"] = [{"object": o, "seconds": t} for o, t in self.cycle_times()]
         return data
+
+    def time_shares(self) -> dict[str, float]:
+        """Active time the steps spent moving, on the gripper, looking and waiting, s."""
+        shares = dict.fromkeys(("motion", "gripper", "looking", "waiting"), 0.0)
+        for step in self.steps:
+            for kind, seconds in step.time_s.items():
+                shares[kind] = shares.get(kind, 0.0) + seconds
+        return shares
+
+    def cycle_times(self) -> list[tuple[str, float]]:
+        """(object, seconds) from the run's start or the previous placement to each one."""
+        out, last = [], 0.0
+        for p in self.placements:
+            out.append((p["object"], p["time_s"] - last))
+            last = p["time_s"]
+        return out
 
     def worst_placement(self) -> tuple[float, float | None]:
         """(worst perceived error, worst true error or None off the sim), m."""

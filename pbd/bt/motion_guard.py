@@ -38,8 +38,8 @@ from pbd.motion.trajectory import time_parameterize
 from pbd.perception.scene_memory import ObjectEstimate
 
 CARRY_SPEED = 0.5
-"""The fraction of the cell's limits a held object is moved at (its speeds halved, its
-accelerations quartered): what the grasp's friction must hold against. Measured on
+"""The fraction of the cell's limits a held object is moved at (its speeds and its
+accelerations halved): what the grasp's friction must hold against. Measured on
 franky-sim (MuJoCo's contacts, the Franka Hand on a wafer tray): at the full limits a
 tray slid 2-4 mm in the fingers over one transfer, at half 0.6-1.2 mm."""
 

@@ -121,10 +121,10 @@ def time_parameterize(
     tcp_limits: SafetyLimits | None = None,
     stops: bool = True,
 ) -> JointTrajectory:
-    """The trajectory through ``waypoints`` at ``speed``: the limits' motion slowed in time
-    by that fraction, so speeds scale by it and accelerations by its square (an approach at
-    0.3 lands as gently as a tenth of the acceleration allows). ``tcp_limits``: the
-    cell's TCP speed and acceleration limits at full speed (linear and angular)."""
+    """The trajectory through ``waypoints`` at ``speed``, a fraction of every limit (speed,
+    acceleration and jerk alike: an approach at 0.3 moves at 0.3 of the speed limit and
+    reaches it as briskly as 0.3 of the acceleration allows). ``tcp_limits``: the cell's
+    TCP speed, acceleration and jerk limits at full speed (linear and angular)."""
     points: list[np.ndarray] = []
     for q in (np.asarray(w, dtype=float) for w in waypoints):
         if not points or np.max(np.abs(q - points[-1])) > 1e-12:  # no zero-length segment
@@ -133,8 +133,8 @@ def time_parameterize(
         rest = Profile(np.array([points[0], points[0]]), np.zeros(1), np.zeros(1))
         return JointTrajectory((rest,))
     scale = min(max(speed, 1e-3), 1.0)
-    v_max, a_max = robot.v_max * scale, robot.a_max * scale**2
-    j_max = robot.a_max * JERK_PER_ACCELERATION * scale**3
+    v_max, a_max = robot.v_max * scale, robot.a_max * scale
+    j_max = robot.a_max * JERK_PER_ACCELERATION * scale
     runs = [points[i : i + 2] for i in range(len(points) - 1)] if stops else [points]
     profiles = []
     for run in runs:
@@ -144,7 +144,7 @@ def time_parameterize(
         accel = float(np.min(a_max / np.maximum(deltas, 1e-12)))
         jerk = float(np.min(j_max / np.maximum(deltas, 1e-12)))
         if tcp_limits is not None:  # the TCP's jerk, through the largest rate of the path
-            jerk = min(jerk, tcp_limits.max_linear_jerk * scale**3 / _tcp_rate(robot, array))
+            jerk = min(jerk, tcp_limits.max_linear_jerk * scale / _tcp_rate(robot, array))
         profile = _profile(array, peak, accel, jerk)
         if len(array) > 2:  # through the points, smoothly (clamped: at rest at both ends)
             curve = CubicSpline(np.arange(len(array)), array, bc_type="natural")
@@ -189,7 +189,7 @@ def _tcp_rate(robot: RobotModel, points: np.ndarray) -> float:
 
 def _tcp_excess(robot: RobotModel, profile: Profile, limits: SafetyLimits, scale: float) -> float:
     """How many times slower ``profile`` must run for the TCP to keep ``limits`` (scaled
-    by ``scale``, accelerations by its square): the TCP's motion sampled at
+    by ``scale``): the TCP's motion sampled at
     :data:`TCP_SAMPLES_PER_S` and differentiated, so the turn of a joint motion (its
     centripetal part) counts too. Slowing a profile k times divides its speeds by k and
     its accelerations by k²."""
@@ -208,8 +208,8 @@ def _tcp_excess(robot: RobotModel, profile: Profile, limits: SafetyLimits, scale
     if n >= 2:
         accel = np.linalg.norm(np.diff(velocity, axis=0), axis=1) / dt
         angular = np.linalg.norm(np.diff(spin, axis=0), axis=1) / dt
-        ratios.append(math.sqrt(np.max(accel) / (limits.max_linear_accel * scale**2)))
-        ratios.append(math.sqrt(np.max(angular) / (limits.max_angular_accel * scale**2)))
+        ratios.append(math.sqrt(np.max(accel) / (limits.max_linear_accel * scale)))
+        ratios.append(math.sqrt(np.max(angular) / (limits.max_angular_accel * scale)))
     return max(1.0, *ratios)
 
 

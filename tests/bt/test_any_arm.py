@@ -27,7 +27,7 @@ from pbd.cli import app
 from pbd.control.robot import TOOL_FRAME, RobotModel, builtin_urdf_path
 
 from .helpers import PANDA_CELL, PLACEMENT_BAR_M, STACKING, edit, put, run
-from .test_invariance import LAYOUT
+from .test_invariance import FIXTURE_CLEAR, LAYOUT
 
 UR5E_CELL = "cells/sim_ur5e.json"
 PANDA_HOME = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
@@ -90,6 +90,7 @@ def test_a_moved_and_turned_layout_runs_on_the_ur5e_cell(examples: Path) -> None
     def rearrange(data: dict) -> None:
         for (type_name, tag), (x, y, yaw) in LAYOUT.items():
             put(data, type_name, tag, x, y, yaw)
+        put(data, "inspection_fixture", 30, *FIXTURE_CLEAR)
 
     edit(cell, rearrange)
     result = run(examples / STACKING, cell)

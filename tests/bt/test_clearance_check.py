@@ -21,7 +21,7 @@ from pbd.cli import app
 from pbd.dsl.cell import GripperSpec
 
 from .helpers import PANDA_CELL, SORTING, SORTING_CELL, STACKING, TENDING, edit, instance, put
-from .test_invariance import LAYOUT
+from .test_invariance import FIXTURE_CLEAR, LAYOUT
 
 UNLOAD = "/steps/8"
 """The machine-tending Place ``at`` the output slot."""
@@ -86,7 +86,7 @@ def _moved(fixture_at: tuple[float, float, float] | None):
 def test_the_moved_and_turned_layout_is_clear_with_the_fixture_out_of_the_way(
     examples: Path,
 ) -> None:
-    cell = _cell_copy(examples, "moved_clear", _moved((0.75, -0.32, -0.3)))
+    cell = _cell_copy(examples, "moved_clear", _moved(FIXTURE_CLEAR))
     code, diagnostics = _validate(examples / STACKING, cell)
     assert code == 0, diagnostics
 

@@ -95,6 +95,15 @@ def test_report_json_has_the_documented_fields(done: tuple[str, Run]) -> None:
         assert {"object", "error_m"} <= set(placement)
     durations = sum(s["duration_s"] for s in data["steps"])
     assert durations == pytest.approx(data["sim_time_s"], abs=0.5)
+    # where the time went: every step's active time is charged to one of four kinds
+    shares = data["time_shares_s"]
+    assert set(shares) == {"motion", "gripper", "looking", "waiting"}
+    assert sum(shares.values()) == pytest.approx(durations, abs=0.5)
+    assert shares["motion"] > shares["gripper"] > 0.0
+    cycles = data["cycle_times_s"]
+    assert [c["object"] for c in cycles] == [p["object"] for p in data["placements"]]
+    assert sum(c["seconds"] for c in cycles) <= data["sim_time_s"]
+    assert all(c["seconds"] > 0.0 for c in cycles)
 
 
 def test_events_frame_every_step(done: tuple[str, Run]) -> None:

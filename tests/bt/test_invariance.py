@@ -22,6 +22,10 @@ LAYOUT = {
     ("stack_plate", 20): (0.36, 0.2, 0.6),
 }
 """(type, tag) -> (x, y, yaw): every object moved by centimetres and turned, some past 90 deg."""
+FIXTURE_CLEAR = (0.75, -0.32, -0.3)
+"""Where the inspection fixture goes in the moved layout: where it stands, a finger would
+land on its corner at tray#1's grasp (the run refuses that approach; validate reports it,
+tests/bt/test_clearance_check.py)."""
 
 
 @pytest.fixture(scope="module")
@@ -33,6 +37,7 @@ def moved(examples: Path) -> Run:
         data["name"] = "sim_panda_moved"
         for (type_name, tag), (x, y, yaw) in LAYOUT.items():
             put(data, type_name, tag, x, y, yaw)
+        put(data, "inspection_fixture", 30, *FIXTURE_CLEAR)
 
     edit(cell, rearrange)
     return run(examples / STACKING, cell)

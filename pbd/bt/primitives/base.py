@@ -10,7 +10,8 @@ a phase raises :class:`StepFailure` with a reason a person can act on.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 import py_trees
@@ -30,6 +31,10 @@ FAILURES = (StepFailure, GoalRejected)
 """What ends a step as a failure with its message (a refused goal included)."""
 
 
+PhaseKind = Literal["motion", "gripper", "looking", "waiting"]
+"""What a phase spends its time on, for the run report's cycle-time shares."""
+
+
 @dataclass
 class Phase:
     """One stage of a primitive: ``start`` once, then ``poll`` each tick until True."""
@@ -37,6 +42,7 @@ class Phase:
     name: str
     start: Callable[[], None]
     poll: Callable[[], bool]
+    kind: PhaseKind = "motion"
 
 
 @dataclass
@@ -51,6 +57,9 @@ class StepRecord:
     duration_s: float = 0.0
     message: str = ""
     line: int = 0
+    time_s: dict[str, float] = field(default_factory=dict)
+    """Active time by what it was spent on (``motion``, ``gripper``, ``looking``,
+    ``waiting``), s."""
 
 
 class Primitive(py_trees.behaviour.Behaviour):
@@ -88,6 +97,7 @@ class Primitive(py_trees.behaviour.Behaviour):
         self.records: list[StepRecord] = []
         self._index = 0
         self._started_at = 0.0
+        self._ticked_at = 0.0
         self._fail_message = ""
 
     # -- what subclasses provide ------------------------------------------------
@@ -107,7 +117,7 @@ class Primitive(py_trees.behaviour.Behaviour):
         def start() -> None:
             arm.set_goal(goal_fn())
 
-        return Phase(name, start, lambda: arm.progress().arrived)
+        return Phase(name, start, lambda: arm.progress().arrived, "motion")
 
     def note(self, message: str) -> None:
         """Say what this execution did that the plan alone does not show (a retry that
@@ -127,6 +137,7 @@ class Primitive(py_trees.behaviour.Behaviour):
     def initialise(self) -> None:
         self._index = 0
         self._started_at = self.ctx.active_time()
+        self._ticked_at = self._started_at
         self.record = StepRecord(
             self.pointer, self.kind, self.label_now(), "running", self.ctx.now(), line=self.line
         )
@@ -144,6 +155,7 @@ class Primitive(py_trees.behaviour.Behaviour):
             self._fail_message = ""
 
     def update(self) -> Status:
+        self._charge()
         if self._fail_message:
             return self._finish(Status.FAILURE, self._fail_message)
         try:
@@ -167,6 +179,14 @@ class Primitive(py_trees.behaviour.Behaviour):
                 f"timed out after {self.timeout:g} s while in '{phase}'{self._how_far()}",
             )
         return Status.RUNNING
+
+    def _charge(self) -> None:
+        """Charge the time since the last tick to what the current phase does."""
+        now = self.ctx.active_time()
+        if self.record is not None and self._index < len(self.phases):
+            kind = self.phases[self._index].kind
+            self.record.time_s[kind] = self.record.time_s.get(kind, 0.0) + now - self._ticked_at
+        self._ticked_at = now
 
     def _how_far(self) -> str:
         """Where the arm was against its goal (a timeout's cause is often a goal the arm

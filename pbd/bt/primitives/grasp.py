@@ -228,15 +228,15 @@ class GraspBehaviour(Primitive):
 
         return [
             Phase("opening and moving to pre-grasp", open_and_go, opened_and_arrived),
-            Phase("looking from pre-grasp", lambda: None, arrived_then_refreshed),
+            Phase("looking from pre-grasp", lambda: None, arrived_then_refreshed, "looking"),
             self.motion(
                 "approaching",
                 lambda: line_goal(
                     ctx, "approaching", tcp(1), speed=APPROACH_SPEED, grasping=instance
                 ),
             ),
-            Phase("closing", close, closed),
-            Phase("verifying closure", lambda: None, stable),
+            Phase("closing", close, closed, "gripper"),
+            Phase("verifying closure", lambda: None, stable, "gripper"),
             Phase(
                 "retreating to post-grasp",
                 lambda: ctx.cell.arm.set_goal(line_goal(ctx, "retreating to post-grasp", tcp(2))),

@@ -75,4 +75,4 @@ class PerceiveBehaviour(Primitive):
                 )
             return False
 
-        return [Phase("looking", lambda: None, look)]
+        return [Phase("looking", lambda: None, look, "looking")]

@@ -32,7 +32,6 @@ from pbd.bt.primitives.clearance import (
 from pbd.bt.primitives.frames import pose_to_world
 from pbd.bt.primitives.look_at import VIEW_TURNS, tcp_pose_viewing
 from pbd.cell.clearance import TABLE
-from pbd.cell.interfaces import PoseGoal
 from pbd.dsl.files import TaskFile
 from pbd.dsl.steps import Place
 from pbd.perception.scene_memory import ObjectObservation
@@ -178,16 +177,19 @@ class PlaceBehaviour(Primitive):
             transfer_phase(
                 self, "moving to pre-place", lambda: frames["pre_place"], support=support
             ),
-            Phase("looking from pre-place", lambda: None, target_refreshed),
-            self.motion("realigning at pre-place", lambda: PoseGoal(frames["pre_place"])),
+            Phase("looking from pre-place", lambda: None, target_refreshed, "looking"),
+            self.motion(
+                "realigning at pre-place",
+                lambda: line_goal(ctx, "realigning at pre-place", frames["pre_place"]),
+            ),
             self.motion(
                 "placing",
                 lambda: line_goal(
                     ctx, "placing", frames["place"], speed=APPROACH_SPEED, support=support
                 ),
             ),
-            Phase("opening", release, released),
-            Phase("settling", lambda: None, settled),
+            Phase("opening", release, released, "gripper"),
+            Phase("settling", lambda: None, settled, "waiting"),
             Phase(
                 "retreating to post-place",
                 lambda: ctx.cell.arm.set_goal(
@@ -197,7 +199,7 @@ class PlaceBehaviour(Primitive):
                 ),
                 lambda: ctx.cell.arm.progress().arrived,
             ),
-            Phase("looking at the placed object", lambda: None, seen_at_rest),
+            Phase("looking at the placed object", lambda: None, seen_at_rest, "looking"),
         ]
 
     def verify(
@@ -244,6 +246,7 @@ class PlaceBehaviour(Primitive):
             )
 
     def announce(self, placement: Placement, message: str) -> None:
+        placement.time_s = self.ctx.now()
         self.ctx.placements.append(placement)
         self.ctx.emit(
             "placement",

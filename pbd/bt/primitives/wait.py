@@ -20,7 +20,14 @@ class WaitBehaviour(Primitive):
     def plan(self) -> list[Phase]:
         start = self.ctx.active_time()
         duration = self.step.duration
-        return [Phase("waiting", lambda: None, lambda: self.ctx.active_time() - start >= duration)]
+        return [
+            Phase(
+                "waiting",
+                lambda: None,
+                lambda: self.ctx.active_time() - start >= duration,
+                "waiting",
+            )
+        ]
 
 
 class ConfirmBehaviour(Primitive):
@@ -67,7 +74,7 @@ class ConfirmBehaviour(Primitive):
                 return True
             raise StepFailure(f"the operator answered no to {message!r} ({answer.by})")
 
-        return [Phase("waiting for the operator", ask, answered)]
+        return [Phase("waiting for the operator", ask, answered, "waiting")]
 
     def _answered(self, answer: OperatorRequest) -> None:
         self.ctx.question = None
