@@ -212,3 +212,59 @@ def test_bad_obstacles_get_located_errors(examples: Path, change, where, expecte
     assert any(d["pointer"].startswith(where) and expected in d["message"] for d in diagnostics), (
         diagnostics
     )
+
+
+def _near_base(examples: Path) -> tuple[Path, Path]:
+    """The wafer task with wafer_tray#1 at (0.28, 0.00), close to the Panda's base, and the
+    trays' pre-grasp 0.17 m up: a pose the PID used to stall 9.9 mm short of."""
+    cell_path = examples / "cells/sim_panda.json"
+    cell = json.loads(cell_path.read_text())
+    for instance in cell["scene"]["instances"]:
+        if instance["tag_id"] == 1:
+            instance["pose"]["position"].update(x=0.28, y=0.0)
+            instance["pose"]["orientation"] = {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
+    cell_path.write_text(json.dumps(cell))
+    objects_path = examples / "objects/trays.json"
+    objects = json.loads(objects_path.read_text())
+    for otype in objects["objects"]:
+        if otype["name"] == "wafer_tray":
+            otype["grasp"]["pre_grasp"]["position"]["z"] = 0.17
+    objects_path.write_text(json.dumps(objects))
+    return examples / "wafer_tray_stacking.json", cell_path
+
+
+def test_the_near_base_tray_validates_and_runs(examples: Path) -> None:
+    task, cell = _near_base(examples)
+    code, out = _validate(task, cell)
+    assert code == 0, out
+    engine = Engine.load(task, cell, auto_confirm=True)
+    try:
+        report = engine.run()
+    finally:
+        engine.close()
+    assert report.success, report.failure
+    assert len(report.placements) == 3
+    assert all(p["error_m"] <= 0.001 for p in report.placements), report.placements
+
+
+def test_perceive_reaches_the_viewpoint_near_the_base(examples: Path) -> None:
+    result = CliRunner().invoke(
+        app,
+        ["perceive", "--cell", str(examples / "cells/sim_panda.json"), "--from", "0.28,0.0,0.17"],
+    )
+    assert result.exit_code == 0, result.output
+    assert "(0.28, 0, 0.17) m looking down" in result.output
+
+
+def test_a_nan_in_an_obstacle_is_a_located_error(examples: Path) -> None:
+    """JSON has no NaN: the token is refused where it stands, the file is not read on."""
+    path = examples / WALL_CELL
+    cell = json.loads(path.read_text())
+    cell["scene"]["obstacles"][0]["shape"]["size"]["x"] = float("nan")
+    text = json.dumps(cell, indent=2)
+    path.write_text(text)
+    line = text[: text.index("NaN")].count("\n") + 1
+    result = CliRunner().invoke(app, ["validate", str(path), "--format", "json"])
+    assert result.exit_code == 1, result.output
+    [d] = [d for f in json.loads(result.stdout)["files"] for d in f["diagnostics"]]
+    assert d["code"] == "json-syntax" and d["line"] == line, d
