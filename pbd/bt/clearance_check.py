@@ -23,6 +23,7 @@ builds, whose lower levels are obstacles and whose top is the support.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -327,8 +328,10 @@ def _report(lf: LoadedFile, pointer: str, what: str, c: Clearance) -> None:
         lf.diag("error", "collision", message, pointer)  # once, though two tasks include it
 
 
-def clearance_check(task_path: Path, cell_path: Path):
-    """An extra check for :func:`pbd.dsl.validate.validate_paths`."""
+def on_cell(task_path: Path, cell_path: Path, walk) -> Callable[[Workspace], None]:
+    """An extra check for :func:`pbd.dsl.validate.validate_paths` that runs ``walk(ws,
+    cell_lf, rt)`` once the cell file is valid and the task has no errors of its own
+    (the cell checks' errors do not stop one another)."""
 
     def check(ws: Workspace) -> None:
         task_lf, cell_lf = ws.load(task_path), ws.load(cell_path)
@@ -339,6 +342,13 @@ def clearance_check(task_path: Path, cell_path: Path):
             d.severity == "error" and d.code not in CELL_CHECK_CODES for d in task_lf.diagnostics
         ):
             return
-        _Walk(_Scene(ws, cell_lf)).walk(rt)
+        walk(ws, cell_lf, rt)
 
     return check
+
+
+def clearance_check(task_path: Path, cell_path: Path):
+    """An extra check for :func:`pbd.dsl.validate.validate_paths`."""
+    return on_cell(
+        task_path, cell_path, lambda ws, cell_lf, rt: _Walk(_Scene(ws, cell_lf)).walk(rt)
+    )

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from pbd import geometry
+from pbd.bt.clearance_check import on_cell
 from pbd.bt.motion_guard import MotionGuard, TransferRefused
 from pbd.cell.cell_file import cell_configurations, cell_robot, object_body
 from pbd.cell.clearance import TABLE, resting_on
@@ -323,17 +324,6 @@ def _error(lf: LoadedFile, pointer: str, message: str) -> None:
 
 def motion_check(task_path: Path, cell_path: Path, report: MotionReport):
     """An extra check for :func:`pbd.dsl.validate.validate_paths`; fills ``report``."""
-    from pbd.bt.clearance_check import CELL_CHECK_CODES
-
-    def check(ws: Workspace) -> None:
-        task_lf, cell_lf = ws.load(task_path), ws.load(cell_path)
-        if not isinstance(cell_lf.model, CellFile) or cell_lf.diagnostics:
-            return
-        rt = ws.resolve_task(task_lf)
-        if rt is None or any(
-            d.severity == "error" and d.code not in CELL_CHECK_CODES for d in task_lf.diagnostics
-        ):
-            return
-        _Walk(ws, cell_lf, report).walk(rt)
-
-    return check
+    return on_cell(
+        task_path, cell_path, lambda ws, cell_lf, rt: _Walk(ws, cell_lf, report).walk(rt)
+    )

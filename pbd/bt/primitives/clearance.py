@@ -15,10 +15,11 @@ import numpy as np
 
 from pbd.bt.clearance_guard import held_in_hand
 from pbd.bt.context import RunContext
-from pbd.bt.motion_guard import TransferRefused
+from pbd.bt.motion_guard import MotionGuard, TransferRefused
 from pbd.bt.primitives.base import Phase, Primitive, StepFailure
 from pbd.cell.clearance import Held
 from pbd.cell.interfaces import Goal, JointGoal, PoseGoal
+from pbd.motion.scene import MotionScene
 
 
 def held_now(ctx: RunContext) -> Held | None:
@@ -75,16 +76,7 @@ def transfer_goal(
             return target
         require_clearance(ctx, what, target, support=support)
         return PoseGoal(target, speed=speed)
-    arm = ctx.cell.arm
-    q_now = arm.state().q
-    scene = guard.scene_from(
-        ctx.memory.instances(),
-        q_now,
-        arm.tcp_pose(),
-        width=ctx.cell.gripper.status().width_m,
-        grasping=grasping,
-        support=support,
-    )
+    q_now, scene = _scene_now(ctx, guard, grasping, support)
     try:
         if isinstance(target, JointGoal):
             transfer = guard.transfer_to_joints(scene, q_now, target.q, speed=target.speed)
@@ -99,6 +91,23 @@ def transfer_goal(
             f"planned around it through {len(plan.waypoints) - 2} waypoint(s)"
         )
     return transfer.goal
+
+
+def _scene_now(
+    ctx: RunContext, guard: MotionGuard, grasping: str | None, support: str | None
+) -> tuple[np.ndarray, MotionScene]:
+    """The arm's joints now and the motion scene a motion from here is checked in."""
+    arm = ctx.cell.arm
+    q_now = arm.state().q
+    scene = guard.scene_from(
+        ctx.memory.instances(),
+        q_now,
+        arm.tcp_pose(),
+        width=ctx.cell.gripper.status().width_m,
+        grasping=grasping,
+        support=support,
+    )
+    return q_now, scene
 
 
 def line_goal(
@@ -116,18 +125,9 @@ def line_goal(
     guard = ctx.motion
     if guard is None:
         return PoseGoal(goal, speed=speed)
-    arm = ctx.cell.arm
-    q_now = arm.state().q
-    scene = guard.scene_from(
-        ctx.memory.instances(),
-        q_now,
-        arm.tcp_pose(),
-        width=ctx.cell.gripper.status().width_m,
-        grasping=grasping,
-        support=support,
-    )
+    q_now, scene = _scene_now(ctx, guard, grasping, support)
     try:
-        return guard.line(scene, q_now, arm.tcp_pose(), goal, speed=speed)
+        return guard.line(scene, q_now, ctx.cell.arm.tcp_pose(), goal, speed=speed)
     except TransferRefused as refused:
         raise StepFailure(f"{what}: {refused}; the arm did not move there") from refused
 
