@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import typer
 
+from pbd.cell.cell_file import static_bodies
 from pbd.cli.common import fail_usage
+from pbd.dsl.cell import CellFile
 
 
 def _node(cell_file: Any, suffix: str, what: str):
@@ -24,14 +27,19 @@ def _node(cell_file: Any, suffix: str, what: str):
         fail_usage(f"{what}: cannot join ROS 2: {exc}")
 
 
-def start_bridge(engine: Any):
+def start_bridge(engine: Any, cell_dir: Path) -> Any:
     """The run bridge on a node ``pbd`` (the cell file's ``ros2.node_name``; with
-    ``_run`` appended on the ros2 backend, whose cell has that node already)."""
+    ``_run`` appended on the ros2 backend, whose cell has that node already).
+
+    ``cell_dir``: the cell file's directory, where its mesh obstacles' files are: the
+    bridge publishes the cell's obstacles, built here (``pbd.ros2`` reads no cell file).
+    """
     from pbd.ros2.run_bridge import RunBridge
 
     on_ros2 = engine.cell_file.backend == "ros2"
     node = _node(engine.cell_file, "_run" if on_ros2 else "", "--ros2")
-    bridge = RunBridge(node, engine, joint_states=not on_ros2)
+    obstacles = static_bodies(engine.cell_file, cell_dir)
+    bridge = RunBridge(node, engine, obstacles=obstacles, joint_states=not on_ros2)
     typer.echo(f"ros2: node /{node.name} in domain {node.domain_id}")
     return bridge
 
@@ -42,11 +50,14 @@ def teach_node(cell_file: Any, what: str):
     return _node(cell_file, "_teach", what)
 
 
-def start_teach_bridge(node: Any, session: Any, cell_file: Any):
-    """The teach bridge on ``node``: it publishes after every tick of ``session``."""
+def start_teach_bridge(node: Any, session: Any, cell_file: CellFile, cell_dir: Path) -> Any:
+    """The teach bridge on ``node``: it publishes after every tick of ``session``, and
+    the cell's obstacles once (``cell_dir``: the cell file's directory, for meshes)."""
     from pbd.ros2.teach_bridge import TeachBridge
 
-    bridge = TeachBridge(node, session, joint_states=cell_file.backend != "ros2")
+    obstacles = static_bodies(cell_file, cell_dir)
+    on_ros2 = cell_file.backend == "ros2"
+    bridge = TeachBridge(node, session, obstacles=obstacles, joint_states=not on_ros2)
     typer.echo(f"ros2: node /{node.name} in domain {node.domain_id}", err=True)
     return bridge
 

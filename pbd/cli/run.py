@@ -112,6 +112,14 @@ def summary(report: RunReport) -> str:
         if true is not None:
             line += f", {true * 1000:.2f} mm (sim ground truth)"
         lines.append(line)
+    if report.placements:
+        cycles = ", ".join(f"{o} {t:.1f} s" for o, t in report.cycle_times())
+        lines.append(f"  cycle per object: {cycles}")
+    shares = report.time_shares()
+    active = sum(shares.values())
+    if active > 0.0:
+        parts = ", ".join(f"{kind} {100 * t / active:.0f} %" for kind, t in shares.items() if t)
+        lines.append(f"  steps' time: {parts} (of {active:.1f} s)")
     if report.failure:
         lines.append(f"  {report.failure}")
     return "\n".join(lines)
@@ -207,7 +215,7 @@ def run(
     if ros2:
         from pbd.cli.ros2 import start_bridge
 
-        bridge = start_bridge(engine)
+        bridge = start_bridge(engine, cell.parent)
     try:
         with keys if keys is not None else contextlib.nullcontext():
             while not engine.finished:

@@ -145,19 +145,12 @@ def _make_source(spec: str, cell, cell_path: Path, objects: dict, net: NetworkOp
 
         return handheld_source(spec[len("ros2:") :], ros2_node), None
     if spec == "viewer":
-        from pbd.cli.view import cell_urdf  # the viewer is optional at import time
+        from pbd.cli.view import cell_viewer  # the viewer is optional at import time
         from pbd.teach.viewer_input import ViewerInput
-        from pbd.view.frame_editor import object_defs
-        from pbd.view.server import ViewerServer
 
         cell_file, _, _ = load_cell(cell_path)
         secret = session_secret("127.0.0.1", net.token_file)
-        viewer = ViewerServer(
-            cell,
-            objects=object_defs(cell_path),
-            urdf=cell_urdf(cell_file, cell_path.parent),
-            secret=secret,
-        )
+        viewer = cell_viewer(cell, cell_path, cell_file, secret=secret)
         try:
             viewer.start()
         except OSError as exc:
@@ -292,7 +285,7 @@ def teach(
         if ros2:
             from pbd.cli.ros2 import start_teach_bridge
 
-            start_teach_bridge(ros2_node, session, cell_file)
+            start_teach_bridge(ros2_node, session, cell_file, cell.parent)
         if record is not None:
             recorder = Recorder(
                 record,
@@ -446,15 +439,11 @@ def replay(
     except InvalidFiles as exc:
         _print_invalid(exc)
         raise typer.Exit(EXIT_INVALID) from None
-    from pbd.cli.view import cell_urdf
+    from pbd.cli.view import cell_viewer
     from pbd.teach.replay import replay_in_viewer
-    from pbd.view.frame_editor import object_defs
-    from pbd.view.server import ViewerServer
 
     sim = open_cell(cell_file, objects, cell_path.parent)
-    viewer = ViewerServer(
-        sim, port=port, objects=object_defs(cell_path), urdf=cell_urdf(cell_file, cell_path.parent)
-    )
+    viewer = cell_viewer(sim, cell_path, cell_file, port=port)
     try:
         viewer.start()
         typer.echo(f"viewer: {viewer.url} (Ctrl-C to stop)")

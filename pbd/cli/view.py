@@ -4,17 +4,20 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
 from pbd.bt.engine import load_cell
+from pbd.cell.cell_file import static_bodies
+from pbd.cell.interfaces import Cell
 from pbd.cell.registry import open_cell
 from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage, print_invalid
 from pbd.cli.pairing import reachable_host, session_secret, show_pairing
 from pbd.control.robot import builtin_names, builtin_urdf_path
 from pbd.dsl.cell import CellFile
 from pbd.dsl.validate import InvalidFiles, load_task
+from pbd.dsl.workspace import ResolvedTask
 from pbd.view.access import pairing_url
 from pbd.view.frame_editor import object_defs
 from pbd.view.server import ViewerServer, is_loopback
@@ -28,6 +31,22 @@ def cell_urdf(cell: CellFile, cell_dir: Path) -> Path:
     if model in builtin_names():
         return builtin_urdf_path(model)
     return (cell_dir / model).resolve()
+
+
+def cell_viewer(sim: Cell, cell: Path, cell_file: CellFile, **options: Any) -> ViewerServer:
+    """A viewer of ``sim`` as every command builds one (not started): the cell's object
+    types (their frames editable), its robot's URDF and its static obstacles.
+
+    One place for ``pbd view``, ``pbd run --view`` and ``pbd teach``'s viewers, so none
+    of them shows a cell without its obstacles. ``options`` go to :class:`ViewerServer`.
+    """
+    return ViewerServer(
+        sim,
+        objects=object_defs(cell),
+        urdf=cell_urdf(cell_file, cell.parent),
+        obstacles=static_bodies(cell_file, cell.parent),
+        **options,
+    )
 
 
 def exposure_warning(host: str) -> str | None:
@@ -85,8 +104,15 @@ def view(
 
 
 def start_viewer(
-    sim, cell: Path, cell_file: CellFile, host: str, port: int, *, task=None, token_file=None
-):
+    sim: Cell,
+    cell: Path,
+    cell_file: CellFile,
+    host: str,
+    port: int,
+    *,
+    task: ResolvedTask | None = None,
+    token_file: Path | None = None,
+) -> ViewerServer:
     """Start a viewer of ``sim``; off loopback (or with a token file) it pairs browsers.
 
     The warning and the pairing code go to stderr, once.
@@ -97,15 +123,7 @@ def start_viewer(
     if warning is not None:
         typer.echo(warning, err=True)
     secret = session_secret(host, token_file)
-    viewer = ViewerServer(
-        sim,
-        host=host,
-        port=port,
-        objects=object_defs(cell),
-        task=task,
-        urdf=cell_urdf(cell_file, cell.parent),
-        secret=secret,
-    )
+    viewer = cell_viewer(sim, cell, cell_file, host=host, port=port, task=task, secret=secret)
     try:
         viewer.start()
     except OSError as exc:

@@ -10,8 +10,8 @@ this package stays free of the task language and the tree.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
-from typing import Any, Protocol
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any, Protocol
 
 from pbd.geometry import Matrix
 from pbd.ros2 import qos
@@ -19,6 +19,9 @@ from pbd.ros2.cell_bridge import CellBridge
 from pbd.ros2.msgs import String
 from pbd.ros2.node import Node
 from pbd.ros2.tf import WORLD, Stamp, TfBroadcaster, stamped
+
+if TYPE_CHECKING:
+    from pbd.motion.scene import Body
 
 __all__ = ["WORLD", "RunBridge", "RunView", "TfBroadcaster", "stamped"]
 """``WORLD``, ``TfBroadcaster`` and ``stamped`` stay importable from here
@@ -46,13 +49,22 @@ class RunBridge:
         node: Node,
         run: RunView,
         *,
+        obstacles: Sequence[Body] = (),
         joint_states: bool = True,
         stamp: Stamp = time.time,
     ) -> None:
+        """``obstacles``: the cell's static bodies, published once as ``obstacle/<name>``
+        frames and markers; the caller builds them (``pbd.cell.cell_file.static_bodies``),
+        so this package reads no cell file."""
         self.node = node
         self.run = run
         self.cell_bridge = CellBridge(
-            node, run.cell, run.memory, joint_states=joint_states, stamp=stamp
+            node,
+            run.cell,
+            run.memory,
+            joint_states=joint_states,
+            stamp=stamp,
+            obstacles=obstacles,
         )
         self._tree = node.publisher("/pbd/tree", String, qos.latched())
         self._last_tree = ""

@@ -14,13 +14,16 @@ stays free of ``pbd.teach``.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Mapping
-from typing import Any, Protocol
+from collections.abc import Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Protocol
 
 from pbd.geometry import Matrix
 from pbd.ros2.cell_bridge import CellBridge
 from pbd.ros2.node import Node
 from pbd.ros2.tf import Stamp
+
+if TYPE_CHECKING:
+    from pbd.motion.scene import Body
 
 
 class _Keyframe(Protocol):
@@ -69,13 +72,22 @@ class TeachBridge:
         node: Node,
         session: TeachView,
         *,
+        obstacles: Sequence[Body] = (),
         joint_states: bool = True,
         stamp: Stamp = time.time,
     ) -> None:
+        """``obstacles``: the cell's static bodies, published once as ``obstacle/<name>``
+        frames and markers; the caller builds them (``pbd.cell.cell_file.static_bodies``),
+        so this package reads no cell file."""
         self.node = node
         self.session = session
         self.cell_bridge = CellBridge(
-            node, session.cell, session.memory, joint_states=joint_states, stamp=stamp
+            node,
+            session.cell,
+            session.memory,
+            joint_states=joint_states,
+            stamp=stamp,
+            obstacles=obstacles,
         )
         session.listeners.append(self.cell_bridge.publish_event)
         session.tick_listeners.append(lambda _session: self.update())

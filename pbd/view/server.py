@@ -22,7 +22,7 @@ import io
 import logging
 import socket
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +33,7 @@ from pbd.cell.interfaces import Cell
 from pbd.dsl.objects import ObjectType
 from pbd.dsl.workspace import ObjectDef, ResolvedTask
 from pbd.geometry import Matrix
+from pbd.motion.scene import Body
 from pbd.operator import OperatorRequest, RunState
 from pbd.view.access import ViewerAccess, pairing_url
 from pbd.view.editor_panel import FrameEditorPanel
@@ -85,16 +86,21 @@ class ViewerServer:
         objects: Mapping[str, ObjectDef] | None = None,
         task: ResolvedTask | None = None,
         urdf: Path | None = None,
+        obstacles: Sequence[Body] = (),
         clock: Callable[[], float] = time.monotonic,
         refresh_hz: float = 30.0,
         secret: SessionSecret | None = None,
     ) -> None:
+        """``obstacles``: the cell's static bodies (``pbd.cell.cell_file.static_bodies``,
+        the motion scene's own), handed in so the view draws the geometry the planner and
+        the guard check against, not a copy read from the cell file again here."""
         self.cell = cell
         self.access = ViewerAccess(secret)
         self.host = host
         self.port = port
         self.task = task
         self.urdf = urdf
+        self.obstacles = list(obstacles)
         self.clock = clock
         self.refresh_period = 1.0 / refresh_hz
         self._next_refresh = -float("inf")
@@ -136,7 +142,8 @@ class ViewerServer:
         table = self.cell.table
         server.initial_camera.position = (table.center_x + 0.95, table.center_y - 0.85, 0.75)
         server.initial_camera.look_at = (table.center_x - 0.15, table.center_y, 0.15)
-        self.scene = CellScene(server, self.cell, objects=self._frame_types(), urdf=self.urdf)
+        self.scene = CellScene(server, self.cell, objects=self._frame_types(), urdf=self.urdf,
+                               obstacles=self.obstacles)  # fmt: skip
         self.controls = RunControls(server, self.access)
         with server.gui.add_folder("Run status"):
             self._status_md = server.gui.add_markdown(self.status.markdown())

@@ -1,10 +1,12 @@
 """The cell's static obstacles on ROS 2: a static TF frame each, and latched markers
-that rclpy (the visualization_msgs wheel) decodes, read by late joiners."""
+that rclpy (the visualization_msgs wheel) decodes, read by late joiners; and
+``pbd run --ros2`` / ``pbd teach --ros2`` publish the cell file's obstacles."""
 
 from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
 import threading
@@ -14,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from interruptible import PBD
 
 pytest.importorskip("cyclonedds", reason="the ros2 extra is not installed: pip install 'pbd[ros2]'")
 
@@ -25,9 +28,9 @@ from pbd.cell.registry import open_cell
 from pbd.motion.scene import Body
 from pbd.ros2 import loopback
 from pbd.ros2.cell_bridge import OBSTACLE_NS, CellBridge
-from pbd.ros2.msgs import Marker, TFMessage, matrix_of_transform
+from pbd.ros2.msgs import Marker, MarkerArray, TFMessage, matrix_of_transform
 from pbd.ros2.node import Node
-from pbd.ros2.qos import tf_static
+from pbd.ros2.qos import latched, tf, tf_static
 from pbd.ros2.tf import OBSTACLE_PREFIX, WORLD
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -35,6 +38,8 @@ from cell.ros2.rig import environ
 from obstacle_scene import bodies_of, obstacle_cell
 
 LISTENER = Path(__file__).with_name("obstacle_listener.py")
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+WALL_CELL = EXAMPLES / "cells" / "sim_sorting_wall.json"
 
 
 @dataclass
@@ -140,3 +145,84 @@ def test_rclpy_reads_the_obstacles_as_latched_markers(setting: Setting) -> None:
     mesh = setting.bodies[2].shape.path
     assert fixture["mesh_resource"] == mesh.resolve().as_uri()
     assert Path(fixture["mesh_resource"].removeprefix("file://")).is_file()
+
+
+COMMANDS = {
+    # --realtime: the run lasts its simulated minute, so it is still up when the
+    # frames have arrived and Ctrl-C stops it (exit 1: stopped)
+    "run": (["run", str(EXAMPLES / "sort_parts.json"), "--yes", "--realtime"], 1),
+    # waiting for a handheld that never speaks: the session lasts until Ctrl-C (exit 0)
+    "teach": (["teach", "--input", "ros2:/handheld", "--objects",
+               str(EXAMPLES / "objects" / "parts.json")], 0),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+def test_the_commands_publish_the_cell_files_obstacles(command: str, tmp_path: Path) -> None:
+    """``pbd run --ros2`` and ``pbd teach --ros2`` on the sorting cell with a wall: the
+    wall is the static frame ``obstacle/wall`` at its pose and a cube on /pbd/obstacles."""
+    args, stopped_code = COMMANDS[command]
+    cell_file, _, _ = load_cell(WALL_CELL)
+    (wall,) = [b for b in static_bodies(cell_file, WALL_CELL.parent) if b.kind == "obstacle"]
+    env = loopback.loopback_env(tmp_path / "dds", loopback.random_domain_id())
+    frames: dict[str, tuple[str, np.ndarray]] = {}
+    arrays: list[MarkerArray] = []
+    ticking = threading.Event()
+    lock = threading.Lock()
+    arrived = threading.Event()
+
+    def check() -> None:
+        # /tf comes from the bridge's first update, inside the command's loop: a Ctrl-C
+        # from then on stops it as an operator's does (not one while it starts)
+        if OBSTACLE_PREFIX + wall.name in frames and arrays and ticking.is_set():
+            arrived.set()
+
+    def take_dynamic(_msg: TFMessage) -> None:
+        with lock:
+            ticking.set()
+            check()
+
+    def take_tf(msg: TFMessage) -> None:
+        with lock:
+            for t in msg.transforms:
+                frames[t.child_frame_id] = (t.header.frame_id, matrix_of_transform(t.transform))
+            check()
+
+    def take_markers(msg: MarkerArray) -> None:
+        with lock:
+            arrays.append(msg)
+            check()
+
+    with environ(env):
+        reader = Node("obstacle_check")
+    try:
+        # subscribed before pbd starts: pbd's reader misses a sample already there
+        reader.subscription("/tf_static", TFMessage, take_tf, tf_static())
+        reader.subscription("/pbd/obstacles", MarkerArray, take_markers, latched())
+        reader.subscription("/tf", TFMessage, take_dynamic, tf())
+        proc = subprocess.Popen(
+            [*PBD, *args, "--cell", str(WALL_CELL), "--ros2"],
+            env={**os.environ, **env}, stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        )  # fmt: skip
+        try:
+            got = arrived.wait(60.0)
+            proc.send_signal(signal.SIGINT)
+            _, err = proc.communicate(timeout=60)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    finally:
+        reader.close()
+    assert got, (sorted(frames), len(arrays), ticking.is_set(), err.decode()[-2000:])
+    assert proc.returncode == stopped_code, err.decode()[-2000:]
+    assert b"Traceback" not in err
+    parent, pose = frames[OBSTACLE_PREFIX + wall.name]
+    assert parent == WORLD
+    np.testing.assert_allclose(pose, wall.pose, atol=1e-9)
+    np.testing.assert_allclose(pose[:3, 3], (0.45, 0.2, 0.1), atol=1e-12)  # the cell file's
+    clear, cube = arrays[-1].markers
+    assert clear.action == Marker.DELETEALL
+    assert (cube.ns, cube.type, cube.text) == (OBSTACLE_NS, Marker.CUBE, "wall")
+    assert (cube.scale.x, cube.scale.y, cube.scale.z) == pytest.approx((0.4, 0.02, 0.2))

@@ -13,8 +13,7 @@ import pytest
 
 from pbd.auth import SessionSecret
 from pbd.bt.engine import Engine
-from pbd.cli.view import cell_urdf
-from pbd.view.frame_editor import object_defs
+from pbd.cli.view import cell_viewer
 from pbd.view.server import ViewerServer
 
 REPO = Path(__file__).resolve().parents[2]
@@ -31,16 +30,12 @@ def examples(tmp_path: Path) -> Path:
 def make_viewer(
     examples: Path, engine: Engine | None = None, secret: SessionSecret | None = None
 ) -> ViewerServer:
+    """A started viewer of the panda cell, built as the CLI builds one (``cell_viewer``)."""
     cell = examples / CELL
     source = engine.cell if engine is not None else Engine.load(examples / TASK, cell).cell
-    viewer = ViewerServer(
-        source,
-        port=0,
-        objects=object_defs(cell),
-        task=engine.task if engine is not None else None,
-        urdf=cell_urdf(engine.cell_file if engine is not None else _cell_file(cell), cell.parent),
-        secret=secret,
-    )
+    cell_file = engine.cell_file if engine is not None else _cell_file(cell)
+    task = engine.task if engine is not None else None
+    viewer = cell_viewer(source, cell, cell_file, port=0, task=task, secret=secret)
     viewer.start()
     return viewer
 

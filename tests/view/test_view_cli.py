@@ -9,12 +9,14 @@ import subprocess
 import urllib.request
 from pathlib import Path
 
+import pytest
 from interruptible import PBD
 from typer.testing import CliRunner
 
 from pbd.cli import app
 
 from .conftest import CELL, REPO, TASK
+from .wire import Nodes, WireClient
 
 runner = CliRunner()
 
@@ -64,6 +66,43 @@ def test_serves_the_cell_until_interrupted(examples: Path) -> None:
             proc.wait()
     assert proc.returncode == 0, err
     assert "warning" not in err  # loopback: no exposure warning
+
+
+def test_a_browser_is_shown_the_cells_obstacles(examples: Path) -> None:
+    """``pbd view`` on the sorting cell with a wall: the page receives ``/obstacles/wall``,
+    a box of the cell file's size at the cell file's pose (read as the browser reads it)."""
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    cmd = [*PBD, "view", "--cell", str(examples / "cells" / "sim_sorting_wall.json"),
+           "--port", "0"]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=env)  # fmt: skip
+    try:
+        line = proc.stdout.readline()
+        assert line.startswith("viewer: http://127.0.0.1:"), line
+        port = int(line.split()[1].rstrip("/").rsplit(":", 1)[1])
+        client = WireClient(port)
+        try:
+
+            def wall_placed(nodes: Nodes) -> bool:
+                kinds = {m["type"] for m in nodes.get("/obstacles/wall", [])}
+                return {"BoxMessage", "SetPositionMessage"} <= kinds
+
+            nodes = client.read_scene(wall_placed, timeout=30.0)
+        finally:
+            client.close()
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, err
+    wall = {m["type"]: m for m in nodes.get("/obstacles/wall", [])}
+    assert set(wall) >= {"BoxMessage", "SetPositionMessage"}, sorted(nodes)
+    assert wall["BoxMessage"]["props"]["dimensions"] == pytest.approx([0.4, 0.02, 0.2])
+    assert wall["SetPositionMessage"]["position"] == pytest.approx([0.45, 0.2, 0.1])
+    assert "/obstacles/wall/label" in nodes
+    assert "/table" in nodes
 
 
 def test_exposure_warning_only_off_loopback() -> None:

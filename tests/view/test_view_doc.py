@@ -1,4 +1,5 @@
-"""docs/viewer.md matches the code: the CLI's options and the scene's node names."""
+"""docs/viewer.md matches the code: the CLI's options and the scene's node names
+(those of a run on the panda cell, and the obstacles of the sorting cell with a wall)."""
 
 from __future__ import annotations
 
@@ -7,8 +8,10 @@ from pathlib import Path
 
 from typer.testing import CliRunner
 
-from pbd.bt.engine import Engine
+from pbd.bt.engine import Engine, load_cell
+from pbd.cell.registry import open_cell
 from pbd.cli import app
+from pbd.cli.view import start_viewer
 
 from .conftest import CELL, REPO, TASK, make_viewer
 
@@ -34,8 +37,23 @@ def test_documented_nodes_exist(examples: Path) -> None:
         names = viewer.node_names()
     finally:
         viewer.stop()
+    names += obstacle_nodes(examples / "cells" / "sim_sorting_wall.json")
     rows = re.findall(r"^\| `(/[^`]+)`", DOC, flags=re.MULTILINE)
     assert len(rows) >= 10
     for row in rows:
         prefix = row.split("<")[0].split("{")[0].rstrip("/")
         assert any(n == prefix or n.startswith(prefix + "/") for n in names), row
+
+
+def obstacle_nodes(cell: Path) -> list[str]:
+    """The nodes of ``pbd view --cell CELL``'s viewer (the panda cell has no obstacles)."""
+    cell_file, objects, _ = load_cell(cell)
+    sim = open_cell(cell_file, objects, cell.parent)
+    try:
+        viewer = start_viewer(sim, cell, cell_file, "127.0.0.1", 0)
+        try:
+            return viewer.node_names()
+        finally:
+            viewer.stop()
+    finally:
+        sim.close()

@@ -8,10 +8,15 @@ clicks a button; sending them from a test exercises the real server path
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 import msgspec.msgpack
 import viser
+import zstandard
 from websockets.sync.client import ClientConnection, connect
+
+Nodes = dict[str, list[dict]]
+"""The scene messages a client received, by node name, in order."""
 
 
 class WireClient:
@@ -59,6 +64,25 @@ class WireClient:
 
     def set_value(self, uuid: str, value) -> None:
         self.send("GuiUpdateMessage", uuid=uuid, updates={"value": value})
+
+    def read_scene(self, done: Callable[[Nodes], bool], timeout: float = 10.0) -> Nodes:
+        """The scene messages received until ``done(nodes)`` holds (or ``timeout`` s pass),
+        decoded as the browser does (viser's frame: two sizes, zstd msgpack, buffers)."""
+        nodes: Nodes = {}
+        end = time.monotonic() + timeout
+        while not done(nodes) and (left := end - time.monotonic()) > 0:
+            try:
+                frame = self.ws.recv(timeout=left)
+            except TimeoutError:
+                break
+            size, packed = (int.from_bytes(frame[i : i + 8], "little") for i in (0, 8))
+            inner = zstandard.ZstdDecompressor().decompress(
+                frame[16 : 16 + packed], max_output_size=size
+            )
+            for message in msgspec.msgpack.decode(inner)["messages"]:
+                if "name" in message:
+                    nodes.setdefault(message["name"], []).append(message)
+        return nodes
 
     def close(self) -> None:
         self.ws.close()
