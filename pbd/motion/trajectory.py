@@ -70,9 +70,8 @@ class Profile:
         t_old = np.arange(n + 1) * SAMPLE_PERIOD
         steps = max(1, math.ceil(n * k))
         t_new = np.linspace(0.0, t_old[-1], steps + 1)
-        return Profile(
-            self.points, np.interp(t_new, t_old, self.s), np.interp(t_new, t_old, self.ds) / k
-        )
+        s, ds = np.interp(t_new, t_old, self.s), np.interp(t_new, t_old, self.ds) / k
+        return Profile(self.points, s, ds, self.curve)
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(q, dq) at ``t`` seconds into the profile."""

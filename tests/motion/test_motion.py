@@ -268,3 +268,25 @@ def test_a_nan_in_an_obstacle_is_a_located_error(examples: Path) -> None:
     assert result.exit_code == 1, result.output
     [d] = [d for f in json.loads(result.stdout)["files"] for d in f["diagnostics"]]
     assert d["code"] == "json-syntax" and d["line"] == line, d
+
+
+def test_a_line_slowed_for_the_tcp_keeps_its_smooth_curve(panda: RobotModel) -> None:
+    """Slowed to keep the TCP's limits, a line's profile still follows its spline: its joint
+    velocity turns smoothly instead of stepping at every solved point."""
+    from pbd.motion.paths import cartesian_line
+
+    start = panda.fk(panda.home)
+    end = start.copy()
+    end[:3, 3] += (0.25, 0.1, -0.1)
+    path = cartesian_line(panda, start, end, panda.home)
+    assert path.reached and len(path.waypoints) > 10
+    slow = SafetyLimits(max_linear_speed=0.05, max_linear_accel=0.2)
+    trajectory = time_parameterize(panda, path.waypoints, tcp_limits=slow, stops=False)
+    [profile] = trajectory.profiles
+    assert profile.curve is not None
+    times = np.arange(0.0, trajectory.duration, 0.002)
+    tcp = np.array([panda.fk(trajectory.sample(t)[0])[:3, 3] for t in times])
+    velocity = np.diff(tcp, axis=0) / 0.002
+    acceleration = np.linalg.norm(np.diff(velocity, axis=0), axis=1) / 0.002
+    assert np.max(np.linalg.norm(velocity, axis=1)) <= 0.05 * 1.05
+    assert np.max(acceleration) <= 0.2 * 1.25
