@@ -25,6 +25,7 @@ from pbd.cell.clearance import FRANKA_HAND, Clearance, GripperGeometry, Held, Ob
 from pbd.dsl.cell import CellFile, TableSpec
 from pbd.dsl.objects import ObjectType
 from pbd.geometry import Matrix
+from pbd.perception.resting import REST_GATE_M
 from pbd.perception.scene_memory import ObjectEstimate
 
 
@@ -32,11 +33,34 @@ def table_obstacle(table: TableSpec) -> Obstacle:
     return Obstacle.table(table.size_x, table.size_y, table.center_x, table.center_y)
 
 
+def table_seen_at(estimates: Iterable[ObjectEstimate]) -> float:
+    """The table top's height as the objects standing on it are seen: the lowest base up to
+    :data:`~pbd.perception.resting.REST_GATE_M` below z = 0, else 0.
+
+    The arm reaches what its camera sees in the arm's own frame; where that frame is off
+    (a base calibrated a few millimetres wrong), the objects on the table are seen that far
+    below it, and a grasp or a place aimed at them comes as far below the table's model
+    while clear of the table itself (measured on the wafer task at ``harsh``: trays seen
+    2-6 mm low, their grasps refused as 2.1-4 mm inside a table the fingers did not touch).
+    """
+    return min(
+        (
+            float(e.pose[2, 3])
+            for e in estimates
+            if not (e.held or e.lost) and -REST_GATE_M <= e.pose[2, 3] < 0.0
+        ),
+        default=0.0,
+    )
+
+
 def scene_obstacles(
     table: Obstacle, estimates: Iterable[ObjectEstimate], objects: Mapping[str, ObjectType]
 ) -> list[Obstacle]:
-    """The table and every perceived instance that is neither held nor lost, as boxes."""
-    found = [table]
+    """The table (where the objects on it are seen) and every perceived instance that is
+    neither held nor lost, as boxes."""
+    estimates = list(estimates)
+    low = table_seen_at(estimates)
+    found = [Obstacle(table.name, table.box.transformed(geometry.transform(None, (0, 0, low))))]
     for e in estimates:
         otype = objects.get(e.object_type)
         if otype is None or e.held or e.lost:

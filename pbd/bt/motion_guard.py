@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from pbd import geometry
+from pbd.bt.clearance_guard import table_seen_at
 from pbd.cell.cell_file import gripper_tool, object_body, safety_limits, static_bodies
 from pbd.cell.interfaces import TrajectoryGoal
 from pbd.control.reach import solve_ik
@@ -46,6 +47,19 @@ tray slid 2-4 mm in the fingers over one transfer, at half 0.6-1.2 mm."""
 
 def _speed(scene: MotionScene, speed: float) -> float:
     return min(speed, CARRY_SPEED) if scene.held is not None else speed
+
+
+def seen_table(static: list[Body], estimates: list[ObjectEstimate]) -> list[Body]:
+    """The static bodies with the table's top where the objects standing on it are seen
+    (:func:`~pbd.bt.clearance_guard.table_seen_at`)."""
+    low = table_seen_at(estimates)
+    if low == 0.0:
+        return list(static)
+    lowered = np.eye(4)
+    lowered[2, 3] = low
+    return [
+        Body(b.name, b.shape, lowered @ b.pose, b.kind) if b.kind == "table" else b for b in static
+    ]
 
 
 class TransferRefused(Exception):
@@ -95,8 +109,10 @@ class MotionGuard:
         support: str | None = None,
     ) -> MotionScene:
         """The motion scene at the memory's poses: the held object in the hand where the
-        memory has it, every other object neither lost nor held as a body."""
-        bodies, held = list(self.static), None
+        memory has it, every other object neither lost nor held as a body, and the table
+        where the objects standing on it are seen (:func:`seen_table`)."""
+        estimates = list(estimates)
+        bodies, held = seen_table(self.static, estimates), None
         for e in estimates:
             otype = self.objects.get(e.object_type)
             if otype is None or e.lost:
