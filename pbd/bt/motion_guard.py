@@ -201,17 +201,24 @@ class MotionGuard:
         world_T_goal: Matrix,
         *,
         speed: float = 1.0,
+        landing: tuple[float, float] | None = None,
     ) -> TrajectoryGoal:
         """The trajectory along the straight TCP line from ``world_T_start`` (where the arm
         is, at ``q_now``) to ``world_T_goal``, once the whole arm is proven clear along it:
-        what is sent is the joint path that was checked."""
+        what is sent is the joint path that was checked. ``landing`` = (metres, speed):
+        the line's last metres at that fraction of its speed (before a contact)."""
         path = self.line_path(scene, q_now, world_T_start, world_T_goal)
+        share = None
+        if landing is not None:
+            travel = float(np.linalg.norm(world_T_goal[:3, 3] - world_T_start[:3, 3]))
+            share = (min(landing[0] / travel, 1.0) if travel > 0 else 0.0, landing[1])
         trajectory = time_parameterize(
             self.robot,
             path.waypoints,
             speed=_speed(scene, speed),
             tcp_limits=self.tcp_limits,
             stops=False,
+            landing=share,
         )
         return TrajectoryGoal(trajectory)
 

@@ -119,11 +119,14 @@ def time_parameterize(
     speed: float = 1.0,
     tcp_limits: SafetyLimits | None = None,
     stops: bool = True,
+    landing: tuple[float, float] | None = None,
 ) -> JointTrajectory:
     """The trajectory through ``waypoints`` at ``speed``, a fraction of every limit (speed,
     acceleration and jerk alike: an approach at 0.3 moves at 0.3 of the speed limit and
     reaches it as briskly as 0.3 of the acceleration allows). ``tcp_limits``: the cell's
-    TCP speed, acceleration and jerk limits at full speed (linear and angular)."""
+    TCP speed, acceleration and jerk limits at full speed (linear and angular).
+    ``landing`` = (share, speed): the last ``share`` of the path (of its one profile,
+    ``stops=False``) at no more than ``speed`` of the rest's peak."""
     points: list[np.ndarray] = []
     for q in (np.asarray(w, dtype=float) for w in waypoints):
         if not points or np.max(np.abs(q - points[-1])) > 1e-12:  # no zero-length segment
@@ -144,7 +147,7 @@ def time_parameterize(
         jerk = float(np.min(j_max / np.maximum(deltas, 1e-12)))
         if tcp_limits is not None:  # the TCP's jerk, through the largest rate of the path
             jerk = min(jerk, tcp_limits.max_linear_jerk * scale / _tcp_rate(robot, array))
-        profile = _profile(array, peak, accel, jerk)
+        profile = _profile(array, peak, accel, jerk, None if stops else landing)
         if len(array) > 2:  # through the points, smoothly (clamped: at rest at both ends)
             curve = CubicSpline(np.arange(len(array)), array, bc_type="natural")
             profile = Profile(profile.points, profile.s, profile.ds, curve)
@@ -154,27 +157,51 @@ def time_parameterize(
     return JointTrajectory(tuple(profiles))
 
 
-def _profile(points: np.ndarray, peak: float, accel: float, jerk: float) -> Profile:
-    """The time-optimal profile of s from 0 to the polyline's end within the three limits."""
+def _profile(
+    points: np.ndarray,
+    peak: float,
+    accel: float,
+    jerk: float,
+    landing: tuple[float, float] | None = None,
+) -> Profile:
+    """The time-optimal profile of s from 0 to the polyline's end within the three limits;
+    with ``landing`` = (share, speed), its last ``share`` of the path at no more than
+    ``speed`` times the peak (the last millimetres before a contact)."""
+    length = float(len(points) - 1)
+    if landing is None or not 0.0 < landing[0] < 1.0:
+        pieces = [_ruckig(0.0, 0.0, length, 0.0, peak, accel, jerk)]
+    else:
+        share, slow = landing
+        at, v_land = length * (1.0 - share), peak * min(max(slow, 1e-3), 1.0)
+        pieces = [
+            _ruckig(0.0, 0.0, at, v_land, peak, accel, jerk),
+            _ruckig(at, v_land, length, 0.0, v_land, accel, jerk),
+        ]
+    s, ds = [0.0], [0.0]
+    for piece in pieces:
+        n = max(1, math.ceil(piece.duration / SAMPLE_PERIOD))
+        for t in np.arange(1, n + 1) * SAMPLE_PERIOD:
+            position, velocity, _ = piece.at_time(min(float(t), piece.duration))
+            s.append(position[0])
+            ds.append(velocity[0])
+    s[-1], ds[-1] = length, 0.0
+    return Profile(points, np.array(s), np.array(ds))
+
+
+def _ruckig(s0: float, v0: float, s1: float, v1: float, peak: float, accel: float, jerk: float):
+    """Ruckig's time-optimal 1-DoF motion from (s0, v0) to (s1, v1) within the limits."""
     from ruckig import InputParameter, Result, Ruckig, Trajectory
 
-    length = float(len(points) - 1)
     given = InputParameter(1)
-    given.current_position, given.target_position = [0.0], [length]
+    given.current_position, given.current_velocity = [s0], [v0]
+    given.target_position, given.target_velocity = [s1], [v1]
     given.max_velocity, given.max_acceleration, given.max_jerk = [peak], [accel], [jerk]
     found = Trajectory(1)
     if Ruckig(1).calculate(given, found) not in (Result.Working, Result.Finished):
         raise ValueError(
-            f"no profile for a path of {length:g} within {peak:g}, {accel:g}, {jerk:g}"
+            f"no profile from {s0:g} to {s1:g} of the path within {peak:g}, {accel:g}, {jerk:g}"
         )
-    n = max(1, math.ceil(found.duration / SAMPLE_PERIOD))
-    times = np.arange(n + 1) * SAMPLE_PERIOD
-    s, ds = np.empty(n + 1), np.empty(n + 1)
-    for i, t in enumerate(times):
-        position, velocity, _ = found.at_time(min(float(t), found.duration))
-        s[i], ds[i] = position[0], velocity[0]
-    s[-1], ds[-1] = length, 0.0
-    return Profile(points, s, ds)
+    return found
 
 
 def _tcp_rate(robot: RobotModel, points: np.ndarray) -> float:

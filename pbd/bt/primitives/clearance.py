@@ -21,6 +21,10 @@ from pbd.cell.clearance import Held
 from pbd.cell.interfaces import Goal, JointGoal, PoseGoal
 from pbd.motion.scene import MotionScene
 
+LANDING = (0.02, 0.3)
+"""An approach's (to a grasp, to a place) last 2 cm at 0.3 of its speed: it closes in on a
+contact as gently as the slow approaches did, and covers the rest at full speed."""
+
 
 def held_now(ctx: RunContext) -> Held | None:
     """What the hand carries, as the scene memory has it."""
@@ -118,16 +122,19 @@ def line_goal(
     speed: float = 1.0,
     grasping: str | None = None,
     support: str | None = None,
+    landing: tuple[float, float] | None = None,
 ) -> Goal:
     """The goal of a straight TCP line (an approach, a retreat) from where the arm is:
     the checked joint path as a trajectory once the whole arm is proven clear along it;
-    a :class:`StepFailure` if it is not. Without a motion guard, the plain pose goal."""
+    a :class:`StepFailure` if it is not. Without a motion guard, the plain pose goal.
+    ``landing`` = (metres, speed): the last metres slowed to that fraction (a contact)."""
     guard = ctx.motion
     if guard is None:
-        return PoseGoal(goal, speed=speed)
+        return PoseGoal(goal, speed=speed if landing is None else landing[1])
     q_now, scene = _scene_now(ctx, guard, grasping, support)
     try:
-        return guard.line(scene, q_now, ctx.cell.arm.tcp_pose(), goal, speed=speed)
+        start = ctx.cell.arm.tcp_pose()
+        return guard.line(scene, q_now, start, goal, speed=speed, landing=landing)
     except TransferRefused as refused:
         raise StepFailure(f"{what}: {refused}; the arm did not move there") from refused
 

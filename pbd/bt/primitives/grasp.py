@@ -21,13 +21,11 @@ from py_trees.common import Status
 
 from pbd import geometry
 from pbd.bt.primitives.base import Phase, Primitive, StepFailure
-from pbd.bt.primitives.clearance import first_free_transfer, line_goal, transfer_goal
+from pbd.bt.primitives.clearance import LANDING, first_free_transfer, line_goal, transfer_goal
 from pbd.bt.primitives.look_at import VIEW_TURNS, tcp_pose_viewing
 from pbd.dsl.objects import ObjectType
 from pbd.dsl.steps import Grasp
 
-APPROACH_SPEED = 0.3
-"""Fraction of the maximum TCP speed for the last centimetres to the object."""
 MAX_LOOKS = 5
 """Frames the pre-grasp look takes at most to settle a disagreement with the memory."""
 LOOK_DISTANCE = 0.2
@@ -231,9 +229,7 @@ class GraspBehaviour(Primitive):
             Phase("looking from pre-grasp", lambda: None, arrived_then_refreshed, "looking"),
             self.motion(
                 "approaching",
-                lambda: line_goal(
-                    ctx, "approaching", tcp(1), speed=APPROACH_SPEED, grasping=instance
-                ),
+                lambda: line_goal(ctx, "approaching", tcp(1), landing=LANDING, grasping=instance),
             ),
             Phase("closing", close, closed, "gripper"),
             Phase("verifying closure", lambda: None, stable, "gripper"),

@@ -24,6 +24,7 @@ from pbd import geometry
 from pbd.bt.context import Placement
 from pbd.bt.primitives.base import Phase, Primitive, StepFailure
 from pbd.bt.primitives.clearance import (
+    LANDING,
     first_free_transfer,
     line_goal,
     require_clearance,
@@ -36,7 +37,6 @@ from pbd.dsl.files import TaskFile
 from pbd.dsl.steps import Place
 from pbd.perception.scene_memory import ObjectObservation
 
-APPROACH_SPEED = 0.3
 REST_CHECK_MARGIN = 0.001
 """Allowance for perception noise when checking the rest pose against the tolerance, m."""
 DROP_LIMIT = 0.01
@@ -185,7 +185,7 @@ class PlaceBehaviour(Primitive):
             self.motion(
                 "placing",
                 lambda: line_goal(
-                    ctx, "placing", frames["place"], speed=APPROACH_SPEED, support=support
+                    ctx, "placing", frames["place"], landing=LANDING, support=support
                 ),
             ),
             Phase("opening", release, released, "gripper"),
