@@ -38,8 +38,9 @@ MIRROR_STEP = 0.05
 ATTEMPTS_PER_MARGIN = 2
 """Plans tried at each margin (other seeds) before the next, smaller one."""
 SHORTCUTS = 50
-"""Shortcutting iterations (roboplan's default, 100, doubles its time for little gain on
-the paths measured)."""
+"""Shortcutting iterations: roboplan's default, 100, doubles their time for little gain;
+25 saved 2 ms a plan and cost 6 % longer motions (median 6.3 s against 5.9 s of
+trajectory, benchmarks/planning.py, Panda)."""
 PLANNING_TIME = 1.0
 """Longest one attempt may search, s."""
 GROUP = "arm"

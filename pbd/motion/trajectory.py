@@ -224,9 +224,8 @@ def _tcp_excess(robot: RobotModel, profile: Profile, limits: SafetyLimits, scale
     poses = [robot.fk(profile.sample(i * dt)[0]) for i in range(n + 1)]
     positions = np.array([p[:3, 3] for p in poses])
     velocity = np.diff(positions, axis=0) / dt
-    spin = np.array(
-        [_rotation_vector(a[:3, :3].T @ b[:3, :3]) / dt for a, b in itertools.pairwise(poses)]
-    )
+    rotations = np.array([p[:3, :3] for p in poses])
+    spin = _rotation_vectors(np.einsum("nji,njk->nik", rotations[:-1], rotations[1:])) / dt
     ratios = [
         np.max(np.linalg.norm(velocity, axis=1)) / (limits.max_linear_speed * scale),
         np.max(np.linalg.norm(spin, axis=1)) / (limits.max_angular_speed * scale),
@@ -239,16 +238,18 @@ def _tcp_excess(robot: RobotModel, profile: Profile, limits: SafetyLimits, scale
     return max(1.0, *ratios)
 
 
-def _rotation_vector(rotation: np.ndarray) -> np.ndarray:
-    """The axis times the angle of a small rotation (in the frame it is written in)."""
-    angle = math.acos(max(-1.0, min(1.0, (float(np.trace(rotation)) - 1.0) / 2.0)))
-    if angle < 1e-12:
-        return np.zeros(3)
-    skew = np.array(
+def _rotation_vectors(rotations: np.ndarray) -> np.ndarray:
+    """The axis times the angle of each small rotation of an (n, 3, 3) stack."""
+    cos = np.clip((np.trace(rotations, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
+    angle = np.arccos(cos)
+    skew = np.stack(
         [
-            rotation[2, 1] - rotation[1, 2],
-            rotation[0, 2] - rotation[2, 0],
-            rotation[1, 0] - rotation[0, 1],
-        ]
+            rotations[:, 2, 1] - rotations[:, 1, 2],
+            rotations[:, 0, 2] - rotations[:, 2, 0],
+            rotations[:, 1, 0] - rotations[:, 0, 1],
+        ],
+        axis=1,
     )
-    return skew * (angle / (2.0 * math.sin(angle)))
+    sin = np.sin(angle)
+    factor = np.where(sin > 1e-12, angle / (2.0 * np.where(sin > 1e-12, sin, 1.0)), 0.5)
+    return skew * factor[:, None]
