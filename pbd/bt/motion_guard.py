@@ -38,16 +38,6 @@ from pbd.motion.scene import Body, Held, MotionScene
 from pbd.motion.trajectory import time_parameterize
 from pbd.perception.scene_memory import ObjectEstimate
 
-CARRY_SPEED = 0.5
-"""The fraction of the cell's limits a held object is moved at (its speeds and its
-accelerations halved): what the grasp's friction must hold against. Measured on
-franky-sim (MuJoCo's contacts, the Franka Hand on a wafer tray): at the full limits a
-tray slid 2-4 mm in the fingers over one transfer, at half 0.6-1.2 mm."""
-
-
-def _speed(scene: MotionScene, speed: float) -> float:
-    return min(speed, CARRY_SPEED) if scene.held is not None else speed
-
 
 def seen_table(static: list[Body], estimates: list[ObjectEstimate]) -> list[Body]:
     """The static bodies with the table's top where the objects standing on it are seen
@@ -85,6 +75,9 @@ class MotionGuard:
     static: list[Body]
     objects: Mapping[str, ObjectType]
     tcp_limits: SafetyLimits
+    carry_speed: float = 1.0
+    """The fraction of the limits a held object is moved at (the cell's ``gripper.carry_speed``:
+    what the grip holds without slipping)."""
 
     @staticmethod
     def from_cell(
@@ -97,6 +90,7 @@ class MotionGuard:
             static_bodies(cell, cell_dir),
             objects,
             safety_limits(cell),
+            cell.gripper.carry_speed,
         )
 
     def scene(
@@ -157,6 +151,9 @@ class MotionGuard:
             return scene
         return self.scene(estimates, world_T_tcp, width=width, grasping=grasping, support=resting)
 
+    def _speed(self, scene: MotionScene, speed: float) -> float:
+        return min(speed, self.carry_speed) if scene.held is not None else speed
+
     def transfer(
         self,
         scene: MotionScene,
@@ -179,7 +176,7 @@ class MotionGuard:
             trajectory = time_parameterize(
                 self.robot,
                 path.waypoints,
-                speed=_speed(scene, speed),
+                speed=self._speed(scene, speed),
                 tcp_limits=self.tcp_limits,
                 stops=False,
             )
@@ -215,7 +212,7 @@ class MotionGuard:
         trajectory = time_parameterize(
             self.robot,
             path.waypoints,
-            speed=_speed(scene, speed),
+            speed=self._speed(scene, speed),
             tcp_limits=self.tcp_limits,
             stops=False,
             landing=share,
@@ -250,6 +247,6 @@ class MotionGuard:
         except NoPath as exc:
             raise TransferRefused(str(exc)) from exc
         trajectory = time_parameterize(
-            self.robot, plan.waypoints, speed=_speed(scene, speed), tcp_limits=self.tcp_limits
+            self.robot, plan.waypoints, speed=self._speed(scene, speed), tcp_limits=self.tcp_limits
         )
         return Transfer(TrajectoryGoal(trajectory), plan)

@@ -37,7 +37,7 @@ class SafetyLimits:
     max_angular_speed: float = 1.0
     max_linear_accel: float = 2.0
     max_angular_accel: float = 8.0
-    max_linear_jerk: float = 20.0
+    max_linear_jerk: float = 50.0
 
     def __post_init__(self) -> None:
         if any(lo >= hi for lo, hi in zip(self.workspace_min, self.workspace_max, strict=True)):

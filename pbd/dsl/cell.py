@@ -249,6 +249,16 @@ class GripperSpec(Strict):
     geometry: GripperGeometrySpec | None = Field(
         None, description="shape for clearance checks (default: a Franka Hand)"
     )
+    carry_speed: float = Field(
+        1.0,
+        ge=0.05,
+        le=1.0,
+        description=(
+            "fraction of the TCP limits a held object is moved at (speed, acceleration and "
+            "jerk): below 1 for a grip that slips at the full limits (franky-sim's Franka "
+            "Hand on a wafer tray: 0.5)"
+        ),
+    )
 
 
 class DeviceSpec(Strict):
@@ -663,10 +673,10 @@ class SafetySpec(Strict):
     )
     max_tcp_accel: float = Field(2.0, gt=0, le=20.0, description="TCP linear acceleration, m/s²")
     max_tcp_jerk: float = Field(
-        20.0,
+        50.0,
         gt=0,
         le=1000.0,
-        description="TCP linear jerk of planned motions, m/s³: 20 reaches 2 m/s² in 0.1 s",
+        description="TCP linear jerk of planned motions, m/s³: 50 reaches 2 m/s² in 40 ms",
     )
     max_tcp_angular_accel: float = Field(
         8.0, gt=0, le=80.0, description="TCP angular acceleration, rad/s²"

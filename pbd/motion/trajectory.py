@@ -33,9 +33,10 @@ from pbd.control.safety import SafetyLimits
 SAMPLE_PERIOD = 0.002
 """Spacing of a profile's samples, s (the fastest control loop here runs at 1 kHz and
 interpolates between them)."""
-JERK_PER_ACCELERATION = 10.0
+JERK_PER_ACCELERATION = 50.0
 """A joint's jerk limit per unit of its acceleration limit, 1/s (URDFs carry no jerk
-limits; 10/s reaches full acceleration in 0.1 s, Franka publishes 7.5-20/s)."""
+limits): full acceleration in 20 ms, a tenth of the Panda's own (Franka publishes
+7 500 rad/s³ against 15 rad/s², 500/s); the cell's TCP jerk limit binds first."""
 TCP_SAMPLES_PER_S = 100
 """How often the TCP's motion is sampled to check a profile against the TCP limits, 1/s
 (10 ms: a trapezoid's corners are blunted by no more than that)."""

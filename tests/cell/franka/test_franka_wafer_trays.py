@@ -43,6 +43,7 @@ def franka_copy(tmp_path: Path, host: str) -> tuple[Path, Path]:
     data["backend"] = "franka"
     data["franka"] = {"host": host, "realtime": "ignore", "deadline_ms": 1000.0}
     data["gripper"]["max_speed"] = 0.05  # franky-sim's Hand
+    data["gripper"]["carry_speed"] = 0.5  # a tray slides 2-4 mm in its fingers at the full limits
     data["objects"] = [{"include": "objects/trays.json"}]
     cell = tmp_path / "cell.json"
     cell.write_text(json.dumps(data), encoding="utf-8")
