@@ -8,8 +8,9 @@ Per example (``Engine.load(task, cell, auto_confirm=True)``, run to the end):
 - the stop points: the TCP is sampled at every control step of the sim (500 Hz,
   ``cell.on_step``); it is at rest where its linear speed is under
   :data:`REST_LINEAR_SPEED` and its angular speed under :data:`REST_ANGULAR_SPEED`
-  for at least :data:`REST_MIN_S`. Every maximal run of rest is a stop (the trace's
-  first and last samples are stops too); consecutive stops at the same pose are one.
+  for at least the shortest stop the cell's jerk allows (:func:`rest_min_s`). Every
+  maximal run of rest is a stop (the trace's first and last samples are stops too);
+  consecutive stops at the same pose are one.
   Every motion between two consecutive stops is one segment;
 - the lower bound through those stops: per segment the time-optimal jerk-limited
   rest-to-rest profile (``ruckig``, one degree of freedom) at the cell's TCP limits
@@ -83,10 +84,17 @@ REST_LINEAR_SPEED = 1e-3
 """TCP linear speed under which the arm is at rest, m/s."""
 REST_ANGULAR_SPEED = 0.01
 """TCP angular speed under which the arm is at rest, rad/s."""
-REST_MIN_S = 0.016
-"""Shortest rest that is a stop, s. A rest-to-rest stop with no dwell at the cells'
-jerk (20 m/s³) spends 2 sqrt(2 * 1 mm/s / 20 m/s³) = 20 ms under 1 mm/s; sampled in
-2 ms intervals such a stop shows as 18 ms of rest, so the bar is a little under 20 ms."""
+REST_MIN_SHARE = 0.8
+"""A rest is a stop if it lasts this share of the shortest stop the cell's jerk allows: a
+rest-to-rest stop with no dwell spends 2 sqrt(2 v / j) under v = 1 mm/s (20 ms at
+20 m/s³, 12.6 ms at 50 m/s³), and a 2 ms sampling shows it a sample shorter."""
+
+
+def rest_min_s(jerk: float) -> float:
+    """The shortest rest that is a stop at the cell's TCP jerk limit, s."""
+    return REST_MIN_SHARE * 2.0 * math.sqrt(2.0 * REST_LINEAR_SPEED / jerk)
+
+
 SAME_STOP_M = 5e-5
 """Two consecutive stops nearer than this (and :data:`SAME_STOP_RAD`) are one, m."""
 SAME_STOP_RAD = 5e-4
@@ -184,9 +192,7 @@ def rotation_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray | float:
     return np.arccos(np.clip((trace - 1.0) / 2.0, -1.0, 1.0))
 
 
-def rest_runs(
-    times: np.ndarray, poses: np.ndarray, min_rest_s: float = REST_MIN_S
-) -> list[tuple[int, int]]:
+def rest_runs(times: np.ndarray, poses: np.ndarray, min_rest_s: float) -> list[tuple[int, int]]:
     """Sample index ranges ``(first, last)`` where the TCP was at rest for ``min_rest_s``.
 
     The speeds are those of each interval between two samples; a run touching the
@@ -209,9 +215,7 @@ def rest_runs(
     return runs
 
 
-def find_stops(
-    times: np.ndarray, poses: np.ndarray, min_rest_s: float = REST_MIN_S
-) -> tuple[list[Stop], int]:
+def find_stops(times: np.ndarray, poses: np.ndarray, min_rest_s: float) -> tuple[list[Stop], int]:
     """The distinct stops in order (the first and last sample included) and how many
     consecutive rests were merged as the same pose."""
     runs = rest_runs(times, poses, min_rest_s)
@@ -333,7 +337,7 @@ def figures(
     ``clock_at_start``: the cell's clock when the run began (the report's ``sim_time_s``
     is the clock's reading at the end, not the run's length)."""
     data = report.as_json()
-    stops, merged = find_stops(times, poses)
+    stops, merged = find_stops(times, poses, rest_min_s(limits.jerk))
     every_rest, _ = find_stops(times, poses, 0.0)
     short = len(every_rest) - len(stops)
     every_rest_motion = sum(s["bound_s"] for s in segments(every_rest, limits, times, poses))
@@ -588,8 +592,8 @@ def run(names: list[str], franka: bool) -> dict[str, Any]:
     result: dict[str, Any] = {
         "benchmark": "cycle_time",
         "stops": f"TCP at rest (< {REST_LINEAR_SPEED * 1e3:g} mm/s and < "
-        f"{REST_ANGULAR_SPEED:g} rad/s) for >= {REST_MIN_S * 1e3:g} ms, sampled every "
-        "control step",
+        f"{REST_ANGULAR_SPEED:g} rad/s) for >= {REST_MIN_SHARE:g} of the shortest stop the "
+        "cell's TCP jerk allows (2 sqrt(2 v / j)), sampled every control step",
         "bound": "per segment between consecutive stops the time-optimal jerk-limited "
         f"profile (ruckig {version('ruckig')}, 1 DoF) at the cell's TCP limits over the "
         "straight-line distance and over the rotation angle, the longer; + gripper travel "

@@ -83,7 +83,7 @@ def test_stops_of_a_synthetic_trace(bench: ModuleType) -> None:
     x = 0.1 * (3 * x**2 - 2 * x**3)
     poses = np.repeat(np.eye(4)[None], len(times), axis=0)
     poses[:, 0, 3] = x
-    stops, merged = bench.find_stops(times, poses)
+    stops, merged = bench.find_stops(times, poses, bench.rest_min_s(50.0))
     assert merged == 0 and len(stops) == 2
     assert stops[0].left == pytest.approx(0.1, abs=0.02)
     assert stops[1].arrival[0, 3] == pytest.approx(0.1, abs=1e-4)
