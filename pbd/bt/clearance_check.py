@@ -23,7 +23,7 @@ builds, whose lower levels are obstacles and whose top is the support.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -54,7 +54,9 @@ CELL_CHECK_CODES = frozenset({"unreachable", "collision", "motion"})
 
 
 @dataclass(frozen=True)
-class _Instance:
+class Instance:
+    """An object of the cell file's scene: its name (TYPE#TAG), type and world pose."""
+
     name: str
     type: ObjectType
     pose: np.ndarray
@@ -69,8 +71,9 @@ class _Held:
     type: ObjectType
 
 
-class _Scene:
-    """The cell's table and scene instances as obstacles, and the walk's state."""
+class SceneLayout:
+    """The cell's table and scene instances as obstacles, and the walk's state (read by
+    the motion check too, :mod:`pbd.bt.motion_check`)."""
 
     def __init__(self, ws: Workspace, cell_lf: LoadedFile) -> None:
         cell: CellFile = cell_lf.model  # type: ignore[assignment]
@@ -79,28 +82,32 @@ class _Scene:
         self.gripper = gripper_geometry(cell.gripper)
         self.open_width = cell.gripper.max_width
         self.world_T_base = cell.robot.base.matrix()
-        self.instances: dict[str, list[_Instance]] = {}
+        self.instances: dict[str, list[Instance]] = {}
         for inst in cell.scene.instances:
             if inst.type in types:
                 self.instances.setdefault(inst.type, []).append(
-                    _Instance(f"{inst.type}#{inst.tag_id}", types[inst.type], inst.pose.matrix())
+                    Instance(f"{inst.type}#{inst.tag_id}", types[inst.type], inst.pose.matrix())
                 )
         self.obstacles = [self.table] + [
-            Obstacle.object(i.name, _size(i.type), i.pose) for i in self._all()
+            Obstacle.object(i.name, _size(i.type), i.pose) for i in self.all()
         ]
         self.held: _Held | None = None
 
-    def _all(self) -> list[_Instance]:
+    def all(self) -> list[Instance]:
+        """Every instance of the scene, in the cell file's order by type."""
         return [i for group in self.instances.values() for i in group]
 
-    def candidates(self, ref: str, scope: dict[str, str]) -> list[_Instance]:
+    def find(self, name: str) -> Instance | None:
+        return next((i for i in self.all() if i.name == name), None)
+
+    def candidates(self, ref: str, scope: Mapping[str, str]) -> list[Instance]:
         if ref.startswith("$"):
             return self.instances.get(scope.get(ref[1:], ""), [])
         type_name, _, tag = ref.partition("#")
         found = self.instances.get(type_name, [])
         return [c for c in found if c.name == ref] if tag else found
 
-    def support_of(self, inst: _Instance) -> str:
+    def support_of(self, inst: Instance) -> str:
         """What an instance rests on in the scene (the table when nothing else fits)."""
         others = [o for o in self.obstacles if o.name != inst.name]
         return resting_on(_size(inst.type), inst.pose, others) or TABLE
@@ -121,7 +128,7 @@ def _size(otype: ObjectType) -> tuple[float, float, float]:
     return (d.x, d.y, d.z)
 
 
-def _held(inst: _Instance, otype: ObjectType) -> tuple[Held, float]:
+def _held(inst: Instance, otype: ObjectType) -> tuple[Held, float]:
     """The object in the hand at its taught grasp, and the fingers' width on it."""
     tcp_T_object = geometry.invert(otype.grasp.grasp.matrix())
     return Held(inst.name, _size(otype), tcp_T_object), closed_width(_size(otype), tcp_T_object)
@@ -130,7 +137,7 @@ def _held(inst: _Instance, otype: ObjectType) -> tuple[Held, float]:
 class _Walk(StepWalker):
     """One pass over the task's steps, tracking what the hand holds."""
 
-    def __init__(self, scene: _Scene) -> None:
+    def __init__(self, scene: SceneLayout) -> None:
         self.scene = scene
 
     def query(self, **rules) -> Query:
@@ -225,7 +232,7 @@ class _Walk(StepWalker):
         rt: ResolvedTask,
         pointer: str,
         where: str,
-        inst: _Instance,
+        inst: Instance,
         otype: ObjectType,
         params,
         world_T_target: np.ndarray,
@@ -301,7 +308,7 @@ class _Walk(StepWalker):
 class _ReachView:
     """The scene as a step's ``reach`` sees it (instances by reference, the task's types)."""
 
-    def __init__(self, scene: _Scene, rt: ResolvedTask) -> None:
+    def __init__(self, scene: SceneLayout, rt: ResolvedTask) -> None:
         self.scene = scene
         self.rt = rt
 
@@ -350,5 +357,5 @@ def on_cell(task_path: Path, cell_path: Path, walk) -> Callable[[Workspace], Non
 def clearance_check(task_path: Path, cell_path: Path):
     """An extra check for :func:`pbd.dsl.validate.validate_paths`."""
     return on_cell(
-        task_path, cell_path, lambda ws, cell_lf, rt: _Walk(_Scene(ws, cell_lf)).walk(rt)
+        task_path, cell_path, lambda ws, cell_lf, rt: _Walk(SceneLayout(ws, cell_lf)).walk(rt)
     )

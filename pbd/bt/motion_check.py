@@ -21,18 +21,15 @@ object sits at its taught grasp.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from pbd import geometry
-from pbd.bt.clearance_check import on_cell
+from pbd.bt.clearance_check import SceneLayout, on_cell
 from pbd.bt.motion_guard import MotionGuard, TransferRefused
 from pbd.cell.cell_file import cell_configurations, cell_robot, object_body
-from pbd.cell.clearance import TABLE, resting_on
-from pbd.cell.clearance import Obstacle as HandObstacle
 from pbd.dsl import steps as s
 from pbd.dsl.cell import CellFile
 from pbd.dsl.diagnostics import pointer_join
@@ -52,13 +49,6 @@ class _End:
 
     q: np.ndarray
     held: str | None = None
-
-
-@dataclass(frozen=True)
-class _Instance:
-    name: str
-    type: ObjectType
-    pose: np.ndarray
 
 
 @dataclass
@@ -86,35 +76,10 @@ class _Walk(StepWalker):
         self.world_T_base = cell.robot.base.matrix()
         self.configurations = cell_configurations(cell, self.robot)
         self.open_width = cell.gripper.max_width
-        self.instances: dict[str, list[_Instance]] = {}
-        for inst in cell.scene.instances:
-            if inst.type in types:
-                self.instances.setdefault(inst.type, []).append(
-                    _Instance(f"{inst.type}#{inst.tag_id}", types[inst.type], inst.pose.matrix())
-                )
+        self.layout = SceneLayout(ws, cell_lf)
         self.ends = [_End(self.robot.home.copy())]
         self.report = report
         self._scenes: dict[tuple, MotionScene] = {}
-
-    # -- the scene ----------------------------------------------------------------------
-    def _all(self) -> list[_Instance]:
-        return [i for group in self.instances.values() for i in group]
-
-    def find(self, name: str) -> _Instance | None:
-        return next((i for i in self._all() if i.name == name), None)
-
-    def candidates(self, ref: str, scope: Mapping[str, str]) -> list[_Instance]:
-        if ref.startswith("$"):
-            return self.instances.get(scope.get(ref[1:], ""), [])
-        type_name, _, tag = ref.partition("#")
-        found = self.instances.get(type_name, [])
-        return [c for c in found if c.name == ref] if tag else found
-
-    def support_of(self, inst: _Instance) -> str:
-        others = [
-            HandObstacle.object(o.name, _size(o.type), o.pose) for o in self._all() if o is not inst
-        ]
-        return resting_on(_size(inst.type), inst.pose, others) or TABLE
 
     def scene(
         self,
@@ -132,7 +97,7 @@ class _Walk(StepWalker):
             return found
         bodies = list(self.guard.static)
         held_box = None
-        for inst in self._all():
+        for inst in self.layout.all():
             if inst.name == held:
                 grasp = inst.type.grasp
                 tcp_T_object = geometry.invert(grasp.grasp.matrix())
@@ -204,7 +169,7 @@ class _Walk(StepWalker):
     def grasp(self, rt: ResolvedTask, step: s.Grasp, pointer: str, scope) -> None:
         lf, at = rt.file, pointer_join(pointer, "object")
         ends: list[_End] = []
-        for inst in self.candidates(step.object, scope):
+        for inst in self.layout.candidates(step.object, scope):
             grasp = inst.type.grasp
             if grasp is None:
                 continue
@@ -224,7 +189,7 @@ class _Walk(StepWalker):
                 q = self.line(lf, at, f"the approach to {inst.name}", opened, q, pre, grip)
                 if q is None:
                     continue
-                carrying = self.scene(inst.name, width, support=self.support_of(inst))
+                carrying = self.scene(inst.name, width, support=self.layout.support_of(inst))
                 q = self.line(lf, at, f"the retreat with {inst.name}", carrying, q, grip, post)
                 if q is not None:
                     ends.append(_End(q, inst.name))
@@ -234,13 +199,13 @@ class _Walk(StepWalker):
         lf, at = rt.file, pointer_join(pointer, "on")
         ends: list[_End] = []
         for end in self.ends:
-            inst = self.find(end.held) if end.held else None
+            inst = self.layout.find(end.held) if end.held else None
             if inst is None or inst.type.grasp is None:
                 ends.append(_End(end.q))
                 continue
             obj_T_tcp = inst.type.grasp.grasp.matrix()
             width = inst.type.grasp.gripper.opening_width
-            for target in self.candidates(step.on, scope):
+            for target in self.layout.candidates(step.on, scope):
                 params = inst.type.place_on.get(target.type.name)
                 if params is None:
                     continue
@@ -269,7 +234,7 @@ class _Walk(StepWalker):
         lf = rt.file
         ends: list[_End] = []
         for end in self.ends:
-            inst = self.find(end.held) if end.held else None
+            inst = self.layout.find(end.held) if end.held else None
             width = inst.type.grasp.gripper.opening_width if inst else self.open_width
             scene = self.scene(end.held, width)
             if step.configuration is not None or step.joints is not None:
