@@ -1,16 +1,18 @@
-"""Transfers at run time: every joint-space motion checked, and planned where blocked.
+"""Every motion at run time, checked before it starts and sent as a trajectory.
 
-A transfer (to a pre-grasp, a pre-place, a Move's pose, a viewpoint) is solved with the
-same IK validate proves poses with (:func:`pbd.control.reach.solve_ik`, seeded at the
-arm's configuration now), checked in the motion scene at the poses the scene memory
-holds, planned around what blocks it, and sent as a trajectory the arm controller
-tracks. A transfer that cannot be made fails its step before the arm moves, naming
-why: the pose is out of reach (how far the IK misses), the goal configuration
-touches something, or no path was found.
+A transfer (to a pre-grasp, a pre-place, a Move's pose, a viewpoint) goes the TCP's
+straight line where the arm can follow it clear of everything, else a joint motion to
+the IK's solution (the same IK validate proves poses with, seeded at the arm's
+configuration now), planned around what blocks it; an approach or a retreat follows
+its straight line. Each is checked in the motion scene at the poses the scene memory
+holds and sent as the trajectory of the joints that were checked. A motion that cannot
+be made fails its step before the arm moves, naming why: the pose is out of reach (how
+far the IK misses), the goal configuration touches something, or no path was found.
 
-    guard = MotionGuard.from_cell(cell_file, cell_dir, objects, cell.robot)   # once
-    goal = guard.transfer(what, memory.instances(), q_now, world_T_target, width=...)
-    arm.set_goal(goal)
+    guard = MotionGuard.from_cell(cell_file, cell_dir, objects, cell.robot)  # once a run
+    scene = guard.scene_from(memory.instances(), q_now, tcp_now, width=w)    # per motion
+    arm.set_goal(guard.transfer(scene, q_now, world_T_target).goal)          # a transfer
+    arm.set_goal(guard.line(scene, q_now, tcp_now, world_T_goal))            # a line
 """
 
 from __future__ import annotations
