@@ -40,6 +40,10 @@ from pbd.motion.scene import Body, Held, MotionScene
 from pbd.motion.trajectory import time_parameterize
 from pbd.perception.scene_memory import ObjectEstimate
 
+ARRIVAL = (0.0005, 0.005)
+"""Within (m, rad) of its end's TCP pose a motion counts as arrived, unless a step asks
+for another (a Move's ``tolerance``): a pose goal's default."""
+
 
 def seen_table(static: list[Body], estimates: list[ObjectEstimate]) -> list[Body]:
     """The static bodies with the table's top where the objects standing on it are seen
@@ -163,12 +167,14 @@ class MotionGuard:
         world_T_target: Matrix,
         *,
         speed: float = 1.0,
+        tolerance: tuple[float, float] = ARRIVAL,
     ) -> Transfer:
         """The trajectory from ``q_now`` to the TCP at ``world_T_target``, proven clear: the
         TCP's straight line where the arm can follow it clear of everything (the way a
         taught motion goes, a carried object kept as it was held), else a joint motion to
         the IK's solution, planned where the straight joint motion is blocked;
-        :class:`TransferRefused` naming why when none can be made."""
+        :class:`TransferRefused` naming why when none can be made. ``tolerance``: (m, rad)
+        within which the arm counts as arrived (a Move's own; the IK solves tighter)."""
         start = self.world_T_base @ self.robot.fk(q_now)
         try:  # the TCP's straight line first: what is carried stays level, as it was taught
             path = self.line_path(scene, q_now, start, world_T_target)
@@ -182,15 +188,23 @@ class MotionGuard:
                 tcp_limits=self.tcp_limits,
                 stops=False,
             )
-            return Transfer(TrajectoryGoal(trajectory), Plan(path.waypoints, planned=False))
+            goal = TrajectoryGoal(trajectory, *tolerance)
+            return Transfer(goal, Plan(path.waypoints, planned=False))
         base_T_target = geometry.invert(self.world_T_base) @ world_T_target
-        ik = solve_ik(self.robot, base_T_target, q_now)
+        ik = solve_ik(
+            self.robot,
+            base_T_target,
+            q_now,
+            position_tolerance=min(1e-4, tolerance[0] / 4),
+            rotation_tolerance=min(1e-3, tolerance[1] / 4),
+        )
         if not ik.success:
             raise TransferRefused(
                 f"the pose is not reachable within the joint limits (the IK misses it by "
                 f"{ik.position_error * 1000:.1f} mm, {np.degrees(ik.rotation_error):.1f} deg)"
             )
-        return self.transfer_to_joints(scene, q_now, ik.q, speed=speed)
+        done = self.transfer_to_joints(scene, q_now, ik.q, speed=speed)
+        return Transfer(TrajectoryGoal(done.goal.trajectory, *tolerance), done.plan)
 
     def line(
         self,

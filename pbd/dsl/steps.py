@@ -61,7 +61,12 @@ class Move(StepBase):
     joints: list[float] | None = Field(None, min_length=1, description="joint positions, rad")
     pose: Pose | None = Field(None, description="TCP pose in any frame, objects' included")
     to: str | None = Field(None, description="named pose of the task")
-    speed: float = Field(1.0, gt=0, le=1, description="fraction of the maximum TCP speed")
+    speed: float = Field(
+        1.0,
+        gt=0,
+        le=1,
+        description="fraction of the cell's motion limits (speed, acceleration and jerk alike)",
+    )
     tolerance: Tolerance = Field(default_factory=Tolerance)
     timeout: float = Field(15.0, gt=0, description="seconds before the step fails")
 

@@ -290,3 +290,27 @@ def test_a_line_slowed_for_the_tcp_keeps_its_smooth_curve(panda: RobotModel) -> 
     acceleration = np.linalg.norm(np.diff(velocity, axis=0), axis=1) / 0.002
     assert np.max(np.linalg.norm(velocity, axis=1)) <= 0.05 * 1.05
     assert np.max(acceleration) <= 0.2 * 1.25
+
+
+def test_a_transfer_ends_within_the_tolerance_a_move_asks(examples: Path) -> None:
+    """A Move's tolerance is the trajectory's arrival bar, and the joints it ends at put
+    the TCP well inside it (the IK solves to a quarter of it)."""
+    from pbd.bt.engine import load_cell
+    from pbd.bt.motion_guard import MotionGuard
+    from pbd.cell.cell_file import cell_robot
+
+    cell_path = examples / "cells/sim_panda.json"
+    cell_file, objects, _ = load_cell(cell_path)
+    robot = cell_robot(cell_file, cell_path.parent)
+    guard = MotionGuard.from_cell(cell_file, cell_path.parent, objects, robot)
+    scene = guard.scene([], robot.fk(robot.home), width=0.08)
+    target = robot.fk(robot.home)
+    target[:3, 3] += (0.05, 0.30, -0.20)  # far enough that the straight line may not do
+    tight = (0.0002, 0.0005)
+    done = guard.transfer(scene, robot.home, target, tolerance=tight)
+    goal = done.goal
+    assert (goal.position_tolerance, goal.orientation_tolerance) == tight
+    end = robot.fk(goal.trajectory.end)
+    assert np.linalg.norm(end[:3, 3] - target[:3, 3]) <= tight[0] / 2
+    rotation = end[:3, :3].T @ target[:3, :3]
+    assert np.arccos(np.clip((np.trace(rotation) - 1) / 2, -1, 1)) <= tight[1] / 2

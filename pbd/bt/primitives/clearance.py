@@ -15,7 +15,7 @@ import numpy as np
 
 from pbd.bt.clearance_guard import held_in_hand
 from pbd.bt.context import RunContext
-from pbd.bt.motion_guard import MotionGuard, TransferRefused
+from pbd.bt.motion_guard import ARRIVAL, MotionGuard, TransferRefused
 from pbd.bt.primitives.base import Phase, Primitive, StepFailure
 from pbd.cell.clearance import Held
 from pbd.cell.interfaces import Goal, JointGoal, PoseGoal
@@ -66,6 +66,7 @@ def transfer_goal(
     grasping: str | None = None,
     support: str | None = None,
     speed: float = 1.0,
+    tolerance: tuple[float, float] | None = None,
     note=None,
 ) -> Goal:
     """The goal that takes the arm to ``target`` (a world TCP pose, or joints) as a checked
@@ -79,13 +80,16 @@ def transfer_goal(
         if isinstance(target, JointGoal):
             return target
         require_clearance(ctx, what, target, support=support)
-        return PoseGoal(target, speed=speed)
+        if tolerance is None:
+            return PoseGoal(target, speed=speed)
+        return PoseGoal(target, *tolerance, speed=speed)
     q_now, scene = _scene_now(ctx, guard, grasping, support)
     try:
         if isinstance(target, JointGoal):
             transfer = guard.transfer_to_joints(scene, q_now, target.q, speed=target.speed)
         else:
-            transfer = guard.transfer(scene, q_now, target, speed=speed)
+            arrival = ARRIVAL if tolerance is None else tolerance
+            transfer = guard.transfer(scene, q_now, target, speed=speed, tolerance=arrival)
     except TransferRefused as refused:
         raise StepFailure(f"{what}: {refused}; the arm did not move there") from refused
     plan = transfer.plan

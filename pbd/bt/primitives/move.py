@@ -35,7 +35,8 @@ class MoveBehaviour(Primitive):
         pose = step.pose if step.pose is not None else self.task.poses[step.to]
         target = pose_to_world(self.ctx, pose)
         self.targets = lambda: {"move": target}
-        return [transfer_phase(self, "moving TCP", lambda: target, speed=step.speed)]
+        tol = (step.tolerance.position, step.tolerance.orientation)
+        return [transfer_phase(self, "moving TCP", lambda: target, speed=step.speed, tolerance=tol)]
 
     def _joints(self) -> Sequence[float] | np.ndarray:
         """The step's joints, or its configuration: the task's own, else the cell's."""
