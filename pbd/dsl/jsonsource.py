@@ -145,7 +145,7 @@ class _Reader:
             self.skip_whitespace()
             c = self.peek()
             if c == ",":
-                self.pos += 1
+                self.comma("}")
                 continue
             if c == "}":
                 self.pos += 1
@@ -153,6 +153,17 @@ class _Reader:
             if not c:
                 raise self.error("unexpected end of file inside an object: the JSON is truncated")
             raise self.error(f"expected ',' or '}}' in an object, found {self.found()}")
+
+    def comma(self, closing: str) -> None:
+        """Step over a ',' between two members; a ',' right before ``closing`` is a
+        trailing comma, reported where it stands (not at the bracket after it)."""
+        at = self.here()
+        self.pos += 1
+        self.skip_whitespace()
+        if self.peek() == closing:
+            raise JsonSyntaxError(
+                f"trailing comma before {closing!r}: JSON allows none (remove it)", *at
+            )
 
     def array(self, pointer: str) -> list[Any]:
         self.pos += 1
@@ -167,7 +178,7 @@ class _Reader:
             self.skip_whitespace()
             c = self.peek()
             if c == ",":
-                self.pos += 1
+                self.comma("]")
                 continue
             if c == "]":
                 self.pos += 1

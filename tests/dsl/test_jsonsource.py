@@ -76,8 +76,8 @@ def _error(text: str, *, reference: bool = True) -> JsonSyntaxError:
         ('{\n  "a": {"b": 1', 2, 15, "truncated"),
         ('{\n  "a": ', 2, 8, "truncated"),
         ('{\n  "a": "abc', 2, 12, "unterminated string"),
-        ('{"a": 1,}', 1, 9, "expected a string key"),
-        ("[1, 2,]", 1, 7, "expected a JSON value"),
+        ('{"a": 1,}', 1, 8, "trailing comma before '}'"),
+        ("[1, 2,]", 1, 6, "trailing comma before ']'"),
         ('{"a": "x\\qy"}', 1, 9, "invalid escape"),
         ('{"a": "\\u12g4"}', 1, 8, "invalid unicode escape"),
         ('{"a": "line\nbreak"}', 1, 12, "control character"),
@@ -176,3 +176,21 @@ def test_a_number_out_of_float_range_is_a_located_error():
     err = _error('{"a": 1e999}', reference=False)  # json.loads gives inf
     assert "out of range" in err.message
     assert (err.line, err.column) == (1, 7)
+
+
+@pytest.mark.parametrize(
+    ("text", "closing", "at"),
+    [
+        ('{"steps": [\n    {"type": "Wait"},\n  ]\n}', "]", (2, 21)),
+        ('{"a": 1,\n}', "}", (1, 8)),
+        ('[1, 2,   ]', "]", (1, 6)),
+    ],
+)
+def test_a_trailing_comma_is_named_where_it_stands(text: str, closing: str, at) -> None:
+    with pytest.raises(JsonSyntaxError) as raised:
+        parse_json(text)
+    error = raised.value
+    assert (error.line, error.column) == at
+    assert f"trailing comma before {closing!r}" in str(error)
+    with pytest.raises(json.JSONDecodeError):
+        json.loads(text)  # the standard reader refuses it too
