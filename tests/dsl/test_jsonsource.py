@@ -183,7 +183,7 @@ def test_a_number_out_of_float_range_is_a_located_error():
     [
         ('{"steps": [\n    {"type": "Wait"},\n  ]\n}', "]", (2, 21)),
         ('{"a": 1,\n}', "}", (1, 8)),
-        ('[1, 2,   ]', "]", (1, 6)),
+        ("[1, 2,   ]", "]", (1, 6)),
     ],
 )
 def test_a_trailing_comma_is_named_where_it_stands(text: str, closing: str, at) -> None:
