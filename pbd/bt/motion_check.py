@@ -29,7 +29,7 @@ import numpy as np
 from pbd import geometry
 from pbd.bt.clearance_check import SceneLayout, on_cell
 from pbd.bt.motion_guard import MotionGuard, TransferRefused
-from pbd.cell.cell_file import cell_configurations, cell_robot, object_body
+from pbd.cell.cell_file import cell_configurations, cell_robot, held_body, object_body
 from pbd.dsl import steps as s
 from pbd.dsl.cell import CellFile
 from pbd.dsl.diagnostics import pointer_join
@@ -37,7 +37,7 @@ from pbd.dsl.loader import LoadedFile
 from pbd.dsl.objects import ObjectType
 from pbd.dsl.step_registry import StepWalker, Visit
 from pbd.dsl.workspace import ResolvedTask, Workspace
-from pbd.motion.scene import Held, MotionScene
+from pbd.motion.scene import MotionScene
 
 MAX_ENDS = 12
 """Where the arm may be after a step, at most (one per candidate instance and level)."""
@@ -99,11 +99,8 @@ class _Walk(StepWalker):
         held_box = None
         for inst in self.layout.all():
             if inst.name == held:
-                grasp = inst.type.grasp
-                tcp_T_object = geometry.invert(grasp.grasp.matrix())
-                d = _size(inst.type)
-                centre = tcp_T_object @ geometry.transform(None, (0.0, 0.0, d[2] / 2))
-                held_box = Held(inst.name, d, centre)
+                tcp_T_object = geometry.invert(inst.type.grasp.grasp.matrix())
+                held_box = held_body(inst.name, _size(inst.type), tcp_T_object)
                 continue
             pose = placed[1] if placed is not None and placed[0] == inst.name else inst.pose
             bodies.append(object_body(inst.name, _size(inst.type), pose))
@@ -148,6 +145,21 @@ class _Walk(StepWalker):
             _error(lf, pointer, f"{what}: {refused}")
             return None
 
+    def motions(
+        self, lf: LoadedFile, pointer: str, q: np.ndarray, steps: list
+    ) -> np.ndarray | None:
+        """The joints after ``steps`` made in turn from ``q``, each (what, scene, start,
+        end): a transfer to ``end`` where ``start`` is None, else the straight line from
+        ``start``; None at the first that cannot be made (reported)."""
+        for what, scene, start, end in steps:
+            if start is None:
+                q = self.transfer(lf, pointer, what, scene, q, end)
+            else:
+                q = self.line(lf, pointer, what, scene, q, start, end)
+            if q is None:
+                return None
+        return q
+
     # -- the walk --------------------------------------------------------------------------
     def step(self, rt: ResolvedTask, step, pointer: str, scope) -> None:
         super().step(rt, step, pointer, scope)
@@ -182,15 +194,12 @@ class _Walk(StepWalker):
                     ends.append(end)
                     continue
                 opened = self.scene(None, width, grasping=inst.name)
-                what = f"moving to pre-grasp of {inst.name}"
-                q = self.transfer(lf, at, what, opened, end.q, pre)
-                if q is None:
-                    continue
-                q = self.line(lf, at, f"the approach to {inst.name}", opened, q, pre, grip)
-                if q is None:
-                    continue
                 carrying = self.scene(inst.name, width, support=self.layout.support_of(inst))
-                q = self.line(lf, at, f"the retreat with {inst.name}", carrying, q, grip, post)
+                q = self.motions(lf, at, end.q, [
+                    (f"moving to pre-grasp of {inst.name}", opened, None, pre),
+                    (f"the approach to {inst.name}", opened, pre, grip),
+                    (f"the retreat with {inst.name}", carrying, grip, post),
+                ])  # fmt: skip
                 if q is not None:
                     ends.append(_End(q, inst.name))
         self.ends = _few(ends) or self.ends
@@ -215,17 +224,14 @@ class _Walk(StepWalker):
                     for n in ("pre_place", "place", "post_place")
                 )
                 carrying = self.scene(inst.name, width, support=target.name)
-                what = f"moving to pre-place of {inst.name} on {target.name}"
-                q = self.transfer(lf, at, what, carrying, end.q, pre)
-                if q is None:
-                    continue
-                q = self.line(lf, at, f"placing {inst.name}", carrying, q, pre, put)
-                if q is None:
-                    continue
                 rest = world_T_target @ params.place.matrix()
                 release = params.release_width or width
                 released = self.scene(None, release, grasping=inst.name, placed=(inst.name, rest))
-                q = self.line(lf, at, f"the retreat from {inst.name}", released, q, put, post)
+                q = self.motions(lf, at, end.q, [
+                    (f"moving to pre-place of {inst.name} on {target.name}", carrying, None, pre),
+                    (f"placing {inst.name}", carrying, pre, put),
+                    (f"the retreat from {inst.name}", released, put, post),
+                ])  # fmt: skip
                 if q is not None:
                     ends.append(_End(q))
         self.ends = _few(ends) or [_End(e.q) for e in self.ends]

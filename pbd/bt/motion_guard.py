@@ -25,7 +25,13 @@ import numpy as np
 
 from pbd import geometry
 from pbd.bt.clearance_guard import table_seen_at
-from pbd.cell.cell_file import gripper_tool, object_body, safety_limits, static_bodies
+from pbd.cell.cell_file import (
+    gripper_tool,
+    held_body,
+    object_body,
+    safety_limits,
+    static_bodies,
+)
 from pbd.cell.interfaces import TrajectoryGoal
 from pbd.control.reach import solve_ik
 from pbd.control.robot import RobotModel
@@ -36,7 +42,7 @@ from pbd.geometry import Matrix
 from pbd.motion.paths import CartesianPath, cartesian_line
 from pbd.motion.planner import NoPath, Plan, plan_transfer
 from pbd.motion.robot_collision import RobotCollision, robot_collision
-from pbd.motion.scene import Body, Held, MotionScene
+from pbd.motion.scene import Body, MotionScene
 from pbd.motion.trajectory import time_parameterize
 from pbd.perception.scene_memory import ObjectEstimate
 
@@ -120,9 +126,7 @@ class MotionGuard:
             d = otype.dimensions
             size = (d.x, d.y, d.z)
             if e.held:
-                tcp_T_object = geometry.invert(world_T_tcp) @ e.pose
-                centre = tcp_T_object @ geometry.transform(None, (0.0, 0.0, d.z / 2))
-                held = Held(e.instance_id, size, centre)
+                held = held_body(e.instance_id, size, geometry.invert(world_T_tcp) @ e.pose)
             else:
                 bodies.append(object_body(e.instance_id, size, e.pose))
         return MotionScene(
@@ -177,19 +181,11 @@ class MotionGuard:
         within which the arm counts as arrived (a Move's own; the IK solves tighter)."""
         start = self.world_T_base @ self.robot.fk(q_now)
         try:  # the TCP's straight line first: what is carried stays level, as it was taught
-            path = self.line_path(scene, q_now, start, world_T_target)
+            goal = self.line(scene, q_now, start, world_T_target, speed=speed, tolerance=tolerance)
         except TransferRefused:
             pass
         else:
-            trajectory = time_parameterize(
-                self.robot,
-                path.waypoints,
-                speed=self._speed(scene, speed),
-                tcp_limits=self.tcp_limits,
-                stops=False,
-            )
-            goal = TrajectoryGoal(trajectory, *tolerance)
-            return Transfer(goal, Plan(path.waypoints, planned=False))
+            return Transfer(goal, Plan([q_now, goal.trajectory.end], planned=False))
         base_T_target = geometry.invert(self.world_T_base) @ world_T_target
         ik = solve_ik(
             self.robot,
@@ -203,8 +199,7 @@ class MotionGuard:
                 f"the pose is not reachable within the joint limits (the IK misses it by "
                 f"{ik.position_error * 1000:.1f} mm, {np.degrees(ik.rotation_error):.1f} deg)"
             )
-        done = self.transfer_to_joints(scene, q_now, ik.q, speed=speed)
-        return Transfer(TrajectoryGoal(done.goal.trajectory, *tolerance), done.plan)
+        return self.transfer_to_joints(scene, q_now, ik.q, speed=speed, tolerance=tolerance)
 
     def line(
         self,
@@ -215,6 +210,7 @@ class MotionGuard:
         *,
         speed: float = 1.0,
         landing: tuple[float, float] | None = None,
+        tolerance: tuple[float, float] = ARRIVAL,
     ) -> TrajectoryGoal:
         """The trajectory along the straight TCP line from ``world_T_start`` (where the arm
         is, at ``q_now``) to ``world_T_goal``, once the whole arm is proven clear along it:
@@ -233,7 +229,7 @@ class MotionGuard:
             stops=False,
             landing=share,
         )
-        return TrajectoryGoal(trajectory)
+        return TrajectoryGoal(trajectory, *tolerance)
 
     def line_path(
         self, scene: MotionScene, q_now: np.ndarray, world_T_start: Matrix, world_T_goal: Matrix
@@ -255,7 +251,13 @@ class MotionGuard:
         return path
 
     def transfer_to_joints(
-        self, scene: MotionScene, q_now: np.ndarray, q_goal: np.ndarray, *, speed: float = 1.0
+        self,
+        scene: MotionScene,
+        q_now: np.ndarray,
+        q_goal: np.ndarray,
+        *,
+        speed: float = 1.0,
+        tolerance: tuple[float, float] = ARRIVAL,
     ) -> Transfer:
         """The trajectory from ``q_now`` to ``q_goal``, checked and planned where blocked."""
         try:
@@ -265,4 +267,4 @@ class MotionGuard:
         trajectory = time_parameterize(
             self.robot, plan.waypoints, speed=self._speed(scene, speed), tcp_limits=self.tcp_limits
         )
-        return Transfer(TrajectoryGoal(trajectory), plan)
+        return Transfer(TrajectoryGoal(trajectory, *tolerance), plan)

@@ -23,7 +23,7 @@ from pbd.dsl.cell import CellFile, GripperSpec, ObstacleShape
 from pbd.dsl.objects import ObjectType
 from pbd.motion import shapes
 from pbd.motion.robot_collision import FINGER_WIDTH, ToolBody, finger_boxes
-from pbd.motion.scene import Body
+from pbd.motion.scene import Body, Held
 from pbd.perception.perceive import TagMount, TagTable
 
 
@@ -157,3 +157,12 @@ def object_body(name: str, size: tuple[float, float, float], world_T_object) -> 
         None, (0.0, 0.0, size[2] / 2)
     )
     return Body(name, shapes.Box(size), centre, "object")
+
+
+def held_body(name: str, size: tuple[float, float, float], tcp_T_object) -> Held:
+    """A held object as the motion scene carries it: its box's centre in the TCP frame
+    (the object's frame at the centre of its bottom face, z up)."""
+    centre = np.asarray(tcp_T_object, dtype=float) @ geometry.transform(
+        None, (0.0, 0.0, size[2] / 2)
+    )
+    return Held(name, size, centre)

@@ -1,10 +1,10 @@
 """A collision-free joint path where the straight joint motion is blocked.
 
 RRT-Connect then shortcutting, both from ``roboplan`` (Pinocchio and Coal underneath,
-all in C++). Chosen over OMPL 2.0 after measuring both on the same Panda scenes
-(``benchmarks/planning.py``; figures in BENCHMARKS.md): OMPL's validity test is a
-Python callback, which puts its RRT-Connect at ~5-9 ms and its simplifier at
-~17-26 ms for a transfer around a wall, against roboplan's ~2 ms and ~5 ms.
+all in C++). Chosen over OMPL 2.0 after measuring both over the same collision checker
+(``python benchmarks/planning.py --json``, BENCHMARKS.md: 100 blocked Panda transfers
+among 1-10 boxes, median 17.2 ms against OMPL's 60.1 ms, whose validity test is a
+Python callback; UR5e 11.2 ms against 77.4 ms; no colliding state against OMPL's 4).
 
 roboplan plans in its own copy of the scene (a mirror built from the same bodies and
 the same checked pairs, its world bodies grown by a margin (:data:`MARGINS`) because it
@@ -24,7 +24,7 @@ import numpy as np
 
 from pbd.motion.paths import RESOLUTION, through
 from pbd.motion.scene import Contact, MotionScene
-from pbd.motion.shapes import Box, Cylinder, Mesh
+from pbd.motion.shapes import Box, Cylinder, Shape
 
 MARGINS = (0.01, 0.004, 0.0)
 """How much larger the planner's copy of each world body is, m, tried in turn: the
@@ -139,7 +139,6 @@ def _mirror(scene: MotionScene, margin: float):
     mirror = rc.Scene("pbd", _description(str(robot.urdf)))
     mirror.addGroup(GROUP, list(robot.joint_names))
     model = robot.model
-    colour = np.array([0.5, 0.5, 0.5, 1.0])
     names = []
     for index, obj in enumerate(scene.geometry.geometryObjects):
         name = obj.name
@@ -147,14 +146,8 @@ def _mirror(scene: MotionScene, margin: float):
             names.append(model.frames[obj.parentFrame].name)
             continue
         grow = margin if name.startswith("world:") else 0.0
-        shape = _shape(scene, index, grow)
         joint_frame = model.names[obj.parentJoint] if obj.parentJoint > 0 else "universe"
-        adder = {
-            Box: mirror.addBoxGeometry,
-            Cylinder: mirror.addCylinderGeometry,
-            Mesh: mirror.addMeshGeometry,
-        }[type(shape[0])]
-        adder(name, joint_frame, shape[1], obj.placement.homogeneous, colour)
+        _add(mirror, name, joint_frame, scene.shapes[index], obj.placement.homogeneous, grow)
         names.append(name)
     checked = {frozenset((names[p.first], names[p.second])) for p in scene.geometry.collisionPairs}
     everything = sorted(set(names))
@@ -177,13 +170,18 @@ def _description(urdf: str):
     return rc.loadUrdfSceneDescription(urdf, [str(Path(urdf).parent)])
 
 
-def _shape(scene: MotionScene, index: int, grow: float):
-    """The scene body's shape at ``index`` as roboplan's, grown by ``grow``."""
+def _add(mirror, name: str, frame: str, shape: Shape, placement: np.ndarray, grow: float) -> None:
+    """Add ``shape`` (grown by ``grow`` on every side, a box or a cylinder) to roboplan's
+    scene, fixed at ``placement`` in ``frame``."""
     import roboplan.core as rc
 
-    shape = scene.shapes[index]
+    colour = np.array([0.5, 0.5, 0.5, 1.0])
     if isinstance(shape, Box):
-        return shape, rc.Box(*(s + 2 * grow for s in shape.size))
-    if isinstance(shape, Cylinder):
-        return shape, rc.Cylinder(shape.radius + grow, shape.length + 2 * grow)
-    return shape, rc.Mesh(str(shape.path), np.array(shape.scale))
+        box = rc.Box(*(s + 2 * grow for s in shape.size))
+        mirror.addBoxGeometry(name, frame, box, placement, colour)
+    elif isinstance(shape, Cylinder):
+        cylinder = rc.Cylinder(shape.radius + grow, shape.length + 2 * grow)
+        mirror.addCylinderGeometry(name, frame, cylinder, placement, colour)
+    else:
+        mesh = rc.Mesh(str(shape.path), np.array(shape.scale))
+        mirror.addMeshGeometry(name, frame, mesh, placement, colour)

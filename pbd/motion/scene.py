@@ -22,7 +22,7 @@ by hand). Static obstacles allow nothing.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -229,21 +229,11 @@ class MotionScene:
                 deepest = found
         return deepest
 
-    def first_contact(self, path: Iterable[np.ndarray]) -> tuple[int, Contact] | None:
+    def first_contact(self, path: Sequence[np.ndarray]) -> tuple[int, Contact] | None:
         """Where ``path`` first runs into something: the index of its first configuration
         in contact, and the deepest contact of that stretch of contacts."""
-        first, deepest = -1, None
-        for index, q in enumerate(path):
-            found = self.contact(q) if self.collides(q) else None
-            if found is None:
-                if deepest is not None:
-                    break
-                continue
-            if deepest is None:
-                first = index
-            if deepest is None or found.depth > deepest.depth:
-                deepest = found
-        return None if deepest is None else (first, deepest)
+        first = self.first_colliding(path)
+        return None if first is None else (first, self.deepest_from(path, first))
 
 
 def _part_label(name: str, collision: RobotCollision, index: int) -> str:

@@ -149,7 +149,7 @@ def time_parameterize(
         if tcp_limits is not None:  # the TCP's jerk, through the largest rate of the path
             jerk = min(jerk, tcp_limits.max_linear_jerk * scale / _tcp_rate(robot, array))
         profile = _profile(array, peak, accel, jerk, None if stops else landing)
-        if len(array) > 2:  # through the points, smoothly (clamped: at rest at both ends)
+        if len(array) > 2:  # through the points, smoothly (natural: unbent at both ends)
             curve = CubicSpline(np.arange(len(array)), array, bc_type="natural")
             profile = Profile(profile.points, profile.s, profile.ds, curve)
         if tcp_limits is not None:
