@@ -53,6 +53,10 @@ TRACKING_GAIN = 20.0
 """Feedback on a trajectory's position error, 1/s: the feed-forward carries the motion,
 this takes up what the arm lags (a servo's delay, a filter's scaling)."""
 
+SETTLE_HANDOVER_S = 0.1
+"""How long past a trajectory's end the joint feedback has before the pose PID takes the
+rest of the way, s."""
+
 StateFn = Callable[[], tuple[np.ndarray, np.ndarray]]
 """Returns the measured (q, dq) now."""
 
@@ -179,6 +183,8 @@ class ArmController:
             return qdot
         if isinstance(goal, TrajectoryGoal):
             self._elapsed += dt
+            if self._elapsed > goal.trajectory.duration + SETTLE_HANDOVER_S:
+                return self._settle_at_end(goal, q, dt)
             q_ref, dq_ref = goal.trajectory.sample(self._elapsed)
             qdot = np.clip(
                 dq_ref + TRACKING_GAIN * (q_ref - q), -self.model.v_max, self.model.v_max
@@ -186,6 +192,16 @@ class ArmController:
             return self._within_filter(q, qdot, dt, 1.0)[0]
         dv = self.model.a_max * dt
         return dq - np.clip(dq, -dv, dv)
+
+    def _settle_at_end(self, goal: TrajectoryGoal, q: np.ndarray, dt: float) -> np.ndarray:
+        """The last fraction of a millimetre to the trajectory's end, by the pose PID (as a
+        pose goal converges): a real arm's servo and command filter leave joint errors of
+        ~1e-4 rad the joint feedback does not take up, more than a tight Move tolerance
+        (0.0005 rad) allows (measured on franky-sim: the survey move timed out at 0.0 mm)."""
+        if self._target_in_base[0] is not goal:
+            self._target_in_base = (goal, self.model.fk(goal.trajectory.end))
+            self.pose_controller.reset(q)
+        return self.pose_controller.step(q, self._target_in_base[1], dt)
 
     def _within_filter(
         self, q: np.ndarray, qdot: np.ndarray, dt: float, speed: float

@@ -91,6 +91,6 @@ def test_wafer_trays_stacked_through_mujocos_camera(tmp_path):
     if "the cell failed" in report.failure:
         pytest.fail(report.failure)  # a fault of the cell, not of the task
     if not placements or max(errors.values()) > PLACE_TOLERANCE_M:
-        pytest.fail(f"placement errors in MuJoCo: {errors}")
+        pytest.fail(f"placement errors in MuJoCo: {errors}; the run: {report.failure or 'ok'}")
     assert report.success, f"{report.failure}; in MuJoCo {errors}, seen {seen}"
     assert len(placements) == 3
