@@ -23,8 +23,14 @@ the detector choice rests on).
 Renders use a fine tag supersampling (``tag_supersample_px=1024``) so the renderer's
 own quantisation (<0.01 px) stays far below what is measured.
 
+Real photographs come first (``real``, :mod:`perception_real`: recall, false ids and
+time per image against the AprilTag library on camera photographs, by tag size, and the
+pose error on the rotation set); the detector's defaults are chosen on them, the renders
+second.
+
     python benchmarks/perception.py --json        # one JSON object on stdout
     python benchmarks/perception.py --json --only priors   # 640x480 tracking only (~1 min)
+    python benchmarks/perception.py --json --only real     # the real photographs (~10 s)
 
 ``--only priors`` runs just the 640x480 tracking frames, every method and condition, on
 the same frames as the full run (they come first from the same seed): the with-priors
@@ -40,6 +46,7 @@ import json
 import platform
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import cv2
@@ -48,6 +55,8 @@ import numpy as np
 import pupil_apriltags
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import perception_real
 
 from pbd.geometry import axis_angle, invert, rotation_angle, transform
 from pbd.perception import (
@@ -507,9 +516,18 @@ def first_look_bar(fl: dict) -> dict:
     }
 
 
-def run(frames_per_scene: int, scenes: int, seed: int, only: str | None = None) -> dict:
+def run(
+    frames_per_scene: int,
+    scenes: int,
+    seed: int,
+    only: str | None = None,
+    real_images: Sequence[Path] = (),
+) -> dict:
+    real = perception_real.run([perception_real.IMAGES, *real_images])
+    if only == "real":
+        return {"real": real}
     rng = np.random.default_rng(seed)
-    results: dict = {"methods": {}}
+    results: dict = {"real": real, "methods": {}}
     timing: dict = {}
     sizes = SIZES if only is None else {"640x480": SIZES["640x480"]}
     for size_name, (w, h, hfov) in sizes.items():
@@ -663,6 +681,8 @@ def _false_ids(method: dict) -> int:
 
 
 def bars(results: dict) -> dict:
+    if "methods" not in results:
+        return {"real": results["real"]["bars"]}
     pbd = results["methods"]["pbd"]["640x480"]
     clean = pbd["clean"]
     worst_flip = max(
@@ -683,6 +703,7 @@ def bars(results: dict) -> dict:
     }
     if "first_look_640x480" in results:
         out["first_look"] = first_look_bar(results["first_look_640x480"])
+    out["real"] = results["real"]["bars"]
     return out
 
 
@@ -694,8 +715,15 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=2026)
     parser.add_argument(
         "--only",
-        choices=("priors",),
-        help="quick mode: only the 640x480 tracking frames (see above)",
+        choices=("priors", "real"),
+        help="quick mode: only the 640x480 tracking frames, or only the real photographs",
+    )
+    parser.add_argument(
+        "--images",
+        type=Path,
+        action="append",
+        default=[],
+        help="another folder of real photographs with a sets.json (see perception_real.py)",
     )
     parser.add_argument(
         "--out",
@@ -706,7 +734,7 @@ def main() -> None:
     if args.out is None and args.only is None:
         args.out = Path(__file__).parent / "results" / "perception.json"
     t0 = time.perf_counter()
-    results = run(args.frames, args.scenes, args.seed, args.only)
+    results = run(args.frames, args.scenes, args.seed, args.only, args.images)
     doc = {
         "benchmark": "perception",
         "python": platform.python_version(),
@@ -751,7 +779,7 @@ def main() -> None:
     if args.json:
         print(json.dumps(doc))
     else:
-        for name, sizes in doc["methods"].items():
+        for name, sizes in doc.get("methods", {}).items():
             for size, entry in sizes.items():
                 print(f"{name:30s} {size:9s} {entry['ms_per_frame']:7.2f} ms/frame")
         print(json.dumps(doc["bars"], indent=2))

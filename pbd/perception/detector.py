@@ -271,6 +271,11 @@ class ArucoTagDetector:
         return out
 
 
+#: The smallest quad :class:`QuadCandidates` proposes: four sides of 8 px (the smallest
+#: window the perceiver searches, ``RESCUE_MIN_PX``).
+MIN_PERIMETER_PX = 32.0
+
+
 class QuadCandidates:
     """Every dark quadrilateral in an image that could be a tag: the ones OpenCV aruco
     decoded, and the ones it could not.
@@ -302,18 +307,37 @@ class QuadCandidates:
         params.polygonalApproxAccuracyRate = 0.05
         # AprilTag reads tags whose white ring touches the image border; so must this.
         params.minDistanceToBorder = 0
+        self._params = params
         self._detector = cv2.aruco.ArucoDetector(self._dictionary, params)
+        self._frame_side = 0
 
     def find(self, gray: np.ndarray) -> tuple[list[TagDetection], list[np.ndarray]]:
         """Aruco's decodes, not yet checked (corners as aruco gives them: about half a
         pixel inside, for the edge refit to fix), and the (4, 2) corners of every quad it
         could not decode."""
-        corners, ids, rejected = self._detector.detectMarkers(as_gray(gray))
+        gray = as_gray(gray)
+        self._fit_perimeter_floor(max(gray.shape))
+        corners, ids, rejected = self._detector.detectMarkers(gray)
         decoded = [
             TagDetection(self.family, int(i), np.asarray(c, dtype=float).reshape(4, 2))
             for c, i in zip(corners, () if ids is None else ids.ravel(), strict=True)
         ]
         return decoded, [np.asarray(q, dtype=float).reshape(4, 2) for q in rejected]
+
+    def _fit_perimeter_floor(self, frame_side: int) -> None:
+        """Hold aruco's smallest quad at ``MIN_PERIMETER_PX`` whatever the frame's size.
+
+        aruco drops contours shorter than a fraction of the frame's longer side (3 % by
+        default): 19 px of perimeter at 640 px, 58 px (a 14 px tag) at 1920, 121 px (a
+        30 px tag) on a 4032 px photograph, so the larger the image the more of its small
+        tags never became candidates. Measured on real photographs downscaled to 3-64 px
+        tags and framed at 1920x1440 (``benchmarks/perception_real.py``): 18 of the 28
+        tags the same pipeline finds in the unframed images; with the floor in pixels, 28.
+        """
+        if frame_side != self._frame_side:
+            self._params.minMarkerPerimeterRate = MIN_PERIMETER_PX / frame_side
+            self._detector.setDetectorParameters(self._params)
+            self._frame_side = frame_side
 
     def check(self, gray: np.ndarray, detection: TagDetection) -> TagDetection | None:
         """The decode with its :func:`code_distance` as ``hamming``, or None past

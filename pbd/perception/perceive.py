@@ -9,6 +9,7 @@ so it runs the same on the simulated and the real cell.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections import Counter
 from collections.abc import Iterable, Iterator, Mapping, Sequence
@@ -41,8 +42,10 @@ from pbd.perception.sim_camera import TAG_DICTIONARIES
 
 WORLD_UP = np.array([0.0, 0.0, 1.0])
 CANDIDATE_SEARCH = ("always", "without_priors", "never")
-#: Quads at least this wide are left to the fast pass (measured: it finds every tag of
-#: 30 px and more on camera-like renders), so rescue windows stay small.
+#: Quads whose side (the square root of their area) is larger are left to the fast pass,
+#: so rescue windows stay few and small. The side, not the width: a tag seen at a grazing
+#: angle is wide and thin, and the decimated pass loses it (measured on the real
+#: photographs, a 65 mm tag turned 70°: 118 px wide, 60 px side, found only in a window).
 RESCUE_MAX_PX = 64.0
 RESCUE_MIN_PX = 8.0
 RESCUE_MARGIN, RESCUE_MARGIN_PX = 0.25, 3.0  # the white ring (span / 8) and a few pixels
@@ -215,14 +218,17 @@ class Perceiver:
     * with priors (``redetect``), around each tag a prior predicts that was not found;
     * without priors, a first look (``candidate_search="without_priors"``, the default;
       ``"always"`` also on frames with priors, ``"never"`` not at all): the fast pass is
-      then the coarser ``first_look_detector`` (``quad_decimate=3``: it only has to find
-      the large tags), and every quad candidate (:class:`~.detector.QuadCandidates`,
-      OpenCV aruco's contour stage, 1-2 ms a 640x480 frame) that no detected tag covers
-      is either taken as aruco decoded it, once its code checks out at most one bit off,
-      or, up to ``RESCUE_MAX_PX`` wide, searched in a window of its own. Measured
-      (``benchmarks/perception.py``, ``first_look``): the recall of AprilTag at full
-      resolution at every tag size from 16 px, in about half its time on camera-like
-      frames (see ``docs/perception.md`` for the figures and the designs measured).
+      then ``first_look_detector`` (the AprilTag library's own defaults, ``quad_decimate=2``
+      unblurred, with the fast pass's contrast floor), and every quad candidate
+      (:class:`~.detector.QuadCandidates`, OpenCV aruco's contour stage, 1-2 ms a 640x480
+      frame) that no detected tag covers is either taken as aruco decoded it, once its
+      code checks out at most one bit off, or, up to ``RESCUE_MAX_PX`` of side, searched
+      in a window of its own. Chosen on real photographs
+      (``benchmarks/perception_real.py``): a first look decimated 3x and blurred, which
+      renders favoured, lost tags the library's defaults find (thin tags at grazing
+      angles, whose border merges with what holds them, so that no candidate quad is
+      proposed); at its defaults the first look finds every tag they find, and the
+      candidates add the small ones (see ``docs/perception.md`` for the figures).
 
     Both default detectors leave regions fainter than a contrast floor out of their quad
     search (``FAST_PASS_MIN_CONTRAST``, ``ROI_MIN_CONTRAST``; libapriltag's own floor is 5
@@ -294,7 +300,9 @@ class Perceiver:
         self.first_look_detector = (
             first_look_detector
             if first_look_detector is not None
-            else AprilTagDetector(families, quad_decimate=3.0, quad_sigma=0.8)
+            else AprilTagDetector(
+                families, quad_decimate=2.0, min_white_black_diff=FAST_PASS_MIN_CONTRAST
+            )
         )
         self.refine = refine
         self.redetect = redetect
@@ -392,8 +400,6 @@ class Perceiver:
         search = self.candidate_search == "always" or (
             self.candidate_search == "without_priors" and not priors
         )
-        # With candidate windows for every quad up to RESCUE_MAX_PX, the fast pass is
-        # only needed for the large tags: a coarser one (decimated 3x) suffices.
         detections = (self.first_look_detector if search else self.detector).detect(image)
         if self.redetect and priors:
             detections += self._redetect(image, cam_T_world, priors, detections)
@@ -466,7 +472,7 @@ class Perceiver:
         for quad in quads:
             box = _box(quad)
             span = max(box[2] - box[0], box[3] - box[1])
-            if not RESCUE_MIN_PX <= span <= RESCUE_MAX_PX or covered(box):
+            if span < RESCUE_MIN_PX or _side(quad) > RESCUE_MAX_PX or covered(box):
                 continue
             margin = span * RESCUE_MARGIN + RESCUE_MARGIN_PX
             # Window edges on AprilTag's 4-pixel threshold tiles: the window is then
@@ -555,6 +561,13 @@ class Perceiver:
             )
             for tps, (cam_T_object, rms) in zip(groups, refined, strict=True)
         ]
+
+
+def _side(quad: np.ndarray) -> float:
+    """A quad's side as the fast pass sees it: the square root of its area (a tag seen at
+    a grazing angle is wide but thin, and thin is what decimation loses)."""
+    (x0, y0), (x1, y1), (x2, y2), (x3, y3) = quad.tolist()
+    return math.sqrt(abs((x0 - x2) * (y1 - y3) - (x1 - x3) * (y0 - y2)) / 2.0)
 
 
 def _box(corners: np.ndarray) -> tuple[float, float, float, float]:
