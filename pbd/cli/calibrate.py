@@ -33,16 +33,21 @@ from pbd.dsl.edit import EditRejected, write_camera_mount
 from pbd.dsl.validate import InvalidFiles
 from pbd.geometry import matrix_to_quat, rotation_angle
 from pbd.perception.board import AprilGrid
+from pbd.perception.boards import BoardView, CharucoBoard, Chessboard, print_png
 from pbd.perception.calibration import (
     MODELS,
+    Board,
     CalibrationFailed,
+    Progress,
     calibrate,
     calibration_yaml,
+    collect_views,
     find_board,
 )
 from pbd.perception.camera import CameraModel
 from pbd.perception.handeye import HandEyeFailed, solve_hand_eye
 from pbd.perception.handeye_pairs import PairsError, load_views, pair_from_view, save_views
+from pbd.perception.sources import EndOfStream, SourceError, open_source
 
 IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm"}
 
@@ -59,6 +64,26 @@ Family = Annotated[str, typer.Option("--family", help="tag family")]
 FirstId = Annotated[int, typer.Option("--first-id", help="id of the bottom-left tag")]
 
 
+BOARDS = ("aprilgrid", "chessboard", "charuco")
+Kind = Annotated[str, typer.Option("--board", help="aprilgrid (pbd's own), chessboard or charuco")]
+SquaresX = Annotated[
+    int | None, typer.Option("--squares-x", help="chessboard/ChArUco: squares along a row")
+]
+SquaresY = Annotated[
+    int | None, typer.Option("--squares-y", help="chessboard/ChArUco: squares down a column")
+]
+SquareSize = Annotated[
+    float | None, typer.Option("--square-size", help="chessboard/ChArUco: one square (m)")
+]
+MarkerSize = Annotated[
+    float | None, typer.Option("--marker-size", help="ChArUco: one marker's black square (m)")
+]
+Dictionary = Annotated[
+    str, typer.Option("--dictionary", help="ChArUco: the markers' dictionary, as OpenCV names it")
+]
+Legacy = Annotated[bool, typer.Option("--legacy", help="ChArUco: OpenCV's layout before 4.6")]
+
+
 def _board(
     rows: int, cols: int, tag_size: float, spacing: float, family: str, first_id: int
 ) -> AprilGrid:
@@ -68,29 +93,84 @@ def _board(
         fail_usage(f"board: {exc}")
 
 
+def _any_board(
+    kind: str,
+    grid: tuple[int, int, float, float, str, int],
+    squares_x: int | None,
+    squares_y: int | None,
+    square_size: float | None,
+    marker_size: float | None,
+    dictionary: str,
+    legacy: bool,
+) -> Board:
+    """The board the options describe (a chessboard's and ChArUco's sizes default to the
+    dataclasses' own, which the report names)."""
+    if kind not in BOARDS:
+        fail_usage(f"--board must be one of {', '.join(BOARDS)}, got {kind!r}")
+    if kind == "aprilgrid":
+        return _board(*grid)
+    given = {
+        k: v
+        for k, v in (
+            ("squares_x", squares_x),
+            ("squares_y", squares_y),
+            ("square_m", square_size),
+        )
+        if v is not None
+    }
+    try:
+        if kind == "chessboard":
+            if marker_size is not None:
+                fail_usage("--marker-size is a ChArUco option (a chessboard has no markers)")
+            return Chessboard(**given)
+        if marker_size is not None:
+            given["marker_m"] = marker_size
+        return CharucoBoard(**given, dictionary=dictionary, legacy=legacy)
+    except ValueError as exc:
+        fail_usage(f"board: {exc}")
+
+
 @calibrate_app.command("board")
 def board_command(
-    out: Annotated[Path, typer.Argument(help="board.pdf (vector) or board.png")],
+    out: Annotated[Path, typer.Argument(help="board.pdf (vector, AprilGrid) or board.png")],
     dpi: Annotated[float, typer.Option("--dpi", help="PNG resolution")] = 300.0,
+    kind: Kind = "aprilgrid",
     rows: Rows = 6,
     cols: Cols = 6,
     tag_size: TagSize = 0.024,
     spacing: Spacing = 0.3,
     family: Family = "tag36h11",
     first_id: FirstId = 0,
+    squares_x: SquaresX = None,
+    squares_y: SquaresY = None,
+    square_size: SquareSize = None,
+    marker_size: MarkerSize = None,
+    dictionary: Dictionary = "DICT_5X5_100",
+    legacy: Legacy = False,
 ) -> None:
-    """Write the AprilGrid at true scale (print it at 100 %, then check the 50 mm bar)."""
-    grid = _board(rows, cols, tag_size, spacing, family, first_id)
+    """Write the board at true scale (print it at 100 %; the AprilGrid has a 50 mm bar to
+    check, a chessboard or ChArUco board's squares are to be measured)."""
+    board = _any_board(
+        kind, (rows, cols, tag_size, spacing, family, first_id),
+        squares_x, squares_y, square_size, marker_size, dictionary, legacy,
+    )  # fmt: skip
     suffix = out.suffix.lower()
     if suffix not in (".pdf", ".png"):
         fail_usage(f"{out}: the board is written as .pdf or .png, not {out.suffix or 'no suffix'}")
+    if suffix == ".pdf" and not isinstance(board, AprilGrid):
+        name = {"chessboard": "chessboard", "charuco": "ChArUco board"}[kind]
+        fail_usage(f"{out}: a {name} is written as .png (only the AprilGrid has a PDF)")
     check_output(out, "board")
     if suffix == ".png" and dpi < 72.0:
         fail_usage(f"--dpi must be at least 72, got {dpi:g}")
-    data = grid.to_pdf() if suffix == ".pdf" else grid.to_png(dpi)
+    if isinstance(board, AprilGrid):
+        data = board.to_pdf() if suffix == ".pdf" else board.to_png(dpi)
+        w, h = board.page_m()
+    else:
+        data = print_png(board, dpi)
+        w, h = (board.squares_x + 2) * board.square_m, (board.squares_y + 2) * board.square_m
     write_output(out, data, "the board")
-    w, h = grid.page_m()
-    typer.echo(f"{out}: {grid.describe()}, page {w * 1e3:.0f} x {h * 1e3:.0f} mm")
+    typer.echo(f"{out}: {board.describe()}, page {w * 1e3:.0f} x {h * 1e3:.0f} mm")
     raise typer.Exit(EXIT_OK)
 
 
@@ -110,14 +190,34 @@ def _images(paths: list[Path]) -> list[Path]:
 
 @calibrate_app.command("camera")
 def camera_command(
-    images: Annotated[list[Path], typer.Argument(help="images of the board, or folders of them")],
-    out: Annotated[Path, typer.Option("--out", help="calibration YAML to write")],
+    images: Annotated[
+        list[Path] | None, typer.Argument(help="images of the board, or folders of them")
+    ] = None,
+    out: Annotated[Path | None, typer.Option("--out", help="calibration YAML to write")] = None,
+    camera: Annotated[
+        str | None,
+        typer.Option(
+            "--camera",
+            help="take the views live: a device index or /dev/videoN, or an image folder "
+            "or video file to replay",
+        ),
+    ] = None,
+    views_wanted: Annotated[
+        int, typer.Option("--views", help="with --camera: views to take (Ctrl-C stops early)")
+    ] = 20,
+    kind: Kind = "aprilgrid",
     rows: Rows = 6,
     cols: Cols = 6,
     tag_size: TagSize = 0.024,
     spacing: Spacing = 0.3,
     family: Family = "tag36h11",
     first_id: FirstId = 0,
+    squares_x: SquaresX = None,
+    squares_y: SquaresY = None,
+    square_size: SquareSize = None,
+    marker_size: MarkerSize = None,
+    dictionary: Dictionary = "DICT_5X5_100",
+    legacy: Legacy = False,
     model: Annotated[
         str, typer.Option("--model", help="plumb_bob or rational_polynomial")
     ] = "plumb_bob",
@@ -132,15 +232,58 @@ def camera_command(
     camera_name: Annotated[str, typer.Option("--camera-name", help="name in the YAML")] = "camera",
     as_json: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
 ) -> None:
-    """Intrinsics and distortion from images of the board, checked, written as YAML."""
-    board = _board(rows, cols, tag_size, spacing, family, first_id)
+    """Intrinsics and distortion from images of the board (files, or live from --camera),
+    checked, written as the ROS camera_info YAML the cell file's calibration reads."""
+    board = _any_board(
+        kind, (rows, cols, tag_size, spacing, family, first_id),
+        squares_x, squares_y, square_size, marker_size, dictionary, legacy,
+    )  # fmt: skip
+    if out is None:
+        fail_usage("--out is required (the calibration YAML to write)")
     if model not in MODELS:
         fail_usage(f"--model must be one of {', '.join(sorted(MODELS))}, got {model!r}")
     if not 2 <= grid <= 16:
         fail_usage(f"--grid must be 2..16, got {grid}")
+    if bool(images) == (camera is not None):
+        fail_usage("give images of the board or --camera, one of the two")
+    if not 3 <= views_wanted <= 200:
+        fail_usage(f"--views must be 3..200, got {views_wanted}")
     check_output(out, "--out")
-    files = _images(images)
     warm_kernels()
+    if camera is not None:
+        views, size = _live_views(camera, board, views_wanted, grid)
+        provenance = f"from {len(views)} view(s) taken from {camera}"
+    else:
+        files = _images(images or [])
+        views, size = _file_views(files, board)
+        provenance = f"from {len(files)} image(s)"
+    try:
+        if size is None:
+            raise CalibrationFailed("the source gave no frame")
+        cal = calibrate(views, size, board, distortion_model=model, grid=grid)
+    except CalibrationFailed as exc:
+        hint = "" if isinstance(board, AprilGrid) else f" (looked for a {board.describe()})"
+        typer.echo(f"error: {exc}{hint}", err=True)
+        raise typer.Exit(EXIT_INVALID) from None
+    problems = cal.problems(min_coverage=min_coverage, max_rms_px=max_rms)
+    written = not problems or force
+    if written:
+        stamp = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+        provenance = f"{provenance}, {stamp}"
+        write_output(out, calibration_yaml(cal, camera_name, provenance), "the calibration")
+    if as_json:
+        typer.echo(
+            json.dumps(
+                {**cal.to_dict(), "problems": problems, "written": str(out) if written else None},
+                indent=2,
+            )
+        )
+    else:
+        _report(cal, problems, written)
+    raise typer.Exit(EXIT_OK if not problems or force else EXIT_INVALID)
+
+
+def _file_views(files: list[Path], board: Board) -> tuple[list[BoardView], tuple[int, int]]:
     views, size = [], None
     for f in files:
         img = cv2.imread(str(f), cv2.IMREAD_GRAYSCALE)
@@ -155,27 +298,55 @@ def camera_command(
         size = shape
         views.append(find_board(img, board, str(f)))
     assert size is not None
+    return views, size
+
+
+def _live_views(
+    url: str, board: Board, wanted: int, grid: int
+) -> tuple[list[BoardView], tuple[int, int] | None]:
+    """Views taken from a live source, each reported with the coverage and the running
+    error as it is taken; Ctrl-C (or the end of a replay) stops with the views so far."""
     try:
-        cal = calibrate(views, size, board, distortion_model=model, grid=grid)
-    except CalibrationFailed as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(EXIT_INVALID) from None
-    problems = cal.problems(min_coverage=min_coverage, max_rms_px=max_rms)
-    written = not problems or force
-    if written:
-        stamp = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
-        provenance = f"from {len(files)} image(s), {stamp}"
-        write_output(out, calibration_yaml(cal, camera_name, provenance), "the calibration")
-    if as_json:
+        source = open_source(url, Path.cwd())
+    except SourceError as exc:
+        fail_usage(f"--camera {url}: {exc}")
+
+    def frames():
+        while True:
+            try:
+                yield source.read()[0]
+            except EndOfStream:
+                return
+            except SourceError as exc:
+                fail_usage(f"--camera {url}: {exc}")
+
+    def progress(p: Progress) -> None:
+        cov = p.coverage
+        error = "" if p.rms_px is None else f", {p.rms_px:.3f} px RMS"
         typer.echo(
-            json.dumps(
-                {**cal.to_dict(), "problems": problems, "written": str(out) if written else None},
-                indent=2,
-            )
+            f"view {p.views}/{wanted} ({p.view.name}): {len(p.view.object_points)} points, "
+            f"coverage {cov.cells_covered}/{cov.grid * cov.grid} regions{error}",
+            err=True,
         )
-    else:
-        _report(cal, problems, written)
-    raise typer.Exit(EXIT_OK if not problems or force else EXIT_INVALID)
+
+    typer.echo(f"taking views of the {board.describe()} from {url} (Ctrl-C to stop)", err=True)
+    taken: list[BoardView] = []
+    size: list[tuple[int, int]] = []
+
+    def keep(p: Progress) -> None:
+        taken.append(p.view)
+        size[:] = [p.image_size]
+        progress(p)
+
+    try:
+        collect_views(frames(), board, max_views=wanted, grid=grid, on_view=keep)
+    except KeyboardInterrupt:
+        typer.echo(f"stopped: {len(taken)} view(s) taken", err=True)
+    except CalibrationFailed as exc:
+        fail_usage(f"--camera {url}: {exc}")
+    finally:
+        source.close()
+    return taken, size[0] if size else None
 
 
 def _report(cal, problems: list[str], written: bool) -> None:

@@ -151,7 +151,7 @@ class AprilGrid:
         ok, buf = cv2.imencode(".png", img)
         if not ok:
             raise RuntimeError("OpenCV could not encode the board as PNG")
-        return _with_phys(buf.tobytes(), px_per_m)
+        return png_with_scale(buf.tobytes(), px_per_m)
 
     def to_pdf(self) -> bytes:
         """The print as a one-page vector PDF at true scale (print at 100 %, no fitting)."""
@@ -202,7 +202,7 @@ def _shift(x: float, y: float) -> Matrix:
     return transform(None, (x, y, 0.0))
 
 
-def _with_phys(png: bytes, px_per_m: float) -> bytes:
+def png_with_scale(png: bytes, px_per_m: float) -> bytes:
     """Insert a pHYs chunk (pixels per metre) after the PNG's IHDR chunk."""
     ihdr_end = 8 + 4 + 4 + 13 + 4
     ppm = round(px_per_m)

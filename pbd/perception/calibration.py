@@ -1,9 +1,11 @@
-"""Camera intrinsics and distortion from images of an AprilGrid (:mod:`.board`).
+"""Camera intrinsics and distortion from images of a board: pbd's AprilGrid
+(:mod:`.board`), a chessboard or a ChArUco board (:mod:`.boards`).
 
-Each image's tags are found at full resolution (the library's quad search, no
+An AprilGrid's tags are found at full resolution (the library's quad search, no
 decimation: calibration is offline, so recall beats speed), their corners refitted to
-the edges (:mod:`.refine`) and matched to the board's points; OpenCV's
-``calibrateCamera`` then solves intrinsics, distortion and one board pose per view.
+the edges (:mod:`.refine`) and matched to the board's points; a chessboard's and a
+ChArUco board's corners come from OpenCV's own detectors. OpenCV's ``calibrateCamera``
+then solves intrinsics, distortion and one board pose per view.
 
 Before a result is believed it is checked:
 
@@ -22,7 +24,7 @@ over the target), so a reader never sees half a file.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -32,6 +34,7 @@ import numpy as np
 from pbd.files import write_atomic
 from pbd.geometry import Matrix, transform
 from pbd.perception.board import AprilGrid
+from pbd.perception.boards import BoardView, CalibrationBoard
 from pbd.perception.camera import CameraModel
 from pbd.perception.detector import AprilTagDetector, as_gray
 from pbd.perception.refine import REFUSED, refine_corners
@@ -40,20 +43,13 @@ from pbd.perception.sim_camera import TAG_DICTIONARIES
 MODELS = {"plumb_bob": 0, "rational_polynomial": cv2.CALIB_RATIONAL_MODEL}
 MIN_TAGS_PER_VIEW = 4
 MIN_VIEWS = 3
+#: Any board pbd calibrates with.
+Board = AprilGrid | CalibrationBoard
+__all__ = ["BoardView"]  # re-exported: views were defined here first
 
 
 class CalibrationFailed(ValueError):
     """Too little (or too poor) evidence to believe a calibration; the message says why."""
-
-
-@dataclass(frozen=True)
-class BoardView:
-    """The board's points found in one image."""
-
-    name: str
-    object_points: np.ndarray  # (N, 3) board frame, metres
-    image_points: np.ndarray  # (N, 2) pixels
-    tag_ids: tuple[int, ...]
 
 
 @dataclass(frozen=True)
@@ -81,7 +77,7 @@ class CameraCalibration:
     coverage: Coverage
     views_used: tuple[str, ...]
     views_skipped: dict[str, str] = field(default_factory=dict)  # name → why
-    board: AprilGrid = field(default_factory=AprilGrid)
+    board: Board = field(default_factory=AprilGrid)
 
     def problems(
         self, *, min_coverage: float = 0.8, min_tilt_deg: float = 20.0, max_rms_px: float = 1.0
@@ -132,10 +128,19 @@ class CameraCalibration:
         }
 
 
+def min_points(board: Board) -> int:
+    """The fewest points a view of ``board`` needs to count (an AprilGrid: four tags)."""
+    return 4 * MIN_TAGS_PER_VIEW if isinstance(board, AprilGrid) else board.min_points
+
+
 def find_board(
-    gray: np.ndarray, board: AprilGrid, name: str = "", detector: AprilTagDetector | None = None
+    gray: np.ndarray, board: Board, name: str = "", detector: AprilTagDetector | None = None
 ) -> BoardView:
-    """The board's tag corners in one image (refitted; tags the refit refuses are left out)."""
+    """The board's points in one image: an AprilGrid's tag corners (refitted; tags the
+    refit refuses are left out), a chessboard's or ChArUco board's corners as OpenCV's
+    detector gives them."""
+    if not isinstance(board, AprilGrid):
+        return board.find(gray, name)
     img = as_gray(gray)
     det = detector if detector is not None else AprilTagDetector((board.family,))
     found = [d for d in det.detect(img) if d.family == board.family and d.tag_id in board.ids]
@@ -160,7 +165,7 @@ def find_board(
 def calibrate(
     views: Sequence[BoardView],
     image_size: tuple[int, int],
-    board: AprilGrid,
+    board: Board,
     *,
     distortion_model: str = "plumb_bob",
     grid: int = 4,
@@ -170,16 +175,17 @@ def calibrate(
         raise ValueError(
             f"distortion model must be one of {sorted(MODELS)}, got {distortion_model!r}"
         )
-    used = [v for v in views if len(v.tag_ids) >= MIN_TAGS_PER_VIEW]
+    need = min_points(board)
+    used = [v for v in views if len(v.object_points) >= need]
     skipped = {
-        v.name: f"{len(v.tag_ids)} board tag(s) found, need {MIN_TAGS_PER_VIEW}"
+        v.name: f"{len(v.object_points)} board point(s) found, need {need}"
         for v in views
-        if len(v.tag_ids) < MIN_TAGS_PER_VIEW
+        if len(v.object_points) < need
     }
     if len(used) < MIN_VIEWS:
         raise CalibrationFailed(
             f"the board was found in {len(used)} image(s), need at least "
-            f"{MIN_VIEWS} (with {MIN_TAGS_PER_VIEW}+ tags each)"
+            f"{MIN_VIEWS} (with {need}+ points each)"
         )
     w, h = image_size
     obj = [v.object_points.astype(np.float32) for v in used]
@@ -220,6 +226,67 @@ def calibrate(
         skipped,
         board,
     )
+
+
+@dataclass(frozen=True)
+class Progress:
+    """Where a live collection stands after a view was taken."""
+
+    frames: int  # frames read so far
+    image_size: tuple[int, int]  # width, height
+    view: BoardView  # the view just taken
+    views: int  # views taken so far
+    coverage: Coverage  # of the views so far (tilt from the running calibration, else 0)
+    rms_px: float | None  # the running calibration's error, once there are MIN_VIEWS
+
+
+def collect_views(
+    frames: Iterable[np.ndarray],
+    board: Board,
+    *,
+    max_views: int,
+    grid: int = 4,
+    min_novelty: float = 0.05,
+    on_view: Callable[[Progress], None] | None = None,
+) -> tuple[list[BoardView], tuple[int, int] | None]:
+    """Views of ``board`` from a stream of frames, and the frames' size (None if none).
+
+    A frame is taken when the board is found with enough points and seen elsewhere in
+    the image, or at another size, than in every view taken so far (its points' centre,
+    width and height differ by ``min_novelty`` of the image diagonal): a camera held
+    still gives one view, not a hundred of the same. After each view the running
+    calibration's coverage and error go to ``on_view``, so a person moving the board
+    sees what is still missing."""
+    views: list[BoardView] = []
+    seen: list[np.ndarray] = []
+    size = None
+    need = min_points(board)
+    for n, frame in enumerate(frames, start=1):
+        gray = as_gray(frame)
+        shape = (gray.shape[1], gray.shape[0])
+        if size is not None and shape != size:
+            raise CalibrationFailed(
+                f"frame {n} is {shape[0]}x{shape[1]}, the first was {size[0]}x{size[1]}"
+            )
+        size = shape
+        view = find_board(gray, board, f"frame {n}")
+        if len(view.object_points) < need:
+            continue
+        lo, hi = view.image_points.min(axis=0), view.image_points.max(axis=0)
+        summary = np.concatenate(((lo + hi) / 2.0, hi - lo)) / math.hypot(*size)
+        if seen and min(float(np.abs(summary - s).max()) for s in seen) < min_novelty:
+            continue
+        views.append(view)
+        seen.append(summary)
+        if on_view is not None:
+            rms, tilt = None, 0.0
+            if len(views) >= MIN_VIEWS:
+                running = calibrate(views, size, board, grid=grid)
+                rms, tilt = running.rms_px, running.coverage.max_tilt_deg
+            on_view(Progress(n, size, view, len(views), coverage(views, size, grid, tilt), rms))
+        if len(views) >= max_views:
+            break
+    return views, size
 
 
 def coverage(

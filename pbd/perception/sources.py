@@ -151,5 +151,23 @@ class SimCameraSource:
         """Nothing to release."""
 
 
+def open_source(
+    device: str, base_dir: Path, width: int | None = None, height: int | None = None
+) -> FrameSource:
+    """The frame source a URL names: an OpenCV/V4L2 device index (``"0"``) or path
+    (``/dev/video0``), a folder of images or a video file (replays); a relative path is
+    taken from ``base_dir`` (a cell file's folder for its ``camera.device``)."""
+    if device.isdigit():
+        return OpenCVCamera(int(device), width=width, height=height)
+    path = Path(device) if Path(device).is_absolute() else base_dir / device
+    if path.is_dir():
+        return ImageFolder(path)
+    if str(path).startswith("/dev/"):
+        return OpenCVCamera(str(path), width=width, height=height)  # type: ignore[arg-type]
+    if path.is_file():
+        return VideoFile(path)
+    raise SourceError(f"camera device {device!r}: no such device, folder or video file")
+
+
 def _gray(frame: np.ndarray) -> np.ndarray:
     return cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY) if frame.ndim == 3 else frame

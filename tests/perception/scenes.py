@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pbd.geometry import axis_angle, transform
+from pbd.geometry import axis_angle, invert, transform
 from pbd.perception import SimObject, TagFace, TagMount
 
 TAG = 0.04
@@ -70,4 +70,20 @@ def board_views(board, camera, n: int, seed: int = 1, spread: float = 1.0):
         eye = centre + tilt @ np.array([0.0, 0.0, rng.uniform(0.22, 0.4)])
         aim = axis_angle([*rng.normal(size=2), 0.0], spread * rng.uniform(0.0, 0.35))
         poses.append(transform(look, eye) @ transform(aim))
+    return poses
+
+
+def print_views(extent_m, n: int, seed: int = 1, spread: float = 1.0):
+    """``camera_T_board`` of views of a printed board in OpenCV's frame (x along its rows,
+    y down the page, z into it; ``extent_m`` its width and height from the origin) from
+    0.22-0.4 m, tilted up to 40°, rolled at random, the board wandering over the image."""
+    rng = np.random.default_rng(seed)
+    centre = np.array([extent_m[0] / 2.0, extent_m[1] / 2.0, 0.0])
+    poses = []
+    for _ in range(n):
+        tilt = axis_angle([*rng.normal(size=2), 0.0], rng.uniform(0.1, 0.7))
+        look = tilt @ axis_angle([0, 0, 1], rng.uniform(-np.pi, np.pi))
+        eye = centre - tilt @ np.array([0.0, 0.0, rng.uniform(0.22, 0.4)])
+        aim = axis_angle([*rng.normal(size=2), 0.0], spread * rng.uniform(0.0, 0.35))
+        poses.append(invert(transform(look, eye) @ transform(aim)))
     return poses

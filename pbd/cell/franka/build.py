@@ -7,7 +7,7 @@ from pathlib import Path
 from pbd.cell.cell_file import cell_robot, safety_limits, table_of
 from pbd.cell.errors import CellError
 from pbd.cell.franka.arm import FrankaArm, FrankaClock
-from pbd.cell.franka.camera import SourceCamera, open_source
+from pbd.cell.franka.camera import SourceCamera
 from pbd.cell.franka.cell import FrankaCell
 from pbd.cell.franka.limits import keep_within
 from pbd.cell.franka.link_config import LinkConfig
@@ -17,7 +17,7 @@ from pbd.cell.registry import Backend
 from pbd.dsl.cell import CellFile
 from pbd.dsl.objects import ObjectType
 from pbd.perception.camera import CameraModel
-from pbd.perception.sources import SourceError
+from pbd.perception.sources import SourceError, open_source
 
 
 class NoGripper:

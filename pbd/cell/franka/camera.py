@@ -10,27 +10,12 @@ camera's pose at that stamp (hand-eye mount on the arm's frame).
 from __future__ import annotations
 
 from collections.abc import Callable
-from pathlib import Path
 
 from pbd.cell.errors import CellError
 from pbd.cell.interfaces import CameraMount, Frame
 from pbd.geometry import Matrix
 from pbd.perception.camera import CameraModel
-from pbd.perception.sources import FrameSource, ImageFolder, OpenCVCamera, SourceError, VideoFile
-
-
-def open_source(device: str, base_dir: Path, width: int, height: int) -> FrameSource:
-    """The frame source a ``camera.device`` names (relative paths from the cell file)."""
-    if device.isdigit():
-        return OpenCVCamera(int(device), width=width, height=height)
-    path = Path(device) if Path(device).is_absolute() else base_dir / device
-    if path.is_dir():
-        return ImageFolder(path)
-    if str(path).startswith("/dev/"):
-        return OpenCVCamera(str(path), width=width, height=height)  # type: ignore[arg-type]
-    if path.is_file():
-        return VideoFile(path)
-    raise SourceError(f"camera device {device!r}: no such device, folder or video file")
+from pbd.perception.sources import FrameSource, SourceError
 
 
 class SourceCamera:
