@@ -21,7 +21,7 @@ import typer
 
 from pbd.bt.engine import load_cell
 from pbd.cell.errors import CellError
-from pbd.cell.registry import open_cell
+from pbd.cell.registry import open_cell, simulates_perturbations
 from pbd.cli.common import EXIT_INVALID, EXIT_OK, EXIT_USAGE, fail_usage, warm_kernels
 from pbd.cli.output import check_output
 from pbd.cli.pairing import session_secret, show_pairing, stream_pairing_url
@@ -29,6 +29,7 @@ from pbd.control.realtime import single_threaded_blas
 from pbd.devices.errors import DeviceError
 from pbd.dsl.validate import FileReport, InvalidFiles, validate_paths
 from pbd.dsl.workspace import Workspace
+from pbd.teach.dry_run import dry_run
 from pbd.teach.keyboard import KeyboardSource
 from pbd.teach.recorder import Recorder, read_recording
 from pbd.teach.registration import load_registration, save_registration
@@ -198,6 +199,17 @@ def teach(
     task_out: Annotated[
         Path | None, typer.Option("--task-out", help="write the demonstrated task here")
     ] = None,
+    dry_run_cell: Annotated[
+        Path | None,
+        typer.Option(
+            "--dry-run-cell",
+            help="simulated cell the written task is run on at the end (default: --cell, "
+            "when it is simulated)",
+        ),
+    ] = None,
+    no_dry_run: Annotated[
+        bool, typer.Option("--no-dry-run", help="write the task without running it")
+    ] = False,
     registration: Annotated[
         str | None,
         typer.Option(
@@ -316,20 +328,55 @@ def teach(
             # the simulated devices could not keep up (e.g. a starved machine)
             typer.echo(f"error: the cell failed: {exc}", err=True)
             raise typer.Exit(EXIT_USAGE) from None
+        ran = True
         if task_out is not None and session.actions:
             try:
-                write_task(task_out, task_out.stem, session.actions, objects)
-                typer.echo(f"task written: {task_out}")
+                written = write_task(
+                    task_out, task_out.stem, session.actions, objects, session.sightings
+                )
             except (ValueError, InvalidFiles) as exc:
                 typer.echo(f"error: demonstrated task not written: {exc}", err=True)
                 raise typer.Exit(EXIT_INVALID) from None
+            typer.echo(f"task written: {task_out}")
+            for line in written.added:
+                typer.echo(f"  added {line}")
+            if not no_dry_run:
+                ran = _dry_run(task_out, dry_run_cell, cell, cell_file.backend)
         _summary(session, as_json)
         refused = [e for e in session.events if e.kind == "refused"]
-        code = EXIT_INVALID if refused and finished is not None else EXIT_OK
+        code = EXIT_INVALID if (refused and finished is not None) or not ran else EXIT_OK
     finally:
         for close in closers:
             close()
     raise typer.Exit(code)
+
+
+def _dry_run(task: Path, dry_run_cell: Path | None, cell: Path, backend: str) -> bool:
+    """Run the written task on the simulated cell and say how it ended; False when it
+    failed (the demonstration is not done)."""
+    target = dry_run_cell or cell
+    if dry_run_cell is None and not simulates_perturbations(backend):
+        typer.echo(
+            f"dry run skipped: {cell} is a {backend} cell (--dry-run-cell SIM_CELL runs the "
+            "task on a simulated one)",
+            err=True,
+        )
+        return True
+    typer.echo(f"dry run of {task} on {target} ...", err=True)
+    try:
+        outcome = dry_run(task, target)
+    except (ValueError, InvalidFiles, CellError) as exc:
+        typer.echo(f"error: no dry run on {target}: {exc}", err=True)
+        return False
+    if outcome.success:
+        typer.echo(f"dry run: {outcome.message}")
+        return True
+    typer.echo(
+        f"error: the demonstrated task does not run yet ({outcome.message}): the "
+        "demonstration is not done; teach again, or edit the task and check it with pbd run",
+        err=True,
+    )
+    return False
 
 
 def _attach_haptics(session: TeachSession, url: str):

@@ -55,6 +55,8 @@ class DemoAction:
     target_id: str = ""
     types: tuple[str, ...] = ()
     world_T_tcp: Matrix | None = None
+    seen: tuple[str, ...] = ()
+    """A perceive's instances in view when it was pressed (the held one left out)."""
 
 
 class EventLog:

@@ -50,6 +50,10 @@ class TeachScene:
         self.eyes = CellPerception(cell.camera, tag_table(objects))
         self.last_perceived: list[ObjectObservation] = []
         self._recent: dict[str, deque[Matrix]] = {}
+        self.sightings: dict[str, Matrix] = {}
+        """Each instance's first sighting: the TCP pose it was seen from (with the hand
+        empty if it ever was), where a task can look for it again."""
+        self._sighted_empty: set[str] = set()
 
     def after_tick(self, now: float) -> None:
         """Held objects follow the TCP (the engine's post-tick update)."""
@@ -58,7 +62,15 @@ class TeachScene:
     def look(self, now: float) -> list[ObjectObservation]:
         """One camera frame into the memory; the observations also join the recent poses."""
         self.last_perceived = self.eyes.update(self.memory, now)
+        tcp = self.cell.arm.tcp_pose()
+        empty = not any(e.held for e in self.memory.instances())
         for obs in self.last_perceived:
+            if obs.instance_id not in self._sighted_empty and (
+                empty or obs.instance_id not in self.sightings
+            ):
+                self.sightings[obs.instance_id] = np.array(tcp, dtype=float)
+                if empty:
+                    self._sighted_empty.add(obs.instance_id)
             recent = self._recent.setdefault(obs.instance_id, deque(maxlen=AVERAGE_OVER))
             if recent and np.linalg.norm(recent[-1][:3, 3] - obs.pose[:3, 3]) > MOVED_M:
                 recent.clear()  # it moved: only the observations at the new place count
@@ -75,6 +87,11 @@ class TeachScene:
         if not recent or est.held:
             return est.pose.copy()
         return mean_pose(list(recent))
+
+    def in_view(self) -> tuple[str, ...]:
+        """The instances the latest look saw, not held."""
+        held = {e.instance_id for e in self.memory.instances() if e.held}
+        return tuple(sorted({o.instance_id for o in self.last_perceived} - held))
 
     def known_types(self) -> tuple[str, ...]:
         """The object types in the memory, not held."""

@@ -173,16 +173,34 @@ class TeachSession:
 
     # ------------------------------------------------------------------ perception
     def perceive(self) -> list[str]:
-        """Look now and record a Perceive step of the task; returns the types known."""
+        """Look now and record a look of the task at what is in view; returns the types
+        known. With nothing but the held object in view (a look pressed while carrying,
+        the part under the camera), no look is recorded: one there would find nothing
+        when the task runs, and the task looks for its targets where the session saw
+        them (:mod:`~pbd.teach.task_builder`)."""
         self.scene.look(self.cell.clock.now())
         types = self.scene.known_types()
-        if not types:
+        seen = self.scene.in_view()
+        held = [e.instance_id for e in self.memory.instances() if e.held]
+        if not seen and held:
+            self.log.emit(
+                "perceive",
+                f"nothing in view but the held {held[0]}: no look recorded (the task looks "
+                "for its targets where the session saw them)",
+            )
+            return list(types)
+        if not seen:
             raise TeachError("no object in view: move the camera over the objects")
         self.actions.append(
-            DemoAction("perceive", types=types, world_T_tcp=self.cell.arm.tcp_pose())
+            DemoAction("perceive", types=types, world_T_tcp=self.cell.arm.tcp_pose(), seen=seen)
         )
-        self.log.emit("perceive", f"perceived {', '.join(types)}")
+        self.log.emit("perceive", f"perceived {', '.join(seen)}")
         return list(types)
+
+    @property
+    def sightings(self) -> dict[str, Matrix]:
+        """Where each instance was first seen from (see :class:`TeachScene`)."""
+        return self.scene.sightings
 
     def latched_pose(self, est: ObjectEstimate) -> Matrix:
         """The object's pose to teach against: the mean of its recent observations."""

@@ -127,6 +127,12 @@ TAUGHT_PLACE = {
     "post_place": geometry.transform(None, (0.0, 0.0, 0.07)),
 }
 """target_T_object on the stack plate."""
+LOOK_WHILE_CARRYING = (-0.1, 0.0, 0.2)
+GLANCE = (0.0, 0.0, 0.35)
+"""Where the technician's hand passes on the way to the part, from the target (world)."""
+"""Where the scripted technician presses perceive while carrying: beside and above the
+target (the world offset from it). The held tray fills the in-hand camera's view there,
+as it did in the demonstration this reproduces."""
 
 
 def tray_demo(
@@ -144,16 +150,25 @@ def pick_place_demo(
     place: dict[str, np.ndarray] | None,
     *,
     close_wait: float = 1.0,
+    survey: bool = True,
+    look_while_carrying: bool = False,
 ) -> DemoScript:
     """Survey, perceive, grasp ``instance`` at the ``grasp`` frames (object_T_tcp), place
     it on ``target`` at the ``place`` frames (target_T_object; None: only lift), save.
 
     ``close_wait``: seconds between the close and the lift (the fingers close at 20 mm/s).
+    ``survey=False``: no survey and no perceive, as people give a demonstration: a glance
+    over the target on the way (``GLANCE`` above it), then straight to the part;
+    ``look_while_carrying``: a perceive pressed beside the target while carrying.
     """
     script = DemoScript(cell.arm.tcp_pose())
     script.clutch(True)
-    script.move_tcp(SURVEY, speed=0.12, settle=0.4)
-    script.press("perceive")
+    if survey:
+        script.move_tcp(SURVEY, speed=0.12, settle=0.4)
+        script.press("perceive")
+    else:
+        glance = geometry.transform(None, GLANCE) @ cell.truth.pose(target)
+        script.move_tcp(geometry.transform(DOWN, glance[:3, 3]), speed=0.12, settle=0.4)
     obj = cell.truth.pose(instance)
     for name in ("pre_grasp", "grasp"):
         script.move_tcp(obj @ grasp[name], speed=0.1 if name == "pre_grasp" else 0.04)
@@ -168,6 +183,10 @@ def pick_place_demo(
         return script
     tcp_T_obj = geometry.invert(grasp["grasp"])
     world_T_target = cell.truth.pose(target)
+    if look_while_carrying:
+        beside = geometry.transform(None, LOOK_WHILE_CARRYING) @ world_T_target
+        script.move_tcp(beside @ geometry.transform(None, (0.0, 0.0, 0.02)) @ tcp_T_obj, speed=0.1)
+        script.press("perceive")
     for name in ("pre_place", "place"):
         speed = 0.1 if name == "pre_place" else 0.04
         script.move_tcp(world_T_target @ place[name] @ tcp_T_obj, speed=speed)

@@ -110,7 +110,7 @@ def test_stacking_task_runs_with_the_taught_grasp(taught):
 def test_demonstrated_task_validates_and_runs(taught):
     examples, library, session = taught
     task_path = examples / "demo_task.json"
-    doc = write_task(task_path, "demo", session.actions, library)
+    doc = write_task(task_path, "demo", session.actions, library, session.sightings).document
     assert [s["type"] for s in doc["steps"]] == ["Move", "Perceive", "Grasp", "Place"]
     assert doc["steps"][2]["object"] == "wafer_tray#1"
     assert doc["steps"][3]["on"] == "stack_plate#20"
