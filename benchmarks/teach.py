@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import tempfile
 import time
@@ -41,6 +42,7 @@ from pbd import geometry  # noqa: E402
 from pbd.bt.engine import load_cell  # noqa: E402
 from pbd.cell.registry import open_cell  # noqa: E402
 from pbd.control.realtime import single_threaded_blas  # noqa: E402
+from pbd.teach.keyboard import BUTTON_KEYS, SPEED_LEVELS, KeyboardSource  # noqa: E402
 from pbd.teach.recorder import Recorder  # noqa: E402
 from pbd.teach.session import TeachSession  # noqa: E402
 from pbd.teach.sources import TeleopSample  # noqa: E402
@@ -212,6 +214,134 @@ def bench_relatch(cycles: int) -> dict:
         cell.close()
 
 
+def _scratch_session(tmp: Path):
+    """A session on a copy of the examples, the tray's grasp and places left out."""
+    from tests.teach.helpers import copy_examples, sim_cell
+
+    examples = copy_examples(tmp)
+    cell, objects = sim_cell(examples)
+    objects = {
+        **objects,
+        "wafer_tray": objects["wafer_tray"].model_copy(update={"grasp": None, "place_on": {}}),
+    }
+    keyboard = KeyboardSource(cell.clock.now)
+    session = TeachSession(cell, objects, keyboard, library=examples / "objects" / "trays.json")
+    end = cell.clock.now() + 0.5
+    while cell.clock.now() < end:  # the first looks
+        session.tick()
+    return examples, cell, keyboard, session
+
+
+def _jog_presses(keyboard: KeyboardSource, delta: np.ndarray, yaw: float) -> list[str]:
+    """The keys a person presses to jog by ``delta`` (m, world) and ``yaw`` (rad) with
+    the step levels: the coarsest step that fits first, a level key per change."""
+    keys: list[str] = []
+    level = keyboard.speed_level
+    moves = [(delta[i], ("w", "a", "r")[i], ("s", "d", "f")[i], 0) for i in range(3)]
+    moves.append((yaw, "j", "l", 1))
+    for amount, plus, minus, kind in moves:
+        remaining = float(amount)
+        for target in range(len(SPEED_LEVELS) - 1, -1, -1):
+            step = SPEED_LEVELS[target][kind]
+            n = int(abs(remaining) / step + 1e-9)
+            if n == 0:
+                continue
+            keys += ["+" if target > level else "-"] * abs(target - level)
+            level = target
+            keys += [plus if remaining > 0 else minus] * n
+            remaining -= np.sign(remaining) * n * step
+    return keys
+
+
+def _run_keys(session, keyboard, keys: list[str]) -> None:
+    for key in keys:
+        keyboard.handle_key(key)
+        for _ in range(3):  # 30 ms between presses: a key's auto-repeat
+            session.tick()
+
+
+def _settle(session, goal: np.ndarray, limit: float = 8.0) -> None:
+    end = session.cell.clock.now() + limit
+    while session.cell.clock.now() < end:
+        session.tick()
+        if np.linalg.norm(session.cell.arm.tcp_pose()[:3, 3] - goal[:3, 3]) < 0.0015:
+            break
+
+
+def bench_keyboard_session() -> dict:
+    """Teaching the tray from scratch with the keyboard: the assist keys (the scripted
+    session of the tests) against jogging alone to the same keyframes (today's keys
+    without the assists), presses and robot time; and whether the task runs first time."""
+    from pbd.teach.dry_run import dry_run
+    from pbd.teach.task_builder import write_task
+    from tests.teach.helpers import ASSISTED_KEYS, press_keys
+
+    out: dict = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        examples, cell, keyboard, session = _scratch_session(Path(tmp) / "assisted")
+        try:
+            presses, robot_s = press_keys(session, keyboard, ASSISTED_KEYS)
+            goals = {k: kf.world_T_tcp for k, kf in session.keyframes.items()}
+            task = examples / "assisted.json"
+            write_task(task, "assisted", session.actions, session.library, session.sightings)
+        finally:
+            cell.close()
+        outcome = dry_run(task, examples / "cells" / "sim_panda.json")
+        out["assisted"] = {
+            "presses": presses,
+            "robot_time_s": round(robot_s, 1),
+            "task_runs_first_time": outcome.success,
+            "dry_run": outcome.message,
+        }
+        examples, cell, keyboard, session = _scratch_session(Path(tmp) / "jogged")
+        try:
+            start = cell.clock.now()
+            keys = [" "]
+            _run_keys(session, keyboard, [" "])
+            order = ["pre_grasp", "grasp", "c", "post_grasp", "pre_place", "place", "v",
+                     "post_place"]  # fmt: skip
+            for name in order:
+                if name in ("c", "v"):
+                    _run_keys(session, keyboard, [name])
+                    keys.append(name)
+                    # As a person would: wait for the hold (close) or the fingers (open).
+                    end = cell.clock.now() + 3.0
+                    while cell.clock.now() < end and (
+                        session.pressure is None
+                        if name == "c"
+                        else session.grip is not None or cell.gripper.status().moving
+                    ):
+                        session.tick()
+                    continue
+                goal, tcp = goals[name], cell.arm.tcp_pose()
+                yaw = math.remainder(
+                    math.atan2(goal[1, 0], goal[0, 0]) - math.atan2(tcp[1, 0], tcp[0, 0]),
+                    2 * math.pi,
+                )
+                jog = _jog_presses(keyboard, goal[:3, 3] - tcp[:3, 3], yaw)
+                _run_keys(session, keyboard, jog)
+                _settle(session, goal)
+                key = {v: k for k, v in BUTTON_KEYS.items()}[name]
+                _run_keys(session, keyboard, [key])
+                keys += [*jog, key]
+            _run_keys(session, keyboard, ["S"])
+            keys.append("S")
+            out["jogged"] = {
+                "presses": len(keys),
+                "robot_time_s": round(cell.clock.now() - start, 1),
+                "keyframes_captured": sorted(session.keyframes),
+                "refused": [e.message for e in session.events if e.kind == "refused"],
+            }
+        finally:
+            cell.close()
+    out["bar"] = {
+        "presses_le_30": out["assisted"]["presses"] <= 30,
+        "robot_time_le_90_s": out["assisted"]["robot_time_s"] <= 90.0,
+        "task_runs_first_time": out["assisted"]["task_runs_first_time"],
+    }
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print the JSON object only")
@@ -224,6 +354,7 @@ def main() -> None:
             "session": bench_session(args.n),
             "recorder": bench_recorder(args.n),
             "relatch": bench_relatch(50),
+            "keyboard_session": bench_keyboard_session(),
         }
     out = ROOT / "benchmarks" / "results" / "teach.json"
     out.write_text(json.dumps(result, indent=1) + "\n")

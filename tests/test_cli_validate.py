@@ -372,3 +372,23 @@ def test_strict_is_shown_as_a_flag_and_takes_no_value(examples: Path) -> None:
     assert "<path>" in cell
     given = _run("validate", "--strict", examples / "wafer_tray_stacking.json")
     assert given.exit_code == 0, given.output
+
+
+def test_a_type_the_task_and_the_cell_define_differently_is_a_warning(examples):
+    """The task's own copy of the tray library, edited: a run uses the task's; validate
+    with --cell says so at the task's definition, naming the cell's file."""
+    mine = examples / "objects" / "my_trays.json"
+    shutil.copy(examples / "objects" / "trays.json", mine)
+    _edit(mine, lambda d: d["objects"][0]["grasp"]["gripper"].update(force=7.0))
+    task = _edit(
+        examples / "wafer_tray_stacking.json",
+        lambda d: d.update(objects=[{"include": "objects/my_trays.json"}]),
+    )
+    result = _run("validate", task, "--cell", examples / "cells" / "sim_panda.json")
+    assert result.exit_code == 0, result.stdout
+    [warning] = [m for m in _lines(result.stdout) if m["code"] == "type-defined-twice"]
+    assert warning["file"].endswith("my_trays.json") and warning["pointer"] == "/objects/0"
+    assert "cell's" in warning["message"] and "objects/trays.json" in warning["message"]
+    same = _run("validate", EXAMPLES / "wafer_tray_stacking.json", "--cell",
+                EXAMPLES / "cells" / "sim_panda.json")  # fmt: skip
+    assert "type-defined-twice" not in same.stdout

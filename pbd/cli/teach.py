@@ -196,6 +196,14 @@ def teach(
         Path | None, typer.Option("--tls-key", help="PEM private key for --tls-cert")
     ] = None,
     record: Annotated[Path | None, typer.Option("--record", help="MCAP file to record")] = None,
+    record_camera_hz: Annotated[
+        float | None,
+        typer.Option(
+            "--record-camera-hz",
+            help="camera frames recorded per second (default: every frame the session "
+            "takes, 5 Hz; 0: none)",
+        ),
+    ] = None,
     task_out: Annotated[
         Path | None, typer.Option("--task-out", help="write the demonstrated task here")
     ] = None,
@@ -221,6 +229,14 @@ def teach(
         str | None, typer.Option("--haptic", help="haptic controller URL (feedback)")
     ] = None,
     force: Annotated[float | None, typer.Option("--force", help="grasp force, N")] = None,
+    from_scratch: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--from-scratch",
+            help="teach this type as if nothing were taught (its grasp and places left out "
+            "for the session; saving writes the new ones); repeatable",
+        ),
+    ] = None,
     demonstration: Annotated[
         str | None, typer.Option("--demonstration", help="id recorded in the provenance")
     ] = None,
@@ -243,6 +259,10 @@ def teach(
             fail_usage(f"{path}: no such file")
     if force is not None and force <= 0:
         fail_usage("--force must be positive")
+    if record_camera_hz is not None and record_camera_hz < 0:
+        fail_usage(
+            f"--record-camera-hz must be 0 (no frames) or positive, got {record_camera_hz:g}"
+        )
     check_output(record, "--record")
     check_output(task_out, "--task-out")
     if (tls_cert is None) != (tls_key is None):
@@ -254,7 +274,18 @@ def teach(
     except InvalidFiles as exc:
         _print_invalid(exc)
         raise typer.Exit(EXIT_INVALID) from None
+    for name in sorted(cell_objects.keys() & library.keys()):
+        if cell_objects[name] != library[name]:
+            typer.echo(
+                f"note: {name} is defined by both {cell}'s objects and {objects}, differently: "
+                f"the session uses (and saves into) {objects}'s",
+                err=True,
+            )
     types = {**cell_objects, **library}
+    for name in from_scratch or []:
+        if name not in types:
+            fail_usage(f"--from-scratch {name}: no such type (known: {', '.join(sorted(types))})")
+        types[name] = types[name].model_copy(update={"grasp": None, "place_on": {}})
     try:
         sim = open_cell(cell_file, types, cell.parent)
     except (CellError, ValueError, OSError) as exc:
@@ -308,6 +339,7 @@ def teach(
                     "demonstration": demo_id,
                 },
                 files=[cell, objects],
+                camera_hz=record_camera_hz,
             )
             recorder.attach(session)
             closers.insert(0, recorder.close)

@@ -58,12 +58,14 @@ def validate(
         from pbd.bt.joint_checks import configuration_check
         from pbd.bt.motion_check import MotionReport, motion_check
         from pbd.bt.reachability import reachability_check
+        from pbd.dsl.type_overlap import type_overlap_check
 
         motions = MotionReport()
         checks += [reachability_check(path, cell) for path in files]
         checks += [clearance_check(path, cell) for path in files]
         checks += [motion_check(path, cell, motions) for path in files]
         checks += [configuration_check(files, cell, include_cell=False)]
+        checks += [type_overlap_check(files, cell)]
     reports = validate_paths(given, strict=strict, extra_checks=checks)
     planned = motions.planned if cell else []
     if output is OutputFormat.json:

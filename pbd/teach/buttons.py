@@ -22,7 +22,25 @@ SAVE = "save"
 REGISTER_POINT = "register_point"
 """Take the controller's position as the next point of a 3-point registration."""
 
-ALL = frozenset({*KEYFRAMES, NEXT_KEYFRAME, CLOSE, OPEN, PERCEIVE, SAVE, REGISTER_POINT})
+ASSIST_ABOVE = "go_above"
+"""Go over the object in view at its pre-grasp (holding: straight up, the post-grasp)."""
+ASSIST_DOWN = "go_down"
+"""Down to grasp the object below (carrying: down onto the target)."""
+ASSIST_TARGET = "go_target"
+"""Carrying: over the target at the pre-place (after a release: straight up)."""
+ASSIST_YAW = "match_yaw"
+"""Turn in place to the yaw of the object in view (carrying: of the target)."""
+ASSIST_HOME = "go_home"
+"""Back to the pose the session started at."""
+ASSISTS = {
+    ASSIST_ABOVE: "above",
+    ASSIST_DOWN: "down",
+    ASSIST_TARGET: "target",
+    ASSIST_YAW: "yaw",
+    ASSIST_HOME: "home",
+}
+
+ALL = frozenset({*KEYFRAMES, NEXT_KEYFRAME, CLOSE, OPEN, PERCEIVE, SAVE, REGISTER_POINT, *ASSISTS})
 
 VIEWER_BUTTONS = {"grasp": CLOSE, "release": OPEN, "waypoint": NEXT_KEYFRAME}
 """The viewer gizmo's default buttons (grasp, release, waypoint) in this vocabulary

@@ -16,11 +16,16 @@ from collections.abc import Callable
 
 import numpy as np
 
+from pbd.geometry import interpolate, rotation_angle
 from pbd.teach import buttons as B
 from pbd.teach.sources import TeleopSample, apply_delta
 
 SPEED_LEVELS = ((0.001, 0.005), (0.005, 0.02), (0.02, 0.05), (0.05, 0.1))
 """(metres, radians) per key press at each speed level."""
+FEED_M, FEED_RAD = 0.02, 0.2
+"""The most the reported pose moves in one sample: a press (or a burst of auto-repeat,
+or an assist's goal) farther than this is fed out over several samples, so no press is
+taken for a controller glitch (the teleoperator refuses jumps of 50 mm / 0.5 rad)."""
 
 TRANSLATE = {
     "w": (1, 0, 0), "s": (-1, 0, 0),
@@ -37,14 +42,19 @@ BUTTON_KEYS = {
     "4": "pre_place", "5": "place", "6": "post_place",
     "n": B.NEXT_KEYFRAME, "c": B.CLOSE, "v": B.OPEN, "p": B.PERCEIVE,
     "S": B.SAVE, "g": B.REGISTER_POINT,
+    "b": B.ASSIST_ABOVE, "x": B.ASSIST_DOWN, "t": B.ASSIST_TARGET, "y": B.ASSIST_YAW,
+    "h": B.ASSIST_HOME,
 }  # fmt: skip
 CLUTCH_KEY = " "
 FASTER, SLOWER = "+", "-"
 
 HELP = (
-    "space clutch | w/s x  a/d y  r/f z | u/o roll  i/k pitch  j/l yaw | +/- speed | "
-    "1-6 keyframe  n next | c close  v open | p perceive | S save | q quit"
+    "space clutch | w/s x  a/d y  r/f z | u/o roll  i/k pitch  j/l yaw | +/- speed",
+    "1-6 keyframe  n next | c close  v open | p perceive | S save | q quit",
+    "assist: b above the part (holding: up)  x down to it (holding: onto the target)",
+    "        t above the target (again: the next; after the release: up)  y yaw  h home",
 )
+"""The key help, one line each (the terminal shows them under the events)."""
 
 
 class KeyboardSource:
@@ -53,6 +63,9 @@ class KeyboardSource:
     def __init__(self, clock: Callable[[], float], *, speed_level: int = 1) -> None:
         self._clock = clock
         self.pose = np.eye(4)
+        """Where the keys have put the virtual controller."""
+        self.reported = np.eye(4)
+        """Where the last sample said it is (on its way to ``pose``)."""
         self.engaged = False
         self.speed_level = int(np.clip(speed_level, 0, len(SPEED_LEVELS) - 1))
         self._pending: set[str] = set()
@@ -81,7 +94,27 @@ class KeyboardSource:
             return False
         return True
 
+    def go_to(self, pose: np.ndarray) -> None:
+        """Put the virtual controller at ``pose`` (an assist), fed out as presses are."""
+        self.pose = np.array(pose, dtype=float)
+
+    @property
+    def arrived(self) -> bool:
+        """Whether the samples have caught up with the keys."""
+        return bool(np.allclose(self.reported, self.pose, atol=1e-12))
+
     def read(self) -> TeleopSample | None:
         pressed = frozenset(self._pending)
         self._pending.clear()
-        return TeleopSample(self.pose.copy(), pressed, self.engaged, self._clock())
+        self.reported = feed(self.reported, self.pose)
+        return TeleopSample(self.reported.copy(), pressed, self.engaged, self._clock())
+
+
+def feed(reported: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """``reported`` moved toward ``goal`` by at most ``FEED_M`` and ``FEED_RAD``."""
+    distance = float(np.linalg.norm(goal[:3, 3] - reported[:3, 3]))
+    angle = rotation_angle(reported[:3, :3], goal[:3, :3])
+    share = min(1.0, FEED_M / max(distance, 1e-12), FEED_RAD / max(angle, 1e-12))
+    if share >= 1.0:
+        return np.array(goal, dtype=float)
+    return interpolate(reported, goal, np.array([share]))[0]

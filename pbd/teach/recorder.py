@@ -86,6 +86,7 @@ class Recorder:
         files: Iterable[Path] = (),
         flush_every: float = 0.5,
         gripper_hz: float = 20.0,
+        camera_hz: float | None = None,
         epoch_ns: int | None = None,
         wall: Callable[[], float] = time.monotonic,
         library: str = "pbd-teach",
@@ -93,6 +94,12 @@ class Recorder:
         self.path = path
         self.bag = Rosbag2Writer(path, library=library, flush_every=flush_every, wall=wall)
         self.gripper_period = 1.0 / gripper_hz
+        if camera_hz is not None and camera_hz < 0:
+            raise ValueError(f"camera_hz must be 0 (no frames) or positive, got {camera_hz}")
+        self.camera_hz = camera_hz
+        """Camera frames recorded per second (None: every frame the session takes, 5 Hz;
+        0: none, the detections and the camera's pose still are)."""
+        self._next_camera = 0.0
         self.epoch_ns = time.time_ns() if epoch_ns is None else epoch_ns
         self._next_gripper = 0.0
         self._seen_frame: object = None
@@ -335,7 +342,9 @@ class Recorder:
         frame = getattr(perception, "last_frame", None)
         if frame is not None and frame is not self._seen_frame:
             self._seen_frame = frame
-            self.write_camera(frame, cell.camera.model)
+            if self.camera_hz is None or (self.camera_hz > 0 and t >= self._next_camera):
+                self._next_camera = t + (1.0 / self.camera_hz if self.camera_hz else 0.0)
+                self.write_camera(frame, cell.camera.model)
 
     def write_base(self, cell) -> None:
         """``/tf_static``: where the robot's base is in the world."""

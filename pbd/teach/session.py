@@ -36,6 +36,7 @@ from pbd.dsl.objects import GraspParams, ObjectType, Provenance
 from pbd.geometry import Matrix
 from pbd.perception.scene_memory import ObjectEstimate
 from pbd.teach import buttons as B
+from pbd.teach.assist import Assist
 from pbd.teach.capture import KeyframeCapture
 from pbd.teach.demo import DemoAction, EventLog, OperatorEvent, TeachError, TeachOptions
 from pbd.teach.dispatch import InputDispatch
@@ -104,6 +105,7 @@ class TeachSession:
             demonstration_id=demonstration_id,
             wall_clock=wall_clock,
         )
+        self.assist = Assist(self, self.log)
         self.input = InputDispatch(source, self.teleop, self._button_actions(), self.log)
         self._next_perceive = cell.clock.now()
 
@@ -116,6 +118,7 @@ class TeachSession:
             B.PERCEIVE: self.perceive,
             B.SAVE: self.save,
             B.REGISTER_POINT: self.register_point,
+            **{button: partial(self.assist.go, kind) for button, kind in B.ASSISTS.items()},
         }
 
     # ------------------------------------------------------------------ loop
@@ -133,6 +136,7 @@ class TeachSession:
             self.scene.look(now)
         self.grip_watcher.read_tactile(now)
         self.grip_watcher.watch(now)
+        self.assist.watch()
         for listener in self.tick_listeners:
             listener(self)
 

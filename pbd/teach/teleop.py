@@ -106,6 +106,16 @@ class Clutch:
         out[:3, :3] = device[:3, :3] @ d0[:3, :3].T @ t0[:3, :3]
         return out
 
+    def device_for(self, tcp: Matrix) -> Matrix:
+        """The device pose whose :meth:`target` is ``tcp`` (the mapping inverted)."""
+        if self._device0 is None or self._tcp0 is None:
+            raise RuntimeError("clutch is not engaged")
+        d0, t0 = self._device0, self._tcp0
+        out = np.eye(4)
+        out[:3, 3] = d0[:3, 3] + (tcp[:3, 3] - t0[:3, 3]) / self.motion_scale
+        out[:3, :3] = tcp[:3, :3] @ t0[:3, :3].T @ d0[:3, :3]
+        return out
+
 
 def integrate(pose: Matrix, twist: np.ndarray, dt: float) -> Matrix:
     """Pose moved by a base-frame twist for ``dt`` (rotation about the pose's origin)."""
@@ -167,6 +177,11 @@ class Teleoperator:
 
     def reference_world(self) -> Matrix:
         return self.arm.world_T_base @ self.reference
+
+    def input_for(self, world_T_tcp: Matrix) -> Matrix:
+        """The controller pose (its own frame) that drives the TCP to ``world_T_tcp``
+        while the clutch holds (raises RuntimeError when it is released)."""
+        return geometry.invert(self.world_T_input) @ self.clutch.device_for(world_T_tcp)
 
     # ------------------------------------------------------------------ input
     def feed(self, sample: TeleopSample, now: float) -> bool:

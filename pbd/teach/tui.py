@@ -21,6 +21,7 @@ from typing import TextIO
 import numpy as np
 
 from pbd.teach import buttons as B
+from pbd.teach.guidance import guidance
 from pbd.teach.keyboard import BUTTON_KEYS, HELP, KeyboardSource
 from pbd.teach.session import TeachSession
 
@@ -59,6 +60,7 @@ def render(session: TeachSession, input_name: str, width: int = 100) -> list[str
     else:
         d = np.linalg.norm(est.pose[:3, 3] - tcp[:3, 3]) * 1000
         lines.append(f"object in view: {est.instance_id}  {d:.0f} mm from the TCP")
+    lines += [line[:width] for line in guidance(session)]
     status = session.cell.gripper.status()
     held = session.grip.instance_id if session.grip else "nothing"
     pressure = ""
@@ -80,7 +82,7 @@ def render(session: TeachSession, input_name: str, width: int = 100) -> list[str
     for ev in list(session.events)[-6:]:
         lines.append(f"{ev.time:7.2f} {ev.kind:13s} {ev.message}"[:width])
     lines.append("-" * min(width, 100))
-    lines.append(HELP[:width] if width < len(HELP) else HELP)
+    lines += [line[:width] for line in HELP]
     return lines
 
 

@@ -198,3 +198,36 @@ def pick_place_demo(
     script.press("save")
     script.wait(0.1)
     return script
+
+
+ASSISTED_KEYS = (
+    (" ", "engaged"), ("b", "arrived"), ("1", "keyframe"), ("x", "arrived"), ("2", "keyframe"),
+    ("c", "pressure"), ("b", "arrived"), ("3", "keyframe"), ("p", "perceive"),
+    ("t", "arrived"), ("4", "keyframe"), ("x", "arrived"), ("5", "keyframe"), ("v", "open"),
+    ("t", "arrived"), ("6", "keyframe"), ("S", "saved"),
+)  # fmt: skip
+"""Teaching one part from scratch with the assistive keys, and the event each key waits
+for: clutch, above the part, pre-grasp, down to it, grasp, close (holding), up,
+post-grasp, a perceive while carrying, above the target, pre-place, down onto it,
+place, open, up, post-place, save."""
+
+
+def press_keys(session, keyboard, keys, limit: float = 20.0) -> tuple[int, float]:
+    """Press each key and tick until its event comes (at most ``limit`` s of cell time
+    each); returns the presses and the robot time they took."""
+    clock = session.cell.clock
+    start = clock.now()
+    heard: list = []
+    session.listeners.append(heard.append)
+    try:
+        for key, event in keys:
+            heard.clear()
+            keyboard.handle_key(key)
+            deadline = clock.now() + limit
+            while not any(e.kind == event for e in heard):
+                if clock.now() > deadline:
+                    raise AssertionError(f"key {key!r}: no {event!r} event; {heard[-3:]}")
+                session.tick()
+    finally:
+        session.listeners.remove(heard.append)
+    return len(keys), clock.now() - start

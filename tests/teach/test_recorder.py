@@ -132,3 +132,24 @@ def test_kill_9_mid_recording_loses_at_most_the_last_second(tmp_path):
     assert joints[-1].data.position[0] >= killed_at - 1.0
     stamps = [m.log_time_ns for m in joints]
     assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)
+
+
+def test_camera_frames_can_be_left_out_of_a_recording(tmp_path):
+    """``camera_hz=0``: no image, the detections and everything else still recorded."""
+    examples = copy_examples(tmp_path)
+    cell, objects = sim_cell(examples)
+    path = tmp_path / "lean.mcap"
+    try:
+        script = tray_demo(cell)
+        source = ScriptSource(script.lines[:300], cell.clock.now)
+        session = TeachSession(cell, objects, source)
+        rec = Recorder(path, camera_hz=0)
+        rec.attach(session)
+        session.run_until(lambda: source.finished, 10.0)
+        rec.close()
+    finally:
+        cell.close()
+    topics = read_recording(path).topics()
+    assert topics.get("/camera/image/compressed", 0) == 0 and topics["/detections"] > 0
+    with pytest.raises(ValueError, match="camera_hz"):
+        Recorder(tmp_path / "bad.mcap", camera_hz=-1)
