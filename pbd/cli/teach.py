@@ -30,6 +30,7 @@ from pbd.devices.errors import DeviceError
 from pbd.dsl.validate import FileReport, InvalidFiles, validate_paths
 from pbd.dsl.workspace import Workspace
 from pbd.teach.dry_run import dry_run
+from pbd.teach.guidance import ObstacleClearance
 from pbd.teach.keyboard import KeyboardSource
 from pbd.teach.recorder import Recorder, read_recording
 from pbd.teach.registration import load_registration, save_registration
@@ -351,7 +352,8 @@ def teach(
         try:
             with single_threaded_blas():
                 if interactive:
-                    TerminalLoop(session, input_, finished=done).run()
+                    clearance = ObstacleClearance.of_cell(cell_file, cell.parent, sim.robot)
+                    TerminalLoop(session, input_, finished=done, clearance=clearance).run()
                 else:
                     _run_headless(session, done)
         except KeyboardInterrupt:

@@ -152,6 +152,12 @@ class MotionScene:
                     tolerances.append(0.0)
         self.geometry = geometry
         self._held_id = held_id
+        self._obstacle_pairs = [
+            k
+            for k, pair in enumerate(geometry.collisionPairs)
+            if pair.second in world_ids
+            and self.bodies[world_ids.index(pair.second)].kind == "obstacle"
+        ]
         self.derived: dict[object, object] = {}
         """What a planner builds from this scene once and reuses (its own copy of it)."""
         self._data = self.robot.model.createData()
@@ -185,6 +191,22 @@ class MotionScene:
             if worst is None or found.depth > worst.depth:
                 worst = found
         return worst
+
+    def clearance(self, q: np.ndarray) -> tuple[float, str, str] | None:
+        """The smallest distance at ``q`` between the arm (hand and held object included)
+        and an obstacle, with the two parts' names; None without obstacles. Distances
+        between convex hulls, so a few millimetres short of the meshes'."""
+        if not self._obstacle_pairs:
+            return None
+        model, data, gd = self.robot.model, self._data, self._geometry_data
+        pin.updateGeometryPlacements(model, data, self.geometry, gd, np.asarray(q, dtype=float))
+        best: tuple[float, str, str] | None = None
+        for k in self._obstacle_pairs:
+            distance = pin.computeDistance(self.geometry, gd, k).min_distance
+            if best is None or distance < best[0]:
+                pair = self.geometry.collisionPairs[k]
+                best = (float(distance), self._labels[pair.first], self._labels[pair.second])
+        return best
 
     def held_contact(self, q: np.ndarray) -> str | None:
         """The world body (table or object) the held object touches at ``q``, if any."""

@@ -3,19 +3,25 @@
 A name and a distance say nothing about whether the fingers will close around the
 part: the operator needs the part's offset and yaw from the TCP, how high the
 fingertips are above the table and the part, and while carrying the same of the
-target below. :func:`guidance` computes them from the session (pure: the terminal
-and the tests read the same lines).
+target below; in a cell with obstacles, how close the arm is to the nearest one.
+:func:`guidance` computes them from the session (the terminal and the tests read the
+same lines).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
+from pbd.cell.cell_file import gripper_tool, held_body, static_bodies
 from pbd.cell.interfaces import TABLE_Z
+from pbd.dsl.cell import CellFile
 from pbd.geometry import Matrix, invert
+from pbd.motion.robot_collision import RobotCollision, robot_collision
+from pbd.motion.scene import Body, MotionScene
 from pbd.perception.scene_memory import ObjectEstimate
 
 
@@ -54,10 +60,49 @@ def offset(session, est: ObjectEstimate, world_T_tcp: Matrix, bottom: float = 0.
     )
 
 
-def guidance(session) -> list[str]:
-    """The screen's lines on where the hand is (see the module doc)."""
+class ObstacleClearance:
+    """How close the arm (hand and held part included) is to the cell's obstacles:
+    the motion scene of the cell's obstacles alone, rebuilt when the hand takes or
+    leaves a part."""
+
+    def __init__(self, collision: RobotCollision, world_T_base: Matrix, obstacles: list[Body]):
+        self.collision = collision
+        self.world_T_base = world_T_base
+        self.obstacles = obstacles
+        self._scene: MotionScene | None = None
+        self._held: object = ()
+
+    @classmethod
+    def of_cell(cls, cell_file: CellFile, cell_dir: Path, robot) -> ObstacleClearance | None:
+        """None for a cell without obstacles or without the robot's collision model."""
+        obstacles = [b for b in static_bodies(cell_file, cell_dir) if b.kind == "obstacle"]
+        if not obstacles or robot.urdf is None:
+            return None
+        collision = robot_collision(robot, gripper_tool(cell_file))
+        return cls(collision, cell_file.robot.base.matrix(), obstacles)
+
+    def __call__(self, session) -> tuple[float, str, str] | None:
+        grip = session.grip
+        held = None
+        if grip is not None:
+            est = session.memory.get(grip.instance_id)
+            d = session.objects[est.object_type].dimensions
+            held = held_body(grip.instance_id, (d.x, d.y, d.z), grip.tcp_T_object)
+        if self._scene is None or held != self._held:
+            self._scene = MotionScene(self.collision, self.world_T_base, self.obstacles, held=held)
+            self._held = held
+        return self._scene.clearance(session.cell.arm.state().q)
+
+
+def guidance(session, clearance: ObstacleClearance | None = None) -> list[str]:
+    """The screen's lines on where the hand is (see the module doc); with
+    ``clearance``, the nearest obstacle too."""
     tcp = session.cell.arm.tcp_pose()
     lines = [f"fingertips {(tcp[2, 3] - TABLE_Z) * 1000:.0f} mm above the table"]
+    nearest = clearance(session) if clearance is not None else None
+    if nearest is not None:
+        distance, part, obstacle = nearest
+        lines.append(f"nearest obstacle: {obstacle} {distance * 1000:.0f} mm from {part}")
     grip = session.grip
     if grip is None:
         est = session.object_in_view()

@@ -21,7 +21,7 @@ from typing import TextIO
 import numpy as np
 
 from pbd.teach import buttons as B
-from pbd.teach.guidance import guidance
+from pbd.teach.guidance import ObstacleClearance, guidance
 from pbd.teach.keyboard import BUTTON_KEYS, HELP, KeyboardSource
 from pbd.teach.session import TeachSession
 
@@ -36,8 +36,13 @@ def _rpy(r: np.ndarray) -> tuple[float, float, float]:
     return tuple(float(np.degrees(a)) for a in (roll, pitch, yaw))  # type: ignore[return-value]
 
 
-def render(session: TeachSession, input_name: str, width: int = 100) -> list[str]:
-    """The screen as lines of text."""
+def render(
+    session: TeachSession,
+    input_name: str,
+    width: int = 100,
+    clearance: ObstacleClearance | None = None,
+) -> list[str]:
+    """The screen as lines of text (``clearance``: the nearest obstacle's line too)."""
     tel = session.teleop
     tcp = session.cell.arm.tcp_pose()
     p = tcp[:3, 3] * 1000
@@ -60,7 +65,7 @@ def render(session: TeachSession, input_name: str, width: int = 100) -> list[str
     else:
         d = np.linalg.norm(est.pose[:3, 3] - tcp[:3, 3]) * 1000
         lines.append(f"object in view: {est.instance_id}  {d:.0f} mm from the TCP")
-    lines += [line[:width] for line in guidance(session)]
+    lines += [line[:width] for line in guidance(session, clearance)]
     status = session.cell.gripper.status()
     held = session.grip.instance_id if session.grip else "nothing"
     pressure = ""
@@ -99,8 +104,10 @@ class TerminalLoop:
         redraw_hz: float = 10.0,
         finished: Callable[[], bool] = lambda: False,
         wall: Callable[[], float] = time.monotonic,
+        clearance: ObstacleClearance | None = None,
     ) -> None:
         self.session = session
+        self.clearance = clearance
         self.input_name = input_name
         self.stdin = stdin
         self.stdout = stdout
@@ -132,7 +139,8 @@ class TerminalLoop:
     def draw(self) -> None:
         cols = os.get_terminal_size(self.stdout.fileno()).columns if self.stdout.isatty() else 100
         text = "\n".join(
-            line.ljust(cols - 1)[: cols - 1] for line in render(self.session, self.input_name, cols)
+            line.ljust(cols - 1)[: cols - 1]
+            for line in render(self.session, self.input_name, cols, self.clearance)
         )
         self.stdout.write("\x1b[H\x1b[2J" + text + "\n")
         self.stdout.flush()

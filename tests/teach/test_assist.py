@@ -6,9 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from pbd.bt.engine import load_cell
 from pbd.geometry import transform
 from pbd.teach.dry_run import dry_run
-from pbd.teach.guidance import guidance
+from pbd.teach.guidance import ObstacleClearance, guidance
 from pbd.teach.keyboard import SPEED_LEVELS, KeyboardSource
 from pbd.teach.session import TeachSession
 from pbd.teach.task_builder import write_task
@@ -130,3 +131,32 @@ def test_the_screen_gives_the_parts_offset_and_the_fingertips_height(session):
     est = s.object_in_view()
     truth = s.cell.truth.pose(est.instance_id)
     assert np.linalg.norm(truth[:2, 3] - tcp[:2, 3]) < 0.003
+
+
+def test_the_screen_says_how_close_the_arm_is_to_the_nearest_obstacle(tmp_path):
+    """The sorting cell's wall: far from the arm at the start, 0.1 m below the fingertips
+    held over its top."""
+    examples = copy_examples(tmp_path)
+    cell, objects = sim_cell(examples, "sim_sorting_wall")
+    try:
+        cell_file = load_cell(examples / "cells" / "sim_sorting_wall.json")[0]
+        clearance = ObstacleClearance.of_cell(cell_file, examples / "cells", cell.robot)
+        assert clearance is not None
+        keyboard = KeyboardSource(cell.clock.now)
+        s = TeachSession(cell, objects, keyboard)
+        settle(s, 0.3)
+        [line] = [x for x in guidance(s, clearance) if x.startswith("nearest obstacle")]
+        assert line.startswith("nearest obstacle: wall ")
+        assert clearance(s)[0] > 0.2  # the arm at its start, far from it
+        # Over the wall's top (0.2 m) with the fingertips 0.1 m above it.
+        over = transform(DOWN, (0.45, 0.2, 0.3))
+        press_keys(s, keyboard, ASSISTED_KEYS[:1])
+        keyboard.go_to(s.teleop.input_for(over))
+        settle(s, 5.0)
+        distance, part, obstacle = clearance(s)
+        assert obstacle == "wall" and 0.07 < distance < 0.105, (distance, part)
+        assert "finger" in part or "hand" in part
+    finally:
+        cell.close()
+    no_obstacles = load_cell(examples / "cells" / "sim_panda.json")[0]
+    assert ObstacleClearance.of_cell(no_obstacles, examples / "cells", cell.robot) is None
