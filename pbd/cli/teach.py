@@ -30,7 +30,7 @@ from pbd.devices.errors import DeviceError
 from pbd.dsl.validate import FileReport, InvalidFiles, validate_paths
 from pbd.dsl.workspace import Workspace
 from pbd.teach.dry_run import dry_run
-from pbd.teach.guidance import ObstacleClearance
+from pbd.teach.guidance import ObstacleClearance, viewer_notes
 from pbd.teach.keyboard import KeyboardSource
 from pbd.teach.recorder import Recorder, read_recording
 from pbd.teach.registration import load_registration, save_registration
@@ -326,6 +326,9 @@ def teach(
         session.on_registered = lambda reg: save_registration(cell, reg_name, reg)
         if extra is not None and hasattr(extra, "update"):
             session.tick_listeners.append(lambda s: extra.update())
+        if extra is not None and hasattr(extra, "show_notes"):
+            clearance = ObstacleClearance.of_cell(cell_file, cell.parent, sim.robot)
+            session.tick_listeners.append(viewer_notes(extra, clearance))
         if ros2:
             from pbd.cli.ros2 import start_teach_bridge
 

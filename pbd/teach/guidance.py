@@ -132,3 +132,22 @@ def _off_axis(pre_grasp: Matrix, tcp: Matrix) -> float:
     axis = pre_grasp[:3, 2]
     d = tcp[:3, 3] - pre_grasp[:3, 3]
     return float(np.linalg.norm(d - (d @ axis) * axis))
+
+
+def viewer_notes(viewer, clearance: ObstacleClearance | None = None, hz: float = 5.0):
+    """A session tick listener keeping the viewer's Teaching panel current (``hz`` of
+    cell time): the terminal's figures on where the hand is, and the keyframes missing.
+    ``viewer`` needs ``show_notes(title, lines)`` (:class:`pbd.view.server.ViewerServer`)."""
+    due = [-math.inf]
+
+    def listener(session) -> None:
+        now = session.cell.clock.now()
+        if now < due[0]:
+            return
+        due[0] = now + 1.0 / hz
+        missing = session.missing()
+        lines = [*guidance(session, clearance),
+                 "missing: " + (", ".join(missing) if missing else "none (save)")]  # fmt: skip
+        viewer.show_notes("Teaching", lines)
+
+    return listener

@@ -118,6 +118,8 @@ class ViewerServer:
         self.engine: Any = None
         self._status_md: Any = None
         self._status_version = -1
+        self._notes_md: Any = None
+        self._notes = ""
 
     # -- lifecycle ------------------------------------------------------------------
     def start(self) -> None:
@@ -207,6 +209,25 @@ class ViewerServer:
         if self.status.version != self._status_version:
             self._status_version = self.status.version
             self._status_md.content = self.status.markdown()
+
+    @property
+    def notes(self) -> str:
+        """The notes panel's text (see :meth:`show_notes`)."""
+        return self._notes
+
+    def show_notes(self, title: str, lines: Sequence[str]) -> None:
+        """A panel of plain lines a session keeps current (``pbd teach``: where the hand
+        is, what is missing); unchanged text is not sent again."""
+        text = "\n".join(lines)
+        if self.server is None or text == self._notes:
+            return
+        self._notes = text
+        body = "```\n" + text + "\n```"
+        if self._notes_md is None:
+            with self.server.gui.add_folder(title):
+                self._notes_md = self.server.gui.add_markdown(body)
+        else:
+            self._notes_md.content = body
 
     def update_if_due(self) -> bool:
         """``update()`` if a refresh period (wall clock) has passed; call it after every tick.

@@ -8,6 +8,7 @@ import pytest
 from pbd.bt.engine import load_cell
 from pbd.cli.view import cell_urdf
 from pbd.teach import buttons as B
+from pbd.teach.guidance import viewer_notes
 from pbd.teach.session import TeachSession
 from pbd.teach.viewer_input import ViewerInput
 from pbd.view.frame_editor import object_defs
@@ -47,6 +48,12 @@ def test_gizmo_drives_the_tcp_and_its_buttons_mean_teaching_actions():
         gizmo.press("grasp")  # the viewer's grasp button closes the gripper
         session.tick()
         assert [e.kind for e in session.events][-1] in ("close", "refused")
+        # The Teaching panel: the terminal's figures, kept current.
+        session.tick_listeners.append(viewer_notes(viewer))
+        session.tick()
+        notes = viewer.notes.splitlines()
+        assert notes[0] == f"fingertips {cell.arm.tcp_pose()[2, 3] * 1000:.0f} mm above the table"
+        assert notes[-1].startswith("missing: pre_grasp")
     finally:
         viewer.stop()
         cell.close()
