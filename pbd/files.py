@@ -12,6 +12,7 @@ starts long work (the writer itself does not probe: its own temporary file is th
 
 from __future__ import annotations
 
+import difflib
 import os
 import tempfile
 from collections.abc import Callable
@@ -91,3 +92,19 @@ def write_atomic(
         raise OutputError(f"{path}: {exc.strerror or exc}") from exc
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def did_you_mean(path: Path, written_as: Path | None = None) -> str:
+    """A hint for a file that is not there: `` (did you mean 'x.json'?)`` when a name in
+    its folder is close to it (a typo, a wrong suffix), the folder named when it is
+    missing itself, else ``""``. ``written_as``: the path as the user wrote it (relative
+    to something else), so the suggestion reads the same way."""
+    shown = written_as if written_as is not None else path
+    try:
+        names = [p.name for p in path.parent.iterdir()]
+    except OSError:
+        return f" (there is no folder {shown.parent.as_posix()!r})"
+    close = difflib.get_close_matches(path.name, names, n=1, cutoff=0.6)
+    if not close:
+        return ""
+    return f" (did you mean {(shown.parent / close[0]).as_posix()!r}?)"

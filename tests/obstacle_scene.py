@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import json
 import math
-import shutil
 from pathlib import Path
+
+from examples_copy import copy_examples_to
 
 from pbd.cell.cell_file import static_bodies
 from pbd.dsl.cell import CellFile
@@ -71,7 +72,7 @@ def obstacle_cell(root: Path) -> Path:
     """Write the cell (and its mesh) under ``root/examples/cells``; return its path."""
     examples = root / "examples"
     if not examples.exists():
-        shutil.copytree(REPO / "examples", examples)
+        copy_examples_to(examples)
     cells = examples / "cells"
     doc = json.loads((cells / "sim_panda.json").read_text(encoding="utf-8"))
     doc["name"] = "sim_panda_obstacles"

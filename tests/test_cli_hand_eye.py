@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from examples_copy import copy_examples_to
 from typer.testing import CliRunner
 
 from pbd.cli import app
@@ -56,7 +57,7 @@ def _invoke(*args: str | Path):
 @pytest.fixture(scope="module")
 def examples(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("hand_eye") / "examples"
-    shutil.copytree(EXAMPLES, root)
+    copy_examples_to(root)
     cell = root / "cells" / "sim_panda.json"
     data = json.loads(cell.read_text())
     data["camera"]["mount"] = _pose("tool", WRONG_MOUNT)

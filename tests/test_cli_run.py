@@ -9,13 +9,13 @@ from __future__ import annotations
 import json
 import os
 import re
-import shutil
 import stat
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from examples_copy import copy_examples_to
 from typer.testing import CliRunner
 
 from pbd.cli import app
@@ -28,7 +28,7 @@ CELL = "cells/sim_panda.json"
 @pytest.fixture(scope="module")
 def examples(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("cli_run") / "examples"
-    shutil.copytree(EXAMPLES, root)
+    copy_examples_to(root)
     return root
 
 

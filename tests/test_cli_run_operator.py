@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
+from examples_copy import copy_examples_to
 from tmux_driver import Tmux
 from typer.testing import CliRunner
 
@@ -23,7 +24,7 @@ needs_tmux = pytest.mark.skipif(shutil.which("tmux") is None, reason="tmux is no
 
 def ask_task(root: Path) -> Path:
     """A task that asks first (a named Confirm), then moves home."""
-    shutil.copytree(ROOT / "examples", root / "examples")
+    copy_examples_to(root / "examples")
     task = root / "ask.json"
     steps = [
         {"type": "Confirm", "name": "door check", "message": "Door closed?", "timeout": 600},

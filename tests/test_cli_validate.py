@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from examples_copy import copy_examples_to
 from typer.testing import CliRunner
 
 from pbd.cli import app
@@ -30,7 +31,7 @@ UNIT_W = {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.1}
 @pytest.fixture
 def examples(tmp_path: Path) -> Path:
     root = tmp_path / "examples"
-    shutil.copytree(EXAMPLES, root)
+    copy_examples_to(root)
     return root
 
 
@@ -129,7 +130,7 @@ def test_console_script_on_every_damage_at_once(tmp_path):
     damaged = []
     for name, (make, _, _) in sorted(DAMAGES.items()):
         root = tmp_path / name / "examples"
-        shutil.copytree(EXAMPLES, root)
+        copy_examples_to(root)
         damaged.append(make(root))
     proc = _subprocess("validate", *damaged)
     assert proc.returncode == 1

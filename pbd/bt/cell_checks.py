@@ -19,7 +19,7 @@ from pathlib import Path
 from pbd.bt.joint_checks import configuration_check
 from pbd.cell.robots import builtin_names, load_robot
 from pbd.dsl.cell import CellFile
-from pbd.dsl.diagnostics import pointer_join
+from pbd.dsl.diagnostics import has_errors, pointer_join
 from pbd.dsl.loader import LoadedFile
 from pbd.dsl.workspace import Workspace
 
@@ -35,7 +35,7 @@ def cell_checks(cell_path: Path) -> Callable[[Workspace], None]:
             check_world_frames(lf, lf.model)
             check_obstacles(lf, lf.model, cell_path.parent)
             check_robot(lf, lf.model)
-            if not lf.diagnostics:
+            if not has_errors(lf.diagnostics):  # a warning does not stop the checks
                 configurations(ws)
 
     return check

@@ -50,6 +50,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "Calibrate the camera from images of a printed tag board (and print the board).",
     ),
     "cell": ("cell", "Work cells: check that a cell file's cell is there."),
+    "new": ("new", "Write a valid skeleton task, object library or cell file to start from."),
 }
 """Command name -> (module under ``pbd.cli`` that registers it, the start of its help)."""
 

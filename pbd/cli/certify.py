@@ -15,6 +15,7 @@ from pbd.cli.common import EXIT_INVALID, EXIT_OK, EXIT_USAGE, fail_usage, print_
 from pbd.cli.output import check_output, write_output
 from pbd.dsl.perturbation import PRESETS
 from pbd.dsl.validate import InvalidFiles
+from pbd.files import did_you_mean
 
 PROGRESS_EVERY_S = 5.0
 """Seconds between progress lines when stderr is not a terminal (logs stay short)."""
@@ -77,7 +78,7 @@ def certify(
 
     for path in (task, cell):
         if not path.is_file():
-            fail_usage(f"{path}: no such file")
+            fail_usage(f"{path}: no such file{did_you_mean(path)}")
     if spec is not None and preset is not None:
         fail_usage("give --spec FILE or --preset NAME, not both")
     if workers is not None and ray is not None:

@@ -31,6 +31,7 @@ from pbd.cli.output import check_output, write_output
 from pbd.dsl.cell import CellFile
 from pbd.dsl.files import TaskFile
 from pbd.dsl.validate import InvalidFiles, load_task
+from pbd.files import did_you_mean
 from pbd.perception.camera import CalibrationError, CameraModel, load_camera
 from pbd.perception.overlay import draw_detections
 from pbd.perception.perceive import Perceiver, PerceptionResult, pose_to_dict
@@ -111,7 +112,7 @@ def perceive(
         fail_usage("--from and --configuration move the cell's robot: they look through its camera")
     for path in (cell, frame_file, calibration, task):
         if path is not None and not path.is_file():
-            fail_usage(f"{path}: no such file")
+            fail_usage(f"{path}: no such file{did_you_mean(path)}")
     for path, option in ((image_out, "--image"), (save_image, "--save-image")):
         check_output(path, option)
         if path is not None and not cv2.haveImageWriter(str(path)):

@@ -29,6 +29,7 @@ from pbd.cli.common import (
 from pbd.cli.operator_keys import KEYS_HELP, PAUSED_HELP, TerminalKeys
 from pbd.cli.output import check_output, write_output
 from pbd.dsl.validate import InvalidFiles, load_task
+from pbd.files import did_you_mean
 from pbd.operator import Unattended
 
 NOBODY = (
@@ -39,7 +40,7 @@ NOBODY = (
 
 def _require_file(path: Path) -> None:
     if not path.is_file():
-        fail_usage(f"{path}: no such file")
+        fail_usage(f"{path}: no such file{did_you_mean(path)}")
 
 
 class LiveView:

@@ -29,6 +29,7 @@ from pbd.control.realtime import single_threaded_blas
 from pbd.devices.errors import DeviceError
 from pbd.dsl.validate import FileReport, InvalidFiles, validate_paths
 from pbd.dsl.workspace import Workspace
+from pbd.files import did_you_mean
 from pbd.teach.dry_run import dry_run
 from pbd.teach.guidance import ObstacleClearance, viewer_notes
 from pbd.teach.keyboard import KeyboardSource
@@ -257,7 +258,7 @@ def teach(
         fail_usage("pbd teach needs --cell CELL and --objects LIB")
     for path in (cell, objects):
         if not path.is_file():
-            fail_usage(f"{path}: no such file")
+            fail_usage(f"{path}: no such file{did_you_mean(path)}")
     if force is not None and force <= 0:
         fail_usage("--force must be positive")
     if record_camera_hz is not None and record_camera_hz < 0:

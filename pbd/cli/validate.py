@@ -14,7 +14,7 @@ from pbd.cli.output import write_output
 from pbd.dsl.cell import CellFile
 from pbd.dsl.validate import ExtraCheck, validate_paths
 from pbd.dsl.workspace import Workspace
-from pbd.files import writable_problem
+from pbd.files import did_you_mean, writable_problem
 
 
 class OutputFormat(str, Enum):
@@ -48,7 +48,7 @@ def validate(
     """
     files = expand_folders(files)
     if cell is not None and not cell.is_file():
-        fail_usage(f"{cell}: no such file")
+        fail_usage(f"{cell}: no such file{did_you_mean(cell)}")
     given = [*files, *([cell] if cell else [])]
     # the robot checks first: reachability and clearance skip a cell that has errors
     checks = [robot_check(path) for path in given]
@@ -118,7 +118,7 @@ def expand_folders(paths: list[Path]) -> list[Path]:
         elif path.is_file():
             files.append(path)
         else:
-            fail_usage(f"{path}: no such file")
+            fail_usage(f"{path}: no such file{did_you_mean(path)}")
     return files
 
 

@@ -10,7 +10,8 @@ from __future__ import annotations
 import difflib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from types import UnionType
+from typing import Annotated, Any, Union, get_args, get_origin
 
 from pydantic import BaseModel, ValidationError
 
@@ -90,6 +91,7 @@ def read_file(path: Path, display: str | None = None, registry: dict | None = No
         return loaded
     for pointer in loaded.source.duplicate_keys:
         loaded.diag("warning", "duplicate-key", "key appears twice; the last one wins", pointer)
+    _check_schema_path(loaded)
     if not isinstance(loaded.raw, dict):
         loaded.diag("error", "type", f"expected a JSON object, found {_type_name(loaded.raw)}")
         return loaded
@@ -109,11 +111,30 @@ def read_file(path: Path, display: str | None = None, registry: dict | None = No
         loaded.model = model_cls.model_validate(loaded.raw)
     except ValidationError as exc:
         for error in exc.errors(include_url=False):
-            _report_schema_error(loaded, error, getattr(model_cls, "step_types", ()))
+            _report_schema_error(loaded, error, getattr(model_cls, "step_types", ()), model_cls)
     return loaded
 
 
-def _report_schema_error(loaded: LoadedFile, error: dict, step_types: tuple[str, ...]) -> None:
+def _check_schema_path(loaded: LoadedFile) -> None:
+    """Warn when a relative ``$schema`` does not resolve from the file's folder: the
+    editor then finds no schema and completes nothing (a copied example's path)."""
+    ref = loaded.raw.get("$schema") if isinstance(loaded.raw, dict) else None
+    if not isinstance(ref, str) or "://" in ref or not ref:
+        return
+    if not (loaded.path.parent / ref).is_file():
+        loaded.diag(
+            "warning",
+            "schema-path",
+            f"$schema {ref!r} does not resolve from this file's folder, so editors find no "
+            "schema: point it at one (pbd schema --out DIR writes them; pbd new writes "
+            "files whose $schema resolves)",
+            "/$schema",
+        )
+
+
+def _report_schema_error(
+    loaded: LoadedFile, error: dict, step_types: tuple[str, ...], model: type | None = None
+) -> None:
     etype = error["type"]
     pointer, node, parent = _pointer_of(loaded.raw, error["loc"], etype == "missing")
     found = _describe(error.get("input"))
@@ -148,6 +169,19 @@ def _report_schema_error(loaded: LoadedFile, error: dict, step_types: tuple[str,
             pointer = pointer_join(pointer, "type")
         loaded.diag("error", "step-type", message, pointer)
         return
+    if etype in ("too_short", "too_long"):
+        ctx = error.get("ctx", {})
+        n = ctx.get("min_length") if etype == "too_short" else ctx.get("max_length")
+        side = "at least" if etype == "too_short" else "at most"
+        count = ctx.get("actual_length")
+        found_items = "none" if not count else f"{count}"
+        loaded.diag("error", "value", f"expected {side} {n} item(s), found {found_items}", pointer)
+        return
+    if etype in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
+        allowed = _allowed_range(model, error["loc"])
+        if allowed:
+            loaded.diag("error", "value", f"expected a number {allowed}, found {found}", pointer)
+            return
     message = error["msg"]
     if message.startswith("Value error, "):
         message = message[len("Value error, ") :]
@@ -156,6 +190,89 @@ def _report_schema_error(loaded: LoadedFile, error: dict, step_types: tuple[str,
         return
     code = "type" if etype.endswith("_type") or etype.endswith("_parsing") else "value"
     loaded.diag("error", code, f"expected {_expected(message)}, found {found}", pointer)
+
+
+def _allowed_range(model: type | None, loc: tuple) -> str:
+    """The bounds of the field at ``loc`` in words (``at least 0 and at most 1``), or
+    ``""`` when the field cannot be found (pydantic's own message is used then)."""
+    info = _field_at(model, loc) if model is not None else None
+    if info is None:
+        return ""
+    low = high = ""
+    for bound in info.metadata:
+        if getattr(bound, "ge", None) is not None:
+            low = f"at least {bound.ge:g}"
+        elif getattr(bound, "gt", None) is not None:
+            low = f"above {bound.gt:g}"
+        if getattr(bound, "le", None) is not None:
+            high = f"at most {bound.le:g}"
+        elif getattr(bound, "lt", None) is not None:
+            high = f"below {bound.lt:g}"
+    return " and ".join(b for b in (low, high) if b)
+
+
+def _field_at(model: type, loc: tuple) -> Any:
+    """The pydantic ``FieldInfo`` at a validation error's location, or None: through
+    nested models, lists, dicts, optional values and unions (a member is picked by the
+    tag or class name the location names, or by having the next field)."""
+    from pydantic import BaseModel
+
+    annotation: Any = model
+    info = None
+    for part in loc:
+        annotation = _unwrap(annotation)
+        members = _union_members(annotation)
+        if members:
+            named = [m for m in members if _tag_of(m) == part or getattr(m, "__name__", "") == part]
+            if named:  # the member's tag or class name is a location step of its own
+                annotation = named[0]
+                continue
+            chosen = [
+                m for m in members
+                if isinstance(m, type) and issubclass(m, BaseModel) and part in m.model_fields
+            ]  # fmt: skip
+            if not chosen:
+                return None
+            annotation = chosen[0]
+            annotation = _unwrap(annotation)
+        if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+            if not isinstance(part, str) or part not in annotation.model_fields:
+                return None
+            info = annotation.model_fields[part]
+            annotation = info.annotation
+        elif isinstance(part, int) and get_origin(annotation) in (list, tuple):
+            annotation, info = get_args(annotation)[0], None
+        elif isinstance(part, str) and get_origin(annotation) is dict:
+            annotation, info = get_args(annotation)[1], None
+        else:
+            return None
+    return info
+
+
+def _unwrap(annotation: Any) -> Any:
+    """``Annotated[X, ...]`` -> ``X``; ``X | None`` -> ``X``."""
+    while get_origin(annotation) is Annotated:
+        annotation = get_args(annotation)[0]
+    members = _union_members(annotation)
+    if members and len([m for m in members if m is not type(None)]) == 1:
+        return next(m for m in members if m is not type(None))
+    return annotation
+
+
+def _union_members(annotation: Any) -> tuple:
+    if get_origin(annotation) in (Union, UnionType):
+        return tuple(_unwrap(m) for m in get_args(annotation) if m is not type(None))
+    return ()
+
+
+def _tag_of(member: Any) -> object:
+    """A tagged union member's tag (its ``type`` literal), else None."""
+    fields = getattr(member, "model_fields", {})
+    literal = fields.get("type")
+    if literal is None:
+        return None
+    args = get_args(literal.annotation)
+    return args[0] if len(args) == 1 else None
 
 
 def _pointer_of(raw: Any, loc: tuple, missing: bool = False) -> tuple[str, Any, Any]:

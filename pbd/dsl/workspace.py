@@ -22,6 +22,7 @@ from pbd.dsl.loader import LoadedFile, file_kinds, read_file
 from pbd.dsl.objects import ObjectsInclude, ObjectType
 from pbd.dsl.step_plugins import installed_steps
 from pbd.dsl.step_registry import StepCheck, StepRegistry, StepWalker, Visit
+from pbd.files import did_you_mean
 
 ROBOT_FRAMES = ("world", "base", "tcp", "flange")
 
@@ -76,7 +77,10 @@ class Workspace:
         except OSError:  # e.g. a name too long for the file system
             exists = False
         if not exists:
-            owner.diag("error", "include-missing", f"included file {rel!r} does not exist", pointer)
+            hint = did_you_mean(target, Path(rel))
+            owner.diag(
+                "error", "include-missing", f"included file {rel!r} does not exist{hint}", pointer
+            )
             return None
         # normpath: "examples/cells/../objects/trays.json" reads as examples/objects/trays.json
         display = (

@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import json
 import math
-import shutil
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from examples_copy import copy_examples_to
 
 from pbd.bt.context import Event
 from pbd.bt.engine import Engine, RunReport
@@ -34,7 +35,7 @@ PLACEMENT_BAR_M = 0.001
 def copy_examples(dest: Path) -> Path:
     """A private, writable copy of ``examples/`` (with its includes) under ``dest``."""
     root = dest / "examples"
-    shutil.copytree(EXAMPLES, root)
+    copy_examples_to(root)
     return root
 
 

@@ -9,8 +9,9 @@ gripper whose force is a few percent off fails it at the Grasp step.
 from __future__ import annotations
 
 import json
-import shutil
 from pathlib import Path
+
+from examples_copy import copy_examples_to
 
 REPO = Path(__file__).resolve().parents[2]
 EXAMPLES = REPO / "examples"
@@ -43,7 +44,7 @@ def one_tray_examples(dest: Path, *, fragile: bool = False) -> tuple[Path, Path]
     """(task, cell) of the one-tray task in a private copy of ``examples/``: the cell
     holds tray #1 and the plate only."""
     root = dest / ("fragile" if fragile else "robust")
-    shutil.copytree(EXAMPLES, root)
+    copy_examples_to(root)
     task = root / "one_tray.json"
     task.write_text(json.dumps(ONE_TRAY, indent=2) + "\n", encoding="utf-8")
     cell = root / "cells" / "sim_panda.json"

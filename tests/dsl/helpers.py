@@ -8,10 +8,11 @@ from __future__ import annotations
 
 import copy
 import json
-import shutil
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+
+from examples_copy import copy_examples_to
 
 from pbd import geometry
 from pbd.dsl import Diagnostic, FileReport, validate_paths
@@ -25,7 +26,7 @@ IDENTITY = {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
 def copy_examples(dest: Path) -> Path:
     """A private copy of ``examples/`` (with its includes) under ``dest``."""
     root = dest / "examples"
-    shutil.copytree(EXAMPLES, root)
+    copy_examples_to(root)
     return root
 
 

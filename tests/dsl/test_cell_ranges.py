@@ -18,6 +18,7 @@ from typing import Any
 
 import pytest
 import serial.urlhandler
+from examples_copy import copy_examples_to
 from typer.testing import CliRunner
 
 from pbd.bt.cell_checks import cell_checks
@@ -301,7 +302,7 @@ def test_pbd_validate_console_script_on_every_damaged_cell(tmp_path):
     cells = []
     for name in sorted(DAMAGES):
         root = tmp_path / name.replace("^", "_")
-        shutil.copytree(Path(__file__).resolve().parents[2] / "examples", root)
+        copy_examples_to(root)
         cells.append(_damaged(root, name))
     proc = _pbd("validate", *cells)
     assert proc.returncode == 1, proc.stderr

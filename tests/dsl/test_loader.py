@@ -163,7 +163,10 @@ def test_a_step_level_rule_points_at_the_step(examples):
 def test_a_value_out_of_bounds(examples):
     path = edit(examples / "wafer_tray_stacking.json", lambda d: d["steps"][0].update(speed=2))
     d = _only(_load(path)[0], "value")
-    assert (d.pointer, d.message) == ("/steps/0/speed", "expected less than or equal to 1, found 2")
+    assert (d.pointer, d.message) == (
+        "/steps/0/speed",
+        "expected a number above 0 and at most 1, found 2",
+    )
 
 
 def test_every_error_of_a_file_at_once(examples):
@@ -299,3 +302,21 @@ def test_load_task_of_a_library_is_a_kind_error(examples):
         load_task(examples / "objects" / "trays.json")
     (report,) = info.value.reports
     assert [d.code for d in report.diagnostics] == ["kind"]
+
+
+def test_an_out_of_range_value_names_the_allowed_range(examples):
+    path = edit(
+        examples / "wafer_tray_stacking.json",
+        lambda d: d["steps"].insert(0, {"type": "Perceive", "min_confidence": 1.5}),
+    )
+    d = _only(_load(path)[0], "value")
+    assert (d.pointer, d.message) == (
+        "/steps/0/min_confidence",
+        "expected a number at least 0 and at most 1, found 1.5",
+    )
+
+
+def test_an_empty_list_that_needs_items_says_how_many(examples):
+    path = edit(examples / "wafer_tray_stacking.json", lambda d: d.update(steps=[]))
+    d = _only(_load(path)[0], "value")
+    assert (d.pointer, d.message) == ("/steps", "expected at least 1 item(s), found none")

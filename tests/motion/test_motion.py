@@ -8,11 +8,11 @@ cell; what a planned run did is checked again against an independent model of th
 from __future__ import annotations
 
 import json
-import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
+from examples_copy import copy_examples_to
 from typer.testing import CliRunner
 
 from pbd.bt.engine import Engine
@@ -53,7 +53,7 @@ def panda() -> RobotModel:
 
 @pytest.fixture()
 def examples(tmp_path: Path) -> Path:
-    shutil.copytree(REPO / "examples", tmp_path / "examples")
+    copy_examples_to(tmp_path / "examples")
     return tmp_path / "examples"
 
 

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import json
-import shutil
 from pathlib import Path
 
 import numpy as np
+from examples_copy import copy_examples_to
 
 from pbd import geometry
 from pbd.bt.engine import load_cell
@@ -20,7 +20,7 @@ EXAMPLES = ROOT / "examples"
 def copy_examples(tmp: Path) -> Path:
     """A private copy of the examples (tests write into the object library)."""
     dst = tmp / "examples"
-    shutil.copytree(EXAMPLES, dst)
+    copy_examples_to(dst)
     return dst
 
 

@@ -5,11 +5,11 @@ Every server binds 127.0.0.1 on port 0 (the OS picks a free port).
 
 from __future__ import annotations
 
-import shutil
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from examples_copy import copy_examples_to
 
 from pbd.auth import SessionSecret
 from pbd.bt.engine import Engine
@@ -24,7 +24,7 @@ TASK = "wafer_tray_stacking.json"
 @pytest.fixture
 def examples(tmp_path: Path) -> Path:
     """A private, writable copy of ``examples/`` (the frame editor writes into it)."""
-    return Path(shutil.copytree(REPO / "examples", tmp_path / "examples"))
+    return copy_examples_to(tmp_path / "examples")
 
 
 def make_viewer(

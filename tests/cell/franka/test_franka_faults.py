@@ -14,6 +14,7 @@ import time
 
 import numpy as np
 import pytest
+from examples_copy import copy_examples_to
 from franky_rig import FrankySim, _free_loopback_host, open_franka_cell
 from typer.testing import CliRunner
 
@@ -104,13 +105,11 @@ def test_cell_check_without_a_robot_exits_2(tmp_path):
 def test_pbd_run_without_a_robot_says_so_once_and_no_child_prints_a_traceback(tmp_path):
     """The link and control-law processes start while the parent learns that nobody is
     at the address; the parent reports it (exit 2), its children end quietly."""
-    import shutil
     import subprocess
     import sys
-    from pathlib import Path
 
     examples = tmp_path / "examples"
-    shutil.copytree(Path(__file__).resolve().parents[3] / "examples", examples)
+    copy_examples_to(examples)
     host = _free_loopback_host()
     cell = examples / "cells" / "franka_fr3.json"
     data = json.loads(cell.read_text(encoding="utf-8"))
