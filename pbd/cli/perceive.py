@@ -66,6 +66,8 @@ def _text(result: PerceptionResult, world_T_camera: np.ndarray) -> str:
         )
     for d in result.unknown:
         lines.append(f"  unknown tag {d.family}:{d.tag_id} (not in the cell's object types)")
+    for d, why in result.rejected:
+        lines.append(f"  rejected tag {d.family}:{d.tag_id}: {why}")
     return "\n".join(lines)
 
 

@@ -227,13 +227,23 @@ class AprilTagDetector:
             _quad_thresh_params(self._detector).min_white_black_diff = min_white_black_diff
 
     def detect(self, gray: np.ndarray) -> list[TagDetection]:
-        return [
-            TagDetection(
+        """The tags decoded within the bit and margin limits; the others, with why, are
+        ``rejected`` until the next call."""
+        kept: list[TagDetection] = []
+        self.rejected: list[tuple[TagDetection, str]] = []
+        for family, tag_id, hamming, margin, corners in self._detector.detections(as_gray(gray)):
+            det = TagDetection(
                 family, tag_id, corners[self._ORDER] - self.CORNER_OFFSET_PX, hamming, margin
             )
-            for family, tag_id, hamming, margin, corners in self._detector.detections(as_gray(gray))
-            if hamming <= self.max_hamming and margin >= self.min_decision_margin
-        ]
+            if hamming > self.max_hamming:
+                why = f"{hamming} bits corrected (at most {self.max_hamming})"
+                self.rejected.append((det, why))
+            elif margin < self.min_decision_margin:
+                why = f"decision margin {margin:.0f} (at least {self.min_decision_margin:g})"
+                self.rejected.append((det, why))
+            else:
+                kept.append(det)
+        return kept
 
 
 class ArucoTagDetector:

@@ -1,8 +1,9 @@
 """A camera frame with what perception made of it drawn on top, for people to check.
 
 Known tags are outlined in green with the instance they name, tags of no known
-object type in orange with their id, so a user sees at a glance which objects a
-viewpoint covers and which tags the cell's object types do not know.
+object type in orange with their id, tags decoded and not used in red with why, so
+a user sees at a glance which objects a viewpoint covers, which tags the cell's
+object types do not know, and which the detector saw but did not trust.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from pbd.perception.perceive import PerceptionResult
 
 KNOWN = (60, 200, 60)  # BGR
 UNKNOWN = (0, 140, 255)
+REJECTED = (60, 60, 230)
 
 
 def draw_detections(gray: np.ndarray, result: PerceptionResult) -> np.ndarray:
@@ -23,6 +25,8 @@ def draw_detections(gray: np.ndarray, result: PerceptionResult) -> np.ndarray:
         _outline(image, tag.detection.corners, tag.mount.instance_id, KNOWN)
     for d in result.unknown:
         _outline(image, d.corners, f"? {d.family}:{d.tag_id}", UNKNOWN)
+    for d, why in result.rejected:
+        _outline(image, d.corners, f"x {d.tag_id}: {why}", REJECTED)
     return image
 
 

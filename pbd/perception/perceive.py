@@ -148,6 +148,10 @@ class PerceptionResult:
     #: Wall time per stage (ms): ``detect`` (incl. re-detection around priors), ``refine``
     #: (edge refit) and ``pose`` (candidates, ambiguity and fusion).
     timings_ms: dict[str, float] = field(default_factory=dict)
+    #: Tags decoded and then not used, with why: too many bits corrected or too small a
+    #: decision margin (the full-frame pass), corners their own edges refuse, an id seen
+    #: twice in one image (``pbd perceive --image`` draws them).
+    rejected: list[tuple[TagDetection, str]] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form (poses as position + quaternion ``x, y, z, w``)."""
@@ -185,6 +189,15 @@ class PerceptionResult:
                 for o in self.observations
             ],
             "unknown_tags": [{"family": d.family, "tag_id": d.tag_id} for d in self.unknown],
+            "rejected_tags": [
+                {
+                    "family": d.family,
+                    "tag_id": d.tag_id,
+                    "why": why,
+                    "corners_px": d.corners.round(3).tolist(),
+                }
+                for d, why in self.rejected
+            ],
             "timings_ms": {k: round(v, 3) for k, v in self.timings_ms.items()},
         }
 
@@ -322,10 +335,12 @@ class Perceiver:
         cam_T_world = invert(world_T_camera)
         up_cam = cam_T_world[:3, :3] @ self.world_up
         clock = [time.perf_counter()]
-        detections = self._detect(image, cam_T_world, priors)
+        detections, rejected = self._detect(image, cam_T_world, priors)
         clock.append(time.perf_counter())
         if self.refine and detections:
-            detections = self._refine(image, detections)
+            detections, refused = self._refine(image, detections)
+            rejected += [(d, "its corners disagree with its edges (refit refused)")
+                         for d in refused]  # fmt: skip
         clock.append(time.perf_counter())
         tags: list[TagPose] = []
         unknown: list[TagDetection] = []
@@ -337,6 +352,7 @@ class Perceiver:
                 unknown.append(det)
                 continue
             if counts[(det.family, det.tag_id)] > 1:
+                rejected.append((det, f"id seen {counts[(det.family, det.tag_id)]} times"))
                 log.warning(
                     "tag %s:%d seen %d times in one image: ignored (which one is %s?)",
                     det.family,
@@ -376,7 +392,7 @@ class Perceiver:
                 ("detect", "refine", "pose"), clock[:-1], clock[1:], strict=True
             )
         }
-        return PerceptionResult(detections, tags, observations, unknown, timings)
+        return PerceptionResult(detections, tags, observations, unknown, timings, rejected)
 
     def find_tags(
         self,
@@ -390,28 +406,36 @@ class Perceiver:
             raise ValueError("find_tags with priors needs world_T_camera")
         image = as_gray(image)
         cam_T_world = invert(np.asarray(world_T_camera, dtype=float)) if priors else np.eye(4)
-        detections = self._detect(image, cam_T_world, priors)
-        return self._refine(image, detections) if self.refine and detections else detections
+        detections, _ = self._detect(image, cam_T_world, priors)
+        return self._refine(image, detections)[0] if self.refine and detections else detections
 
     def _detect(
         self, image: np.ndarray, cam_T_world: Matrix, priors: Mapping[str, np.ndarray] | None
-    ) -> list[TagDetection]:
-        """Fast pass, then the full-resolution windows (around priors or candidates)."""
+    ) -> tuple[list[TagDetection], list[tuple[TagDetection, str]]]:
+        """Fast pass, then the full-resolution windows (around priors or candidates); and
+        what the fast pass decoded but did not trust, with why, unless a window found it."""
         search = self.candidate_search == "always" or (
             self.candidate_search == "without_priors" and not priors
         )
-        detections = (self.first_look_detector if search else self.detector).detect(image)
+        fast = self.first_look_detector if search else self.detector
+        detections = fast.detect(image)
         if self.redetect and priors:
             detections += self._redetect(image, cam_T_world, priors, detections)
         if search:
             detections += self._rescue(image, detections)
-        return detections
+        found = {(d.family, d.tag_id) for d in detections}
+        rejected = [(d, why) for d, why in getattr(fast, "rejected", ())
+                    if (d.family, d.tag_id) not in found]  # fmt: skip
+        return detections, rejected
 
-    def _refine(self, image: np.ndarray, detections: list[TagDetection]) -> list[TagDetection]:
+    def _refine(
+        self, image: np.ndarray, detections: list[TagDetection]
+    ) -> tuple[list[TagDetection], list[TagDetection]]:
         """Refit every tag's edges; a quad its own pixels refuse is detected again at full
-        resolution around where it was, and dropped if the pixels refuse that one too."""
+        resolution around where it was, and dropped if the pixels refuse that one too.
+        Returns the tags kept and the ones dropped."""
         refined, status = _refit(image, detections, self._linearise)
-        out = []
+        out, dropped = [], []
         for det, corners, st in zip(detections, refined, status, strict=True):
             if st != REFUSED:
                 out.append(replace(det, corners=corners))
@@ -422,10 +446,11 @@ class Perceiver:
                 if st2 != REFUSED:
                     out.append(replace(again, corners=corners2))
                     continue
+            dropped.append(det)
             log.debug(
                 "tag %s:%d dropped: its corners disagree with its edges", det.family, det.tag_id
             )
-        return out
+        return out, dropped
 
     def _search(
         self, image: np.ndarray, corners: np.ndarray, family: str, tag_id: int

@@ -74,3 +74,30 @@ def test_a_small_quad_is_a_candidate_in_a_large_frame(sets: dict) -> None:
         return len(decoded) + len(rejected)
 
     assert quads(framed.gray) >= quads(small.gray) > 0
+
+
+def test_tags_seen_and_not_trusted_are_reported_with_why_and_drawn(sets: dict) -> None:
+    """A real photograph at a third of its size: one tag decodes only with two bits
+    corrected (pbd takes one), another's corners disagree with its edges."""
+    import cv2
+    import numpy as np
+
+    from pbd.perception import CameraModel, TagMount
+    from pbd.perception.overlay import REJECTED, draw_detections
+
+    why = {}
+    for name in ("test_image_multiple_02.png", "test_image_multiple_06.png"):
+        photo = next(p for p in sets["road"] if p.name == name)
+        gray = cv2.resize(photo.gray, None, fx=0.35, fy=0.35, interpolation=cv2.INTER_AREA)
+        h, w = gray.shape
+        mounts = [TagMount(i, 0.065, f"sign#{i}", "sign") for i in photo.reference]
+        result = Perceiver(CameraModel(w, h, 120, 120, w / 2, h / 2), TagTable(mounts)).perceive(
+            gray, np.eye(4)
+        )
+        why.update({d.tag_id: reason for d, reason in result.rejected})
+        drawn = draw_detections(gray, result)
+        red = np.all(drawn == np.array(REJECTED, np.uint8), axis=2).sum()
+        assert red > 0
+        assert all(t.detection.tag_id not in why for t in result.tags)
+    assert why == {85: "2 bits corrected (at most 1)",
+                   144: "its corners disagree with its edges (refit refused)"}  # fmt: skip
