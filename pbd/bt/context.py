@@ -62,6 +62,8 @@ class Placement:
     target_instance: str | None = None
     time_s: float = 0.0
     """When the placement was checked, cell time since the run started, s."""
+    tolerance_m: float | None = None
+    """The place's tolerance it was checked against (what it is judged on: ``error_m``)."""
 
     def report(self) -> dict[str, Any]:
         """The placement as the run report gives it (JSON-ready)."""
@@ -72,6 +74,7 @@ class Placement:
             "error_m": self.error_m,
             "error_source": self.error_source,
             "true_error_m": self.true_error_m,
+            "tolerance_m": self.tolerance_m,
             "fell": self.fell,
             "time_s": self.time_s,
         }

@@ -13,6 +13,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from pbd.certify.report import truth_note
 from pbd.dsl.certification import CertificationReport, Distribution
 
 WIDTH, HEIGHT, PAD = 520, 200, 36
@@ -150,6 +151,7 @@ def render_html(report: CertificationReport) -> str:
 {_dist_row("placement error, seen", report.placement_error_m, 1000, "mm")}
 {_dist_row("placement error, sim truth", report.true_placement_error_m, 1000, "mm")}
 {_dist_row("cycle time (successes)", report.cycle_time_s, 1, "s")}</table>
+{f"<p>{e(truth_note(report))}.</p>" if report.successes_truth_beyond_tolerance else ""}
 <div class=plots>
 {histogram_svg([("seen", seen, "#36c"), ("sim truth", true, "#c63")], "placement error", "mm")}
 {histogram_svg([("successes", cycles, "#2a7")], "cycle time", "s (simulated)")}

@@ -128,11 +128,25 @@ def build_report(
         confidence_95=list(wilson_interval(successes, len(ran))) if ran else None,
         placement_error_m=distribution([v for e in ran for v in e.placement_error_m]),
         true_placement_error_m=distribution([v for e in ran for v in e.true_placement_error_m]),
+        successes_truth_beyond_tolerance=sum(
+            e.outcome == "success" and e.truth_beyond_tolerance > 0 for e in ran
+        ),
         cycle_time_s=distribution([e.cycle_time_s for e in ran if e.outcome == "success"]),
         failures=failure_groups(ordered, task, cell, spec_ref),
         by_magnitude=magnitude_bins(ordered),
         entries=ordered,
         execution=execution,
+    )
+
+
+def truth_note(report: CertificationReport) -> str:
+    """Why a success can have a sim-truth error over the tolerance, and how many did."""
+    n = report.successes_truth_beyond_tolerance
+    return (
+        f"{n} of {report.successes} successes ({n / max(report.successes, 1):.0%}) placed a "
+        "part the camera saw within its tolerance and the sim's truth puts beyond it: a "
+        "placement is judged on what the camera sees after the release, as on the real "
+        "cell, where there is no truth; the gap is the camera's error"
     )
 
 
@@ -157,6 +171,8 @@ def summary(report: CertificationReport) -> str:
                 f"  {label}: median {d.median * scale:.2f}, p95 {d.p95 * scale:.2f}, "
                 f"worst {d.worst * scale:.2f} {unit} (n={d.count})"
             )
+    if report.successes_truth_beyond_tolerance:
+        lines.append(f"  {truth_note(report)}")
     if report.errors:
         lines.append(f"  {report.errors} trial(s) could not run (not counted)")
     for g in report.failures:

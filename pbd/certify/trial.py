@@ -132,6 +132,12 @@ def entry_of(report: RunReport, draw: TrialDraw, cycle_time_s: float) -> TrialEn
         true_placement_error_m=[
             p["true_error_m"] for p in report.placements if p.get("true_error_m") is not None
         ],
+        truth_beyond_tolerance=sum(
+            p.get("true_error_m") is not None
+            and p.get("tolerance_m") is not None
+            and p["true_error_m"] > p["tolerance_m"]
+            for p in report.placements
+        ),
         magnitude=draw.magnitude,
         draws=draw.draws,
     )

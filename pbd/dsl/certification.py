@@ -35,6 +35,12 @@ class TrialEntry(Strict):
     true_placement_error_m: list[float] = Field(
         default_factory=list, description="each placement's error in the sim's truth, m"
     )
+    truth_beyond_tolerance: int = Field(
+        0,
+        ge=0,
+        description="placements whose sim-truth error exceeds the tolerance they were judged "
+        "against (on what the camera saw)",
+    )
     magnitude: float = Field(
         ge=0, description="rms of the trial's standardised draws (0: nominal; 1: one std)"
     )
@@ -101,6 +107,12 @@ class CertificationReport(Strict):
     )
     placement_error_m: Distribution = Field(description="perceived, every placement")
     true_placement_error_m: Distribution = Field(description="sim ground truth")
+    successes_truth_beyond_tolerance: int = Field(
+        0,
+        ge=0,
+        description="successful trials with a placement the camera saw within its tolerance "
+        "and the sim's truth puts beyond it",
+    )
     cycle_time_s: Distribution = Field(description="simulated, successful trials")
     failures: list[FailureGroup] = Field(default_factory=list, description="largest first")
     by_magnitude: list[MagnitudeBin] = Field(default_factory=list)

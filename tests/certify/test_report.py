@@ -75,3 +75,29 @@ def test_object_offsets_follow_the_spread(cell):
     offsets = np.array(offsets)
     assert abs(offsets.mean()) < 0.002 and 0.008 < offsets.std() < 0.012
     assert np.abs(offsets).max() <= 0.03 + 1e-12  # cut at 3 std
+
+
+def test_successes_the_truth_puts_beyond_the_tolerance_are_counted_and_explained():
+    """Judged on what the camera saw: a success can have a sim-truth error over the
+    tolerance; the report says how many and why they still count."""
+    from pbd.certify.html import render_html
+    from pbd.certify.report import build_report, summary
+    from pbd.dsl.certification import Execution, TrialEntry
+
+    def entry(seed: int, outcome: str, beyond: int) -> TrialEntry:
+        return TrialEntry(seed=seed, outcome=outcome, cycle_time_s=10.0, magnitude=0.5,
+                          placement_error_m=[0.004], true_placement_error_m=[0.012],
+                          truth_beyond_tolerance=beyond)  # fmt: skip
+
+    entries = [entry(0, "success", 1), entry(1, "success", 0), entry(2, "failure", 1),
+               entry(3, "success", 2)]  # fmt: skip
+    execution = Execution(backend="pool", workers=1, wall_time_s=1.0, trials_per_minute=60.0)
+    report = build_report("t.json", "c.json", PRESETS["nominal"], "nominal", entries, execution)
+    assert report.successes == 3 and report.successes_truth_beyond_tolerance == 2
+    text = summary(report)
+    assert "2 of 3 successes (67%) placed a part the camera saw within its tolerance" in text
+    assert "judged on what the camera sees" in text
+    assert "judged on what the camera sees" in render_html(report)
+    only_clean = [entry(0, "success", 0)]
+    clean = build_report("t.json", "c.json", PRESETS["nominal"], "nominal", only_clean, execution)
+    assert "judged on" not in summary(clean)

@@ -207,6 +207,7 @@ class PlaceBehaviour(Primitive):
     ) -> None:
         """Record what the camera saw of the placed object; fail if it is not where meant."""
         intended, instance = placement.intended, placement.object
+        placement.tolerance_m = tolerance
         if seen is None:
             placement.fell = True
             placement.error_m = float("nan")
