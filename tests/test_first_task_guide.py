@@ -1,59 +1,16 @@
-"""docs/first-task.md, run as written: its files written, its commands run, its output found.
-
-The guide is parsed, not copied: a ```json block after ``<!-- file: NAME -->`` is
-written to NAME; each ``$ pbd ...`` line of a ```console block is run (in a copy of
-the examples, in order) and must exit 0, or the code an ``<!-- exit: N -->`` before
-the block gives; every other line of the block must appear in that command's output
-(``...`` stands for any text within the line). So the guide and the code cannot drift.
-"""
+"""docs/first-task.md, run as written (``guide_runner``: its files written, its commands
+run, its output found), in a copy of the examples and schemas."""
 
 from __future__ import annotations
 
-import re
-import shlex
 import shutil
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
-from typer.testing import CliRunner
-
-from pbd.cli import app
+from guide_runner import guide_actions, run_guide
 
 ROOT = Path(__file__).resolve().parents[1]
 GUIDE = ROOT / "docs" / "first-task.md"
-BLOCK = re.compile(r"(?:<!-- (file|exit): (\S+) -->\n)?```(\w+)\n(.*?)```", re.S)
-
-
-@dataclass
-class Command:
-    line: str
-    exit_code: int
-    shown: list[str] = field(default_factory=list)
-
-
-def guide_actions(text: str) -> list[tuple[str, object]]:
-    """("file", (name, text)) and ("run", Command) in the guide's order."""
-    actions: list[tuple[str, object]] = []
-    for marker, value, lang, body in BLOCK.findall(text):
-        if marker == "file":
-            assert lang == "json", f"a file block must be json, not {lang}"
-            actions.append(("file", (value, body)))
-        elif lang == "console":
-            code = int(value) if marker == "exit" else 0
-            for line in body.splitlines():
-                if line.startswith("$ "):
-                    actions.append(("run", Command(line[2:], code)))
-                elif line.strip():
-                    assert actions and actions[-1][0] == "run", f"output before a command: {line}"
-                    actions[-1][1].shown.append(line)
-    return actions
-
-
-def appears(shown: str, output: str) -> bool:
-    """Whether one shown line is in the output, ``...`` matching anything within a line."""
-    pattern = ".*?".join(re.escape(part) for part in shown.split("..."))
-    return re.search(pattern, output) is not None
 
 
 def test_the_guide_has_files_and_commands() -> None:
@@ -75,16 +32,6 @@ def workdir(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
 
 
 def test_every_command_of_the_guide_runs_as_written(workdir: Path) -> None:
-    runner = CliRunner()
-    for kind, action in guide_actions(GUIDE.read_text()):
-        if kind == "file":
-            name, body = action
-            (workdir / name).write_text(body)
-            continue
-        result = runner.invoke(app, shlex.split(action.line)[1:])
-        output = result.stdout + result.stderr
-        assert result.exit_code == action.exit_code, (action.line, output)
-        for line in action.shown:
-            assert appears(line, output), f"{action.line}\nshown: {line}\nprinted:\n{output}"
+    run_guide(GUIDE, workdir)
     assert (workdir / "report.json").is_file()
     assert (workdir / "home.png").is_file() and (workdir / "survey.png").is_file()
