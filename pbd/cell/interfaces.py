@@ -191,11 +191,14 @@ class CameraMount:
 
 @dataclass(frozen=True)
 class Frame:
-    """One camera image with its stamp (cell clock) and the camera's pose at that stamp."""
+    """One camera image with its stamp (cell clock) and the camera's pose at that stamp;
+    ``depth``, from a camera that delivers it, aligned to the image: metres along the
+    optical axis per pixel, NaN where nothing was measured."""
 
     image: np.ndarray
     stamp: float
     world_T_camera: Matrix
+    depth: np.ndarray | None = None
 
 
 @runtime_checkable

@@ -176,6 +176,11 @@ class CameraSpec(Strict):
         None,
         description="real backend: OpenCV device index (0..999), absolute path or stream URL",
     )
+    depth: bool = Field(
+        False,
+        description="deliver depth aligned to the image with each frame (the simulated "
+        "camera renders it; no real backend delivers it yet)",
+    )
     mount_calibration: MountCalibration | None = Field(
         None, description="how the mount was measured (written by `pbd calibrate hand-eye`)"
     )

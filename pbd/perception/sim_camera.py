@@ -159,6 +159,7 @@ class SimCamera:
         self.image_model = image_model
         c = camera
         self._remap = None
+        self._ray_grid: np.ndarray | None = None
         if c.has_distortion:
             # Each (distorted) output pixel samples the ideal image where its ray lands.
             grid = np.mgrid[0 : c.height, 0 : c.width][::-1].reshape(2, -1).T.astype(float)
@@ -202,6 +203,72 @@ class SimCamera:
         else:
             img = self._radiance(scene, world_T_camera)
         return self._finish(img)
+
+    def render_depth(self, scene: SimScene, world_T_camera: np.ndarray) -> np.ndarray:
+        """Depth (height, width) float32, metres along the optical axis, aligned to
+        :meth:`render`'s image (the same faces through the same camera, distortion
+        included); NaN where no surface is. Exact per pixel centre: each pixel's ray met
+        with each face's rectangle, the nearest kept (a z-buffer), no noise."""
+        cam_T_world = invert(np.asarray(world_T_camera, dtype=float))
+        c = self.camera
+        depth = np.full((c.height, c.width), np.inf, np.float32)
+        if scene.table is not None:
+            t = scene.table
+            sx, sy = t.size_xy[0] / 2.0, t.size_xy[1] / 2.0
+            x0, y0 = t.centre_xy
+            corners = np.array([[x0 - sx, y0 - sy], [x0 + sx, y0 - sy],
+                                [x0 + sx, y0 + sy], [x0 - sx, y0 + sy]])  # fmt: skip
+            self._depth_face(depth, np.column_stack((corners, np.full(4, t.height_m))),
+                             cam_T_world)  # fmt: skip
+        for obj in scene.objects:
+            half = np.array([obj.size_xyz[0] / 2.0, obj.size_xyz[1] / 2.0, obj.size_xyz[2]])
+            w_T_o = np.asarray(obj.world_T_object, dtype=float)
+            for _, signs in _FACES:
+                world = (np.array(signs, dtype=float) * half) @ w_T_o[:3, :3].T + w_T_o[:3, 3]
+                self._depth_face(depth, world, cam_T_world)
+        depth[np.isinf(depth)] = np.nan
+        return depth
+
+    def _rays(self) -> np.ndarray:
+        """Each output pixel centre's ray (x/z, y/z, 1) in the camera frame, (h, w, 3),
+        through the camera's distortion."""
+        if self._ray_grid is None:
+            c = self.camera
+            u, v = np.meshgrid(np.arange(c.width, dtype=float), np.arange(c.height, dtype=float))
+            ideal = c.undistort_pixels(np.column_stack((u.ravel(), v.ravel())))
+            self._ray_grid = np.dstack(
+                ((ideal[:, 0] - c.cx) / c.fx, (ideal[:, 1] - c.cy) / c.fy, np.ones(u.size))
+            ).reshape(c.height, c.width, 3)
+        return self._ray_grid
+
+    def _depth_face(self, depth: np.ndarray, world: np.ndarray, cam_T_world: Matrix) -> None:
+        """Write a rectangular face's depth (corners in order) where it is nearer than
+        what is there: every pixel of its image's bounding box whose ray meets the
+        rectangle."""
+        c = self.camera
+        cam = world @ cam_T_world[:3, :3].T + cam_T_world[:3, 3]
+        if np.all(cam[:, 2] <= _NEAR_M):
+            return
+        x0, y0, x1, y1 = 0, 0, c.width, c.height
+        if np.all(cam[:, 2] > _NEAR_M):  # its edges' image bounds it (distortion bends them)
+            edges = np.concatenate([cam[i] + np.linspace(0, 1, 9)[:, None] * (cam[(i + 1) % 4]
+                                    - cam[i]) for i in range(4)])  # fmt: skip
+            px = c.project(edges)
+            x0, y0 = np.maximum(np.floor(px.min(axis=0)).astype(int) - 2, 0)
+            x1, y1 = np.minimum(np.ceil(px.max(axis=0)).astype(int) + 3, (c.width, c.height))
+            if x1 <= x0 or y1 <= y0:
+                return
+        e1, e2 = cam[1] - cam[0], cam[3] - cam[0]
+        normal = np.cross(e1, e2)
+        normal /= np.linalg.norm(normal)
+        ray = self._rays()[y0:y1, x0:x1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            z = (normal @ cam[0]) / (ray @ normal)
+            hit = ray * z[..., None] - cam[0]
+            a, b = hit @ e1 / (e1 @ e1), hit @ e2 / (e2 @ e2)
+        on_face = (a >= 0.0) & (a <= 1.0) & (b >= 0.0) & (b <= 1.0) & (z > _NEAR_M)
+        region = depth[y0:y1, x0:x1]
+        region[on_face] = np.minimum(region[on_face], z[on_face].astype(np.float32))
 
     def _radiance(self, scene: SimScene, world_T_camera: np.ndarray) -> np.ndarray:
         """The scene's grey levels (float32) before any camera effect."""

@@ -75,6 +75,7 @@ def build_sim_cell(
         control_rate_hz=cell.sim.control_rate_hz,
         seed=cell.sim.seed,
         perturbation=perturbation,
+        depth=c.depth,
     )
 
 

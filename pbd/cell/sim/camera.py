@@ -42,10 +42,13 @@ class RenderedCamera:
         blur_sigma_px: float = 0.0,
         seed: int = 0,
         exposure: float = 1.0,
+        depth: bool = False,
     ) -> None:
         """``pose``: where the cell believes the camera is (reported with each frame);
         ``render_pose``: where it really is (rendered from; default the same); ``props``:
-        things only the camera sees (a calibration board)."""
+        things only the camera sees (a calibration board); ``depth``: each frame also
+        carries the depth rendered from the same faces."""
+        self.depth = depth
         self.world = world
         self.model = model
         self.mount = mount
@@ -82,5 +85,7 @@ class RenderedCamera:
 
     def capture(self) -> Frame:
         """One grey image from where the camera really is, stamped with where it says it is."""
-        self.last_image = self.renderer.render(self.scene(), self._render_pose())
-        return Frame(self.last_image, self._clock(), self._pose())
+        scene, at = self.scene(), self._render_pose()
+        self.last_image = self.renderer.render(scene, at)
+        depth = self.renderer.render_depth(scene, at) if self.depth else None
+        return Frame(self.last_image, self._clock(), self._pose(), depth)

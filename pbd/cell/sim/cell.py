@@ -118,9 +118,11 @@ class SimCell:
         control_rate_hz: float = 500.0,
         seed: int = 0,
         perturbation: CellPerturbation | None = None,
+        depth: bool = False,
     ) -> None:
         """``perturbation``: how the truth departs from the calibration (a certification
-        trial's draw); the arm, camera, gripper and tactile sensor simulate it."""
+        trial's draw); the arm, camera, gripper and tactile sensor simulate it. ``depth``:
+        the camera's frames carry depth too."""
         p = perturbation or CellPerturbation()
         self.name = name
         self.safety = safety
@@ -143,7 +145,7 @@ class SimCell:
             world, camera, camera_mount, self.camera_pose, self.clock.now,
             render_pose=self.true_camera_pose, props=props,
             noise_sigma=image_noise, blur_sigma_px=image_blur_px, seed=seed,
-            exposure=p.exposure,
+            exposure=p.exposure, depth=depth,
         )  # fmt: skip
         self.truth = SimTruth(world)
         self.on_step: Callable[[SimCell], None] | None = None
