@@ -33,7 +33,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from pbd.perception import CameraModel, SimCamera, SimScene
 from pbd.perception.board import AprilGrid
 from pbd.perception.boards import BoardView, CharucoBoard, Chessboard, render_board
-from pbd.perception.calibration import calibrate, find_board
+from pbd.perception.calibration import calibrate, find_board, mapping_error_px
 from tests.perception.scenes import board_views, print_views
 
 TRUE = CameraModel(640, 480, 530.0, 528.0, 322.5, 236.0, (-0.21, 0.05, 0.001, -0.0005, 0.0))
@@ -80,20 +80,6 @@ def opencv_view(gray: np.ndarray, board, name: str) -> BoardView:
     return BoardView(name, np.vstack(obj), np.vstack(pix), tuple(found))
 
 
-def mapping_error_px(solved: CameraModel, inset: float = 0.1) -> float:
-    """Largest pixel distance between where the true and the solved model put one ray."""
-    u, v = np.meshgrid(
-        np.linspace(inset, 1.0 - inset, 17) * (TRUE.width - 1),
-        np.linspace(inset, 1.0 - inset, 13) * (TRUE.height - 1),
-    )
-    px = np.column_stack((u.ravel(), v.ravel()))
-    ideal = TRUE.undistort_pixels(px)
-    rays = np.column_stack(
-        ((ideal[:, 0] - TRUE.cx) / TRUE.fx, (ideal[:, 1] - TRUE.cy) / TRUE.fy, np.ones(len(px)))
-    )
-    return float(np.linalg.norm(solved.project(rays) - px, axis=1).max())
-
-
 def solve(board, views: list[BoardView], ms: float) -> dict:
     cal = calibrate(views, (TRUE.width, TRUE.height), board)
     c = cal.camera
@@ -106,7 +92,7 @@ def solve(board, views: list[BoardView], ms: float) -> dict:
             for k in ("fx", "fy", "cx", "cy")
         },
         "rms_px": round(cal.rms_px, 4),
-        "mapping_error_px": round(mapping_error_px(c), 3),
+        "mapping_error_px": round(mapping_error_px(TRUE, c), 3),
         "detect_ms_per_image": round(ms, 2),
     }
 

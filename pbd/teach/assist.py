@@ -194,16 +194,7 @@ class Assist:
         return goal
 
     def _place(self, held: str, target: ObjectEstimate) -> Matrix:
-        s = self.session
-        grip = s.grip
-        assert grip is not None
-        held_type = s.objects[s.memory.get(held).object_type]
-        place = held_type.place_on.get(target.object_type)
-        if place is not None:
-            return target.pose @ place.place.matrix() @ geometry.invert(grip.tcp_T_object)
-        goal = self._pre_place(held, target)
-        goal[2, 3] -= APPROACH_M - REST_CLEARANCE_M
-        return goal
+        return self._placing(held, target, "place")
 
     def _place_rise(self, released: str) -> float:
         """How far above the release its type's place on what it went onto retreats."""
@@ -225,19 +216,26 @@ class Assist:
         return self._grasped_at[2, 3] + APPROACH_M
 
     def _pre_place(self, held: str, target: ObjectEstimate) -> Matrix:
+        return self._placing(held, target, "pre_place")
+
+    def _placing(self, held: str, target: ObjectEstimate, keyframe: str) -> Matrix:
+        """The TCP at the held type's ``keyframe`` (pre_place or place) on ``target``;
+        without a taught place on it, ``APPROACH_M`` above both (pre_place) or resting on
+        its top (place), turned to its yaw."""
         s = self.session
         grip = s.grip
         assert grip is not None
         held_type = s.objects[s.memory.get(held).object_type]
         place = held_type.place_on.get(target.object_type)
-        tcp_T_object = grip.tcp_T_object
+        object_T_tcp = geometry.invert(grip.tcp_T_object)
         if place is not None:
-            return target.pose @ place.pre_place.matrix() @ geometry.invert(tcp_T_object)
+            return target.pose @ getattr(place, keyframe).matrix() @ object_T_tcp
         top = s.objects[target.object_type].dimensions.z
+        above = APPROACH_M if keyframe == "pre_place" else REST_CLEARANCE_M
         object_goal = np.eye(4)
         object_goal[:3, :3] = _yawed(s.memory.get(held).pose[:3, :3], _yaw(target.pose))
-        object_goal[:3, 3] = target.pose[:3, 3] + (0.0, 0.0, top + APPROACH_M)
-        return object_goal @ geometry.invert(tcp_T_object)
+        object_goal[:3, 3] = target.pose[:3, 3] + (0.0, 0.0, top + above)
+        return object_goal @ object_T_tcp
 
     @staticmethod
     def _up_to(tcp: Matrix, z: float) -> Matrix:

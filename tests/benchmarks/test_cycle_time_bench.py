@@ -2,32 +2,22 @@
 through the script's own functions, the JSON's shape, stop points found and a bound
 that is positive and below the simulated time; the 1-D profiles against closed forms."""
 
-import importlib.util
 import json
 import math
-import sys
 from pathlib import Path
 from types import ModuleType
 
 import numpy as np
 import pytest
+from bench_script import load_benchmark
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "benchmarks" / "cycle_time.py"
 
 
-def load_script() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("cycle_time_bench", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses look their module up by name
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.fixture(scope="module")
 def bench() -> ModuleType:
-    return load_script()
+    return load_benchmark("cycle_time")
 
 
 def test_machine_tending_against_its_bound(bench: ModuleType, tmp_path: Path) -> None:

@@ -191,7 +191,7 @@ def test_a_grasp_inside_a_closed_box_is_refused_at_its_step(examples: Path) -> N
 @pytest.mark.parametrize(
     ("change", "where", "expected"),
     [
-        (lambda o: o["shape"]["size"].update(x=0.0), "/scene/obstacles/0/shape/size/x", "greater"),
+        (lambda o: o["shape"]["size"].update(x=0.0), "/scene/obstacles/0/shape/size/x", "at least"),
         (lambda o: o["pose"]["position"].update(z=1e9), "/scene/obstacles/0/pose", "within"),
         (
             lambda o: o.update(shape={"type": "mesh", "file": "missing.stl"}),

@@ -18,6 +18,7 @@ from pbd.perception.calibration import (
     calibrate,
     calibration_yaml,
     find_board,
+    mapping_error_px,
     write_calibration,
 )
 from pbd.perception.camera import load_camera
@@ -36,22 +37,6 @@ def views():
         find_board(sim.render(scene, pose), BOARD, f"view{i}")
         for i, pose in enumerate(board_views(BOARD, TRUE, 10))
     ]
-
-
-def mapping_error_px(a: CameraModel, b: CameraModel, inset: float = 0.1) -> float:
-    """Largest pixel distance between where the two models put the same rays, over the
-    image less an ``inset`` border (the corners beyond the views' points extrapolate:
-    measured up to 1.8 px at the very corner pixels)."""
-    u, v = np.meshgrid(
-        np.linspace(inset, 1.0 - inset, 17) * (a.width - 1),
-        np.linspace(inset, 1.0 - inset, 13) * (a.height - 1),
-    )
-    px = np.column_stack((u.ravel(), v.ravel()))
-    ideal = a.undistort_pixels(px)
-    rays = np.column_stack(
-        ((ideal[:, 0] - a.cx) / a.fx, (ideal[:, 1] - a.cy) / a.fy, np.ones(len(px)))
-    )
-    return float(np.linalg.norm(b.project(rays) - px, axis=1).max())
 
 
 def test_intrinsics_and_distortion_are_recovered_from_rendered_views(views):

@@ -2,12 +2,11 @@
 finds at full resolution, pbd finds too (one tag of slack per set), with no false id, and
 a small tag stays findable however large the frame it sits in."""
 
-import importlib.util
-import sys
 from pathlib import Path
 from types import ModuleType
 
 import pytest
+from bench_script import load_benchmark
 
 from pbd.perception import Perceiver, TagTable
 from pbd.perception.detector import QuadCandidates
@@ -15,20 +14,9 @@ from pbd.perception.detector import QuadCandidates
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def load_benchmark() -> ModuleType:
-    spec = importlib.util.spec_from_file_location(
-        "perception_real_bench", ROOT / "benchmarks" / "perception_real.py"
-    )
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses look their module up by name
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.fixture(scope="module")
 def bench() -> ModuleType:
-    return load_benchmark()
+    return load_benchmark("perception_real")
 
 
 @pytest.fixture(scope="module")
