@@ -14,7 +14,9 @@ Node names (stable; tests and integrators query them):
 * ``/frames/<target>/<object type>/{pre_place,place,post_place}``: where the
   taught placement puts an object of that type on the target instance;
 * ``/memory/<instance>``: the scene memory's last known pose, a ghost box
-  shown when the instance is out of view, fading with age (red when lost).
+  shown when the instance is out of view, fading with age (red when lost);
+* ``/depth/points``: the latest depth frame's coloured point cloud (a camera that
+  delivers depth), in world coordinates.
 
 Frames come from the scene memory when one is given (what the robot
 believes), else from the world (the cell's initial poses). ``update()`` sends
@@ -57,6 +59,9 @@ OBSTACLE_OPACITY = 0.45
 object behind a wall must still show."""
 
 log = logging.getLogger(__name__)
+CLOUD = "/depth/points"
+CLOUD_POINT_M = 0.003
+"""Drawn size of a point, m (a 640x480 frame at stride 4 is 19 200 points)."""
 
 FRESH_RGB = (255, 190, 40)
 STALE_RGB = (150, 150, 150)
@@ -177,6 +182,7 @@ class CellScene:
         self._ghost_style: dict[str, tuple] = {}
         self._tcp: viser.FrameHandle | None = None
         self._camera: viser.FrameHandle | None = None
+        self._cloud: Any = None
         self._build()
 
     @property
@@ -348,6 +354,18 @@ class CellScene:
             return (0.05, 0.05, 0.05)
         d = otype.dimensions
         return (d.x, d.y, d.z)
+
+    def show_cloud(self, points: np.ndarray, grey: np.ndarray) -> None:
+        """``/depth/points``: the latest depth frame's world points, in their grey (world
+        coordinates: a top-level node, not under the moving ``/camera``)."""
+        colors = np.repeat(np.asarray(grey, np.uint8)[:, None], 3, axis=1)
+        points = np.asarray(points, np.float32)
+        if self._cloud is None:
+            self._cloud = self.server.scene.add_point_cloud(
+                CLOUD, points, colors, point_size=CLOUD_POINT_M, precision="float32"
+            )
+        else:
+            self._cloud.points, self._cloud.colors = points, colors
 
     # -- queries ------------------------------------------------------------------
     def node_names(self) -> list[str]:

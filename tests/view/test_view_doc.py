@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 
@@ -26,6 +27,9 @@ def test_documented_options_are_the_commands_options() -> None:
 
 
 def test_documented_nodes_exist(examples: Path) -> None:
+    cell = json.loads((examples / CELL).read_text())
+    cell["camera"]["depth"] = True  # for /depth/points
+    (examples / CELL).write_text(json.dumps(cell))
     engine = Engine.load(examples / TASK, examples / CELL)
     viewer = make_viewer(examples, engine)
     try:

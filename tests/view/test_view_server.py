@@ -148,3 +148,29 @@ def test_a_browsers_dropped_connection_is_no_error(viewer: ViewerServer) -> None
     assert (dropped.levelno, dropped.exc_info) == (logging.DEBUG, None)
     other = passed("connection handler failed")
     assert other.levelno == logging.ERROR and other.exc_info is not None
+
+
+def test_a_camera_with_depth_shows_its_point_cloud(examples: Path) -> None:
+    """``camera.depth``: after the first look the scene has ``/depth/points``, the world
+    points of the frame, most of them on the table (z = 0)."""
+    import json
+
+    cell = examples / CELL
+    doc = json.loads(cell.read_text())
+    doc["camera"]["depth"] = True
+    cell.write_text(json.dumps(doc))
+    engine = Engine.load(examples / TASK, cell)
+    viewer = make_viewer(examples, engine)
+    try:
+        viewer.attach_engine(engine)
+        for _ in range(400):
+            engine.tick()
+            if engine.eyes.last_frame is not None:
+                break
+        assert "/depth/points" in viewer.node_names()
+        points = viewer.server.scene.get_handle_by_name("/depth/points").points
+        assert len(points) == (480 // 4) * (640 // 4)
+        assert np.median(np.abs(points[:, 2])) < 0.001
+    finally:
+        viewer.stop()
+        engine.close()
