@@ -16,7 +16,9 @@ its QoS (:mod:`pbd.teach.ros2_msgs`):
   id = instance, box = the type's dimensions), at each perception cycle;
 - ``/camera/image/compressed`` + ``/camera/camera_info``:
   ``sensor_msgs/msg/CompressedImage`` (JPEG) + ``sensor_msgs/msg/CameraInfo``,
-  each frame perception took;
+  each frame perception took; from a camera with depth, also ``/camera/depth/points``:
+  ``sensor_msgs/msg/PointCloud2`` in the world (x, y, z, intensity float32), every
+  4th pixel;
 - ``/teach/keyframes``: ``pbd_msgs/msg/Keyframe``, when captured;
 - ``/teach/events`` (``/task/events`` for a run): ``pbd_msgs/msg/Event``.
 
@@ -44,10 +46,14 @@ from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
 from pbd import geometry
+from pbd.perception.depth import point_cloud
 from pbd.teach import ros2_msgs as M
 from pbd.teach.rosbag import Rosbag2Writer
 
 log = logging.getLogger(__name__)
+POINTS_STRIDE = 4
+"""Every 4th pixel both ways of a depth frame is recorded (19 200 points at 640x480)."""
+FLOAT32 = 7  # sensor_msgs/PointField.FLOAT32
 
 JPEG_QUALITY = 85
 WORLD, TCP, CAMERA, BASE = "world", "tcp", "camera_optical", "base"
@@ -235,6 +241,32 @@ class Recorder:
         if observations:
             self.write_tf(t, [(WORLD, o.instance_id, o.pose) for o in observations])
 
+    def write_points(self, frame, model, stride: int = POINTS_STRIDE) -> None:
+        """A depth frame's points in the world (x, y, z and the grey as intensity,
+        float32): ``/camera/depth/points``, a ``sensor_msgs/PointCloud2``."""
+        cloud = point_cloud(frame.depth, model, frame.world_T_camera, frame.image, stride=stride)
+        data = np.column_stack((cloud.points, cloud.grey)).astype("<f4")
+        fields = [
+            {"name": name, "offset": 4 * k, "datatype": FLOAT32, "count": 1}
+            for k, name in enumerate(("x", "y", "z", "intensity"))
+        ]
+        self._write(
+            "/camera/depth/points",
+            M.POINT_CLOUD2,
+            frame.stamp,
+            {
+                "header": self._header(frame.stamp, WORLD),
+                "height": 1,
+                "width": len(data),
+                "fields": fields,
+                "is_bigendian": False,
+                "point_step": 16,
+                "row_step": 16 * len(data),
+                "data": data.tobytes(),
+                "is_dense": True,
+            },
+        )
+
     def write_camera(self, frame, model) -> None:
         """One camera frame: JPEG image, its intrinsics, and where the camera was."""
         t = frame.stamp
@@ -345,6 +377,8 @@ class Recorder:
             if self.camera_hz is None or (self.camera_hz > 0 and t >= self._next_camera):
                 self._next_camera = t + (1.0 / self.camera_hz if self.camera_hz else 0.0)
                 self.write_camera(frame, cell.camera.model)
+                if getattr(frame, "depth", None) is not None:
+                    self.write_points(frame, cell.camera.model)
 
     def write_base(self, cell) -> None:
         """``/tf_static``: where the robot's base is in the world."""

@@ -98,6 +98,17 @@ CAMERA_INFO = (
         _ROI,
     ),
 )
+POINT_CLOUD2 = (
+    "sensor_msgs/msg/PointCloud2",
+    _join(
+        "std_msgs/Header header\nuint32 height\nuint32 width\nPointField[] fields\n"
+        "bool is_bigendian\nuint32 point_step\nuint32 row_step\nuint8[] data\n"
+        "bool is_dense\n",
+        _HEADER,
+        _TIME,
+        "MSG: sensor_msgs/PointField\nstring name\nuint32 offset\nuint8 datatype\nuint32 count\n",
+    ),
+)
 DETECTION3D_ARRAY = (
     "vision_msgs/msg/Detection3DArray",
     _join(

@@ -153,3 +153,36 @@ def test_camera_frames_can_be_left_out_of_a_recording(tmp_path):
     assert topics.get("/camera/image/compressed", 0) == 0 and topics["/detections"] > 0
     with pytest.raises(ValueError, match="camera_hz"):
         Recorder(tmp_path / "bad.mcap", camera_hz=-1)
+
+
+def test_a_camera_with_depth_records_its_points(tmp_path):
+    """``camera.depth``: each recorded frame also gives ``/camera/depth/points``, a
+    PointCloud2 a third-party reader decodes, its points on the table and the trays."""
+    import json
+
+    examples = copy_examples(tmp_path)
+    cell_path = examples / "cells" / "sim_panda.json"
+    doc = json.loads(cell_path.read_text())
+    doc["camera"]["depth"] = True
+    cell_path.write_text(json.dumps(doc))
+    cell, objects = sim_cell(examples)
+    path = tmp_path / "depth.mcap"
+    try:
+        script = tray_demo(cell)
+        source = ScriptSource(script.lines[:60], cell.clock.now)
+        session = TeachSession(cell, objects, source)
+        rec = Recorder(path)
+        rec.attach(session)
+        session.run_until(lambda: source.finished, 2.0)
+        rec.close()
+    finally:
+        cell.close()
+    recording = read_recording(path)
+    clouds = recording.on("/camera/depth/points")
+    assert len(clouds) == len(recording.on("/camera/image/compressed")) > 0
+    msg = clouds[0].data
+    assert [f.name for f in msg.fields] == ["x", "y", "z", "intensity"]
+    points = np.frombuffer(bytes(msg.data), "<f4").reshape(-1, 4)
+    assert len(points) == msg.width == 120 * 160 and msg.header.frame_id == "world"
+    assert np.median(np.abs(points[:, 2])) < 0.001  # mostly the table
+    check_rosbag2(path)
