@@ -29,8 +29,9 @@ from pbd.cell.registry import open_cell
 from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage, print_invalid, warm_kernels
 from pbd.cli.output import check_output, write_output
 from pbd.dsl.cell import MountCalibration
-from pbd.dsl.edit import EditRejected, write_camera_mount
+from pbd.dsl.edit import EditRejected, write_camera_intrinsics, write_camera_mount
 from pbd.dsl.validate import InvalidFiles
+from pbd.files import did_you_mean
 from pbd.geometry import matrix_to_quat, rotation_angle
 from pbd.perception.board import AprilGrid
 from pbd.perception.boards import BoardView, CharucoBoard, Chessboard, print_png
@@ -230,16 +231,23 @@ def camera_command(
     ] = 1.0,
     force: Annotated[bool, typer.Option("--force", help="write even if the checks fail")] = False,
     camera_name: Annotated[str, typer.Option("--camera-name", help="name in the YAML")] = "camera",
+    cell: Annotated[
+        Path | None,
+        typer.Option("--cell", help="also write the intrinsics into this cell file's camera"),
+    ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
 ) -> None:
     """Intrinsics and distortion from images of the board (files, or live from --camera),
-    checked, written as the ROS camera_info YAML the cell file's calibration reads."""
+    checked, written as ROS camera_info YAML (what --calibration and load_camera read)
+    and, with --cell, into the cell file's camera block."""
     board = _any_board(
         kind, (rows, cols, tag_size, spacing, family, first_id),
         squares_x, squares_y, square_size, marker_size, dictionary, legacy,
     )  # fmt: skip
     if out is None:
         fail_usage("--out is required (the calibration YAML to write)")
+    if cell is not None and not cell.is_file():
+        fail_usage(f"--cell {cell}: no such file{did_you_mean(cell)}")
     if model not in MODELS:
         fail_usage(f"--model must be one of {', '.join(sorted(MODELS))}, got {model!r}")
     if not 2 <= grid <= 16:
@@ -271,6 +279,16 @@ def camera_command(
         stamp = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
         provenance = f"{provenance}, {stamp}"
         write_output(out, calibration_yaml(cal, camera_name, provenance), "the calibration")
+        if cell is not None:
+            c = cal.camera
+            try:
+                write_camera_intrinsics(
+                    cell, (c.width, c.height), (c.fx, c.fy), (c.cx, c.cy), list(c.distortion)
+                )
+            except EditRejected as exc:
+                typer.echo(f"error: the intrinsics would make {cell} invalid: {exc}", err=True)
+                raise typer.Exit(EXIT_INVALID) from None
+            typer.echo(f"wrote the intrinsics into {cell}'s camera", err=True)
     if as_json:
         typer.echo(
             json.dumps(

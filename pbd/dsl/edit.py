@@ -72,6 +72,37 @@ class EditRejected(ValueError):
     """The edited file would not validate; the original is left as it was."""
 
 
+def write_camera_intrinsics(
+    cell_path: Path,
+    size: tuple[int, int],
+    focal: tuple[float, float],
+    centre: tuple[float, float],
+    distortion: list[float],
+) -> None:
+    """Set the cell file's ``camera`` intrinsics (``width``, ``height``, ``fx``, ``fy``,
+    ``cx``, ``cy``, ``distortion``) as a calibration measured them, atomically and
+    validated, every other byte of the file as it was."""
+    text = cell_path.read_text(encoding="utf-8")
+    values = {
+        "width": int(size[0]),
+        "height": int(size[1]),
+        "fx": round(float(focal[0]), 6),
+        "fy": round(float(focal[1]), 6),
+        "cx": round(float(centre[0]), 6),
+        "cy": round(float(centre[1]), 6),
+        "distortion": [round(float(d), 10) for d in distortion],
+    }
+    for key, value in values.items():
+        text = set_member(text, "/camera", key, value, after="mount")
+    write_atomic(cell_path, text, check=_still_a_cell_file)
+
+
+def _still_a_cell_file(tmp: Path) -> None:
+    errors = [d for r in validate_paths([tmp]) for d in r.diagnostics if d.severity == "error"]
+    if errors:
+        raise EditRejected("; ".join(f"{d.pointer}: {d.message}" for d in errors))
+
+
 def write_camera_mount(
     cell_path: Path, frame_T_camera: np.ndarray, calibration: MountCalibration
 ) -> None:
@@ -89,10 +120,4 @@ def write_camera_mount(
     text = set_member(
         text, "/camera", "mount_calibration", calibration.model_dump(mode="json"), after="mount"
     )
-
-    def still_a_cell_file(tmp: Path) -> None:
-        errors = [d for r in validate_paths([tmp]) for d in r.diagnostics if d.severity == "error"]
-        if errors:
-            raise EditRejected("; ".join(f"{d.pointer}: {d.message}" for d in errors))
-
-    write_atomic(cell_path, text, check=still_a_cell_file)
+    write_atomic(cell_path, text, check=_still_a_cell_file)

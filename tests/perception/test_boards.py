@@ -175,3 +175,31 @@ def test_cli_names_the_board_it_looked_for_when_none_is_found(shots, tmp_path: P
          "--squares-x", "8", "--out", str(out)],
     )  # fmt: skip
     assert done.exit_code == 1 and "chessboard 8x6" in done.output and not out.exists()
+
+
+def test_cli_writes_the_intrinsics_into_the_cell_file(shots, tmp_path: Path) -> None:
+    """``--cell``: the cell file's camera gets the calibration, every other byte kept."""
+    from examples_copy import REPO
+
+    from pbd.bt.engine import load_cell
+
+    cell = tmp_path / "cell.json"
+    original = (REPO / "examples" / "cells" / "sim_panda.json").read_text()
+    cell.write_text(original.replace('"../objects/trays.json"', '"objects/trays.json"'))
+    (tmp_path / "objects").mkdir()
+    (tmp_path / "objects" / "trays.json").write_text(
+        (REPO / "examples" / "objects" / "trays.json").read_text()
+    )
+    before = cell.read_text()
+    done = runner.invoke(
+        app,
+        ["calibrate", "camera", str(shots["charuco"]), "--board", "charuco",
+         "--out", str(tmp_path / "cam.yaml"), "--cell", str(cell)],
+    )  # fmt: skip
+    assert done.exit_code == 0, done.output
+    camera = load_cell(cell)[0].camera
+    assert camera.fx == pytest.approx(TRUE.fx, rel=5e-3)
+    assert camera.distortion[0] == pytest.approx(TRUE.distortion[0], abs=0.02)
+    after = cell.read_text()
+    assert after.split('"camera"')[0] == before.split('"camera"')[0]  # the rest as it was
+    assert after.split('"gripper"')[1] == before.split('"gripper"')[1]
