@@ -11,6 +11,9 @@ from pbd.cell.cell_file import static_bodies
 from pbd.cli.common import fail_usage
 from pbd.dsl.cell import CellFile
 
+CLOUD_STRIDE = 4
+"""Every 4th pixel both ways of a depth frame goes on ``/pbd/camera/points``."""
+
 
 def _node(cell_file: Any, suffix: str, what: str):
     """A node named after the cell file's ``ros2.node_name`` (default ``pbd``) with
@@ -27,6 +30,26 @@ def _node(cell_file: Any, suffix: str, what: str):
         fail_usage(f"{what}: cannot join ROS 2: {exc}")
 
 
+def depth_cloud(eyes: Any, camera: Any):
+    """The bridges' ``cloud``: the latest frame of ``eyes`` (a ``CellPerception``) as
+    world points, when the camera delivers depth; computed once per frame."""
+    from pbd.perception.depth import point_cloud
+
+    cache: list = [None, None]  # the frame, its cloud
+
+    def latest():
+        frame = eyes.last_frame
+        if frame is None or frame.depth is None:
+            return None
+        if cache[0] is not frame:
+            cloud = point_cloud(frame.depth, camera.model, frame.world_T_camera, frame.image,
+                                stride=CLOUD_STRIDE)  # fmt: skip
+            cache[:] = [frame, (frame.stamp, cloud.points, cloud.grey)]
+        return cache[1]
+
+    return latest
+
+
 def start_bridge(engine: Any, cell_dir: Path) -> Any:
     """The run bridge on a node ``pbd`` (the cell file's ``ros2.node_name``; with
     ``_run`` appended on the ros2 backend, whose cell has that node already).
@@ -39,7 +62,10 @@ def start_bridge(engine: Any, cell_dir: Path) -> Any:
     on_ros2 = engine.cell_file.backend == "ros2"
     node = _node(engine.cell_file, "_run" if on_ros2 else "", "--ros2")
     obstacles = static_bodies(engine.cell_file, cell_dir)
-    bridge = RunBridge(node, engine, obstacles=obstacles, joint_states=not on_ros2)
+    bridge = RunBridge(
+        node, engine, obstacles=obstacles, joint_states=not on_ros2,
+        cloud=depth_cloud(engine.eyes, engine.cell.camera),
+    )  # fmt: skip
     typer.echo(f"ros2: node /{node.name} in domain {node.domain_id}")
     return bridge
 
@@ -57,7 +83,10 @@ def start_teach_bridge(node: Any, session: Any, cell_file: CellFile, cell_dir: P
 
     obstacles = static_bodies(cell_file, cell_dir)
     on_ros2 = cell_file.backend == "ros2"
-    bridge = TeachBridge(node, session, obstacles=obstacles, joint_states=not on_ros2)
+    bridge = TeachBridge(
+        node, session, obstacles=obstacles, joint_states=not on_ros2,
+        cloud=depth_cloud(session.eyes, session.cell.camera),
+    )  # fmt: skip
     typer.echo(f"ros2: node /{node.name} in domain {node.domain_id}", err=True)
     return bridge
 

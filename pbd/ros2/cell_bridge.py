@@ -26,7 +26,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, is_dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
@@ -42,6 +42,8 @@ from pbd.ros2.msgs import (
     JointState,
     Marker,
     MarkerArray,
+    PointCloud2,
+    PointField,
     String,
     Vector3,
     pose_of_matrix,
@@ -62,6 +64,11 @@ from pbd.ros2.tf import (
 if TYPE_CHECKING:
     from pbd.motion.scene import Body
 
+Cloud = tuple[float, np.ndarray, np.ndarray]
+"""A depth frame's points: (stamp, world points (N, 3), grey (N,))."""
+CLOUD_PERIOD_S = 0.5
+"""Seconds between point clouds published (a 640x480 cloud at stride 4 is 300 kB)."""
+FLOAT32 = 7  # sensor_msgs/PointField.FLOAT32
 OBSTACLE_NS = "obstacles"
 """The markers' namespace on ``/pbd/obstacles`` (an RViz Marker display lists it)."""
 OBSTACLE_COLOR = ColorRGBA(0.59, 0.62, 0.67, 0.45)
@@ -136,10 +143,14 @@ class CellBridge:
         joint_states: bool = True,
         stamp: Stamp = time.time,
         obstacles: Sequence[Body] = (),
+        cloud: Callable[[], Cloud | None] | None = None,
     ) -> None:
         """``obstacles``: the static bodies of the cell's scene model (``pose`` in world),
         published once as static frames and markers: they never move. Only bodies of
-        kind ``obstacle`` are (the table and the objects are not obstacles here)."""
+        kind ``obstacle`` are (the table and the objects are not obstacles here).
+        ``cloud``: the latest depth frame's points, ``(stamp, points (N, 3) in world,
+        grey (N,))``, published on ``/pbd/camera/points`` when a new one comes (at most
+        every ``CLOUD_PERIOD_S``)."""
         obstacles = [b for b in obstacles if b.kind == "obstacle"]
         self.node = node
         self.cell = cell
@@ -171,6 +182,9 @@ class CellBridge:
             ]
         )
         self._obstacles.publish(obstacle_markers(obstacles, t))
+        self._cloud = cloud
+        self._points = node.publisher("/pbd/camera/points", PointCloud2) if cloud else None
+        self._last_cloud = -math.inf
 
     # -- events -------------------------------------------------------------------------
     def event_subscribers(self) -> int:
@@ -213,6 +227,21 @@ class CellBridge:
         frames += [stamped(WORLD, f, pose, t) for f, pose in named.items() if due(f, pose, t)]
         self.tf.send(frames)
         self._publish_objects(estimates)
+        self._publish_cloud()
+
+    def _publish_cloud(self) -> None:
+        latest = self._cloud() if self._cloud is not None else None
+        if latest is None or self._points is None or latest[0] < self._last_cloud + CLOUD_PERIOD_S:
+            return
+        stamp, points, grey = latest
+        self._last_cloud = stamp
+        data = np.column_stack((points, grey)).astype("<f4")
+        names = ("x", "y", "z", "intensity")
+        fields = [PointField(n, 4 * k, FLOAT32, 1) for k, n in enumerate(names)]
+        header = Header(time_of(stamp), WORLD)
+        message = PointCloud2(header, 1, len(data), fields, False, 16, 16 * len(data))
+        message.data, message.is_dense = data.tobytes(), True
+        self._points.publish(message)
 
     def _publish_objects(self, estimates: list[_Estimate]) -> None:
         objects = json.dumps(

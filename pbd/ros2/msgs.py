@@ -40,6 +40,8 @@ __all__ = [
     "NodeEntitiesInfo",
     "ParticipantEntitiesInfo",
     "Point",
+    "PointCloud2",
+    "PointField",
     "Pose",
     "PoseStamped",
     "Quaternion",
@@ -219,6 +221,29 @@ class CompressedImage(IdlStruct, typename=_ros("sensor_msgs/CompressedImage")):
 
 @dataclass
 @annotate.final
+class PointField(IdlStruct, typename=_ros("sensor_msgs/PointField")):
+    name: str = ""
+    offset: uint32 = 0
+    datatype: uint8 = 0
+    count: uint32 = 0
+
+
+@dataclass
+@annotate.final
+class PointCloud2(IdlStruct, typename=_ros("sensor_msgs/PointCloud2")):
+    header: Header = field(default_factory=Header)
+    height: uint32 = 0
+    width: uint32 = 0
+    fields: sequence[PointField] = field(default_factory=list)
+    is_bigendian: bool = False
+    point_step: uint32 = 0
+    row_step: uint32 = 0
+    data: sequence[uint8] = b""  # type: ignore[assignment]  # bytes: see _as_octets
+    is_dense: bool = False
+
+
+@dataclass
+@annotate.final
 class RegionOfInterest(IdlStruct, typename=_ros("sensor_msgs/RegionOfInterest")):
     x_offset: uint32 = 0
     y_offset: uint32 = 0
@@ -318,6 +343,7 @@ class MarkerArray(IdlStruct, typename=_ros("visualization_msgs/MarkerArray")):
 
 
 _as_octets(Image, "data")
+_as_octets(PointCloud2, "data")
 _as_octets(CompressedImage, "data")
 _as_octets(MeshFile, "data")
 

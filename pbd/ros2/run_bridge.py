@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 from pbd.geometry import Matrix
 from pbd.ros2 import qos
-from pbd.ros2.cell_bridge import CellBridge
+from pbd.ros2.cell_bridge import CellBridge, Cloud
 from pbd.ros2.msgs import String
 from pbd.ros2.node import Node
 from pbd.ros2.tf import WORLD, Stamp, TfBroadcaster, stamped
@@ -52,10 +52,12 @@ class RunBridge:
         obstacles: Sequence[Body] = (),
         joint_states: bool = True,
         stamp: Stamp = time.time,
+        cloud: Callable[[], Cloud | None] | None = None,
     ) -> None:
         """``obstacles``: the cell's static bodies, published once as ``obstacle/<name>``
         frames and markers; the caller builds them (``pbd.cell.cell_file.static_bodies``),
-        so this package reads no cell file."""
+        so this package reads no cell file. ``cloud``: the latest depth frame's points
+        (:class:`~pbd.ros2.cell_bridge.CellBridge`)."""
         self.node = node
         self.run = run
         self.cell_bridge = CellBridge(
@@ -65,6 +67,7 @@ class RunBridge:
             joint_states=joint_states,
             stamp=stamp,
             obstacles=obstacles,
+            cloud=cloud,
         )
         self._tree = node.publisher("/pbd/tree", String, qos.latched())
         self._last_tree = ""

@@ -18,7 +18,7 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any, Protocol
 
 from pbd.geometry import Matrix
-from pbd.ros2.cell_bridge import CellBridge
+from pbd.ros2.cell_bridge import CellBridge, Cloud
 from pbd.ros2.node import Node
 from pbd.ros2.tf import Stamp
 
@@ -75,10 +75,12 @@ class TeachBridge:
         obstacles: Sequence[Body] = (),
         joint_states: bool = True,
         stamp: Stamp = time.time,
+        cloud: Callable[[], Cloud | None] | None = None,
     ) -> None:
         """``obstacles``: the cell's static bodies, published once as ``obstacle/<name>``
         frames and markers; the caller builds them (``pbd.cell.cell_file.static_bodies``),
-        so this package reads no cell file."""
+        so this package reads no cell file. ``cloud``: the latest depth frame's points
+        (:class:`~pbd.ros2.cell_bridge.CellBridge`)."""
         self.node = node
         self.session = session
         self.cell_bridge = CellBridge(
@@ -88,6 +90,7 @@ class TeachBridge:
             joint_states=joint_states,
             stamp=stamp,
             obstacles=obstacles,
+            cloud=cloud,
         )
         session.listeners.append(self.cell_bridge.publish_event)
         session.tick_listeners.append(lambda _session: self.update())
