@@ -26,7 +26,7 @@ same limits as when jogged; :meth:`Assist.watch` says ``arrived`` when it is the
 from __future__ import annotations
 
 import math
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -45,6 +45,7 @@ ASSISTS = ("above", "down", "target", "yaw", "home")
 DOWN = geometry.axis_angle((1.0, 0.0, 0.0), math.pi)
 
 
+@runtime_checkable
 class Steerable(Protocol):
     """An input source an assist can move (the keyboard)."""
 
@@ -71,7 +72,7 @@ class Assist:
         """Send the TCP toward the ``kind`` goal; returns it (TeachError when there is
         none, or the input cannot be steered, or the clutch is released)."""
         source = self.session.source
-        if not hasattr(source, "go_to"):
+        if not isinstance(source, Steerable):
             raise TeachError("assists move the keyboard's controller: not with this input")
         if not self.session.teleop.engaged:
             raise TeachError("engage the clutch (space) first: an assist moves like a jog")
