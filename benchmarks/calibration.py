@@ -54,14 +54,14 @@ def opencv_view(gray: np.ndarray, board, name: str) -> BoardView:
     if isinstance(board, Chessboard):
         ok, corners = cv2.findChessboardCorners(gray, board.pattern)
         if not ok:
-            return BoardView(name, np.zeros((0, 3)), np.zeros((0, 2)), ())
+            return BoardView.empty(name)
         criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.001)
         corners = cv2.cornerSubPix(gray, corners, (11, 11), (-1, -1), criteria)
         return BoardView(name, board.corner_points, corners.reshape(-1, 2), ())
     if isinstance(board, CharucoBoard):
         corners, ids, _, _ = cv2.aruco.CharucoDetector(board._board).detectBoard(gray)
         if ids is None:
-            return BoardView(name, np.zeros((0, 3)), np.zeros((0, 2)), ())
+            return BoardView.empty(name)
         ids = ids.ravel()
         obj = np.asarray(board._board.getChessboardCorners(), float)[ids]
         return BoardView(name, obj, corners.reshape(-1, 2), tuple(int(i) for i in ids))
@@ -76,7 +76,7 @@ def opencv_view(gray: np.ndarray, board, name: str) -> BoardView:
             pix.append(np.asarray(c, float).reshape(4, 2))
             found.append(int(i))
     if not obj:
-        return BoardView(name, np.zeros((0, 3)), np.zeros((0, 2)), ())
+        return BoardView.empty(name)
     return BoardView(name, np.vstack(obj), np.vstack(pix), tuple(found))
 
 

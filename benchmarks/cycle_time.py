@@ -58,7 +58,6 @@ import tempfile
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
@@ -67,6 +66,8 @@ from ruckig import InputParameter, Result, Ruckig, Trajectory
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+
+from environment import version  # noqa: E402  (beside this script)
 
 from pbd.bt.engine import Engine, RunReport  # noqa: E402
 from pbd.bt.primitives.wait import WaitBehaviour  # noqa: E402
@@ -578,13 +579,6 @@ def bars_met(examples: dict[str, dict[str, Any]]) -> dict[str, Any]:
         if name == WAFER:
             met[name]["sim_time_le_20s"] = r["sim_time_s"] <= BARS["wafer_sim_time_s_le"]
     return met
-
-
-def version(package: str) -> str:
-    try:
-        return metadata.version(package)
-    except metadata.PackageNotFoundError:
-        return "?"
 
 
 def run(names: list[str], franka: bool) -> dict[str, Any]:

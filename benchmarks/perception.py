@@ -649,11 +649,13 @@ def run(
     results["corner_offsets_640x480_camera_like"] = corner_offsets(cam, rng, 40, CAMERA_LIKE)
     results["first_look_640x480"] = first_look(rng, FIRST_LOOK_FRAMES)
     results["sim_render_ms"] = render_times(rng)
+    results["sim_depth_render_ms"] = render_times(rng, depth=True)
     return results
 
 
-def render_times(rng: np.random.Generator, n: int = 20) -> dict:
-    """Median time of one render with the sim defaults (what a sim Perceive pays)."""
+def render_times(rng: np.random.Generator, n: int = 20, depth: bool = False) -> dict:
+    """Median time of one render with the sim defaults (what a sim Perceive pays); with
+    ``depth``, of its depth render (what a camera with ``depth: true`` adds)."""
     out = {}
     for size_name, (w, h, hfov) in SIZES.items():
         camera = CameraModel.ideal(w, h, np.radians(hfov))
@@ -664,7 +666,7 @@ def render_times(rng: np.random.Generator, n: int = 20) -> dict:
             ts = []
             for _ in range(n):
                 t0 = time.perf_counter()
-                sim.render(scene, pose)
+                (sim.render_depth if depth else sim.render)(scene, pose)
                 ts.append(time.perf_counter() - t0)
             per_distance[f"{distance:.1f}m"] = round(float(np.median(ts)) * 1e3, 3)
         out[size_name] = per_distance

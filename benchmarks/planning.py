@@ -50,7 +50,6 @@ import sys
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
@@ -60,6 +59,8 @@ import pinocchio as pin
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+
+from environment import version  # noqa: E402  (beside this script)
 
 from pbd import geometry  # noqa: E402
 from pbd.control.reach import solve_ik  # noqa: E402
@@ -515,13 +516,6 @@ def run(problems: int, seed: int, sampling: str, validate_runs: int) -> dict[str
         "blas_threads": os.environ.get("OPENBLAS_NUM_THREADS"),
     }
     return result
-
-
-def version(package: str) -> str:
-    try:
-        return metadata.version(package)
-    except metadata.PackageNotFoundError:
-        return "?"
 
 
 def lines(result: dict[str, Any]) -> Iterator[str]:

@@ -11,7 +11,10 @@ BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 
 
 def load_benchmark(name: str) -> ModuleType:
-    """``benchmarks/NAME.py`` imported under ``NAME_bench``."""
+    """``benchmarks/NAME.py`` imported under ``NAME_bench`` (its folder on the path, as
+    when it runs as a script: the benchmarks import their shared modules from there)."""
+    if str(BENCHMARKS) not in sys.path:
+        sys.path.insert(0, str(BENCHMARKS))
     spec = importlib.util.spec_from_file_location(f"{name}_bench", BENCHMARKS / f"{name}.py")
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)

@@ -11,9 +11,6 @@ from pbd.cell.cell_file import static_bodies
 from pbd.cli.common import fail_usage
 from pbd.dsl.cell import CellFile
 
-CLOUD_STRIDE = 4
-"""Every 4th pixel both ways of a depth frame goes on ``/pbd/camera/points``."""
-
 
 def _node(cell_file: Any, suffix: str, what: str):
     """A node named after the cell file's ``ros2.node_name`` (default ``pbd``) with
@@ -32,20 +29,13 @@ def _node(cell_file: Any, suffix: str, what: str):
 
 def depth_cloud(eyes: Any, camera: Any):
     """The bridges' ``cloud``: the latest frame of ``eyes`` (a ``CellPerception``) as
-    world points, when the camera delivers depth; computed once per frame."""
-    from pbd.perception.depth import point_cloud
-
-    cache: list = [None, None]  # the frame, its cloud
+    ``(stamp, points, grey)``, when the camera delivers depth."""
+    from pbd.perception.depth import frame_cloud
 
     def latest():
         frame = eyes.last_frame
-        if frame is None or frame.depth is None:
-            return None
-        if cache[0] is not frame:
-            cloud = point_cloud(frame.depth, camera.model, frame.world_T_camera, frame.image,
-                                stride=CLOUD_STRIDE)  # fmt: skip
-            cache[:] = [frame, (frame.stamp, cloud.points, cloud.grey)]
-        return cache[1]
+        cloud = frame_cloud(frame, camera.model)
+        return None if cloud is None else (frame.stamp, cloud.points, cloud.grey)
 
     return latest
 

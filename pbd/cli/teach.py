@@ -327,8 +327,15 @@ def teach(
         session.on_registered = lambda reg: save_registration(cell, reg_name, reg)
         if extra is not None and hasattr(extra, "update"):
             session.tick_listeners.append(lambda s: extra.update())
-        if extra is not None and hasattr(extra, "show_notes"):
-            clearance = ObstacleClearance.of_cell(cell_file, cell.parent, sim.robot)
+        interactive = sys.stdin.isatty() and sys.stdout.isatty()
+        shows_notes = extra is not None and hasattr(extra, "show_notes")
+        # The obstacle distances are for a person watching: built only when one is.
+        clearance = (
+            ObstacleClearance.of_cell(cell_file, cell.parent, sim.robot)
+            if interactive or shows_notes
+            else None
+        )
+        if shows_notes:
             session.tick_listeners.append(viewer_notes(extra, clearance))
         if ros2:
             from pbd.cli.ros2 import start_teach_bridge
@@ -352,11 +359,9 @@ def teach(
             closers.insert(0, _attach_haptics(session, haptic))
         finished = getattr(source, "finished", None)
         done = (lambda: source.finished) if finished is not None else (lambda: False)
-        interactive = sys.stdin.isatty() and sys.stdout.isatty()
         try:
             with single_threaded_blas():
                 if interactive:
-                    clearance = ObstacleClearance.of_cell(cell_file, cell.parent, sim.robot)
                     TerminalLoop(session, input_, finished=done, clearance=clearance).run()
                 else:
                     _run_headless(session, done)

@@ -58,9 +58,10 @@ class BoardView:
     image_points: np.ndarray  # (N, 2) pixels
     tag_ids: tuple[int, ...]  # the AprilGrid's tags; a chessboard's or ChArUco's corners
 
-
-def _none(name: str) -> BoardView:
-    return BoardView(name, np.zeros((0, 3)), np.zeros((0, 2)), ())
+    @classmethod
+    def empty(cls, name: str = "") -> BoardView:
+        """The view of an image where the board was not found."""
+        return cls(name, np.zeros((0, 3)), np.zeros((0, 2)), ())
 
 
 #: A corner's sub-pixel window reaches this share of the way from the corner to the
@@ -132,7 +133,7 @@ class Chessboard:
         flags = cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY | cv2.CALIB_CB_NORMALIZE_IMAGE
         ok, corners = cv2.findChessboardCornersSB(img, self.pattern, flags=flags)
         if not ok:
-            return _none(name)
+            return BoardView.empty(name)
         pix = _refine(img, np.asarray(corners, float).reshape(-1, 2), 0.5).astype(float)
         return BoardView(name, self.corner_points.copy(), pix, tuple(range(len(pix))))
 
@@ -206,7 +207,7 @@ class CharucoBoard:
         img = as_gray(gray)
         corners, ids, _, _ = self._detector.detectBoard(img)
         if ids is None or len(ids) == 0:
-            return _none(name)
+            return BoardView.empty(name)
         ids = np.asarray(ids).reshape(-1)
         obj = np.asarray(self._board.getChessboardCorners(), float)[ids]
         clear = (self.square_m - self.marker_m) / (2.0 * self.square_m)

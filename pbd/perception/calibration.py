@@ -45,7 +45,6 @@ MIN_TAGS_PER_VIEW = 4
 MIN_VIEWS = 3
 #: Any board pbd calibrates with.
 Board = AprilGrid | CalibrationBoard
-__all__ = ["BoardView"]  # re-exported: views were defined here first
 
 
 class CalibrationFailed(ValueError):
@@ -158,7 +157,7 @@ def find_board(
         pix.append(c)
         ids.append(d.tag_id)
     if not obj:
-        return BoardView(name, np.zeros((0, 3)), np.zeros((0, 2)), ())
+        return BoardView.empty(name)
     return BoardView(name, np.vstack(obj), np.vstack(pix), tuple(ids))
 
 

@@ -5,11 +5,14 @@ with the same faces as the image, :meth:`~pbd.perception.sim_camera.SimCamera.re
 gives, per pixel, the distance along the optical axis; :func:`point_cloud` turns it into
 the world points it saw, each with its grey level, decimated by ``stride`` (a 640x480
 frame is 307 200 points; a viewer or a network stream wants a few ten thousand).
+:func:`frame_cloud` is the one every consumer of a cell's frames calls (the viewer,
+the recorder, the ROS 2 bridge): a frame's cloud is computed once, however many show it.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -61,3 +64,19 @@ def point_cloud(
         else np.full(len(points), 255, np.uint8)
     )
     return PointCloud(points, grey)
+
+
+STRIDE = 4
+"""The stride of the clouds shown, recorded and published (19 200 points at 640x480)."""
+_LAST: list[Any] = [None, None]  # the frame, its cloud
+
+
+def frame_cloud(frame: Any, camera: CameraModel) -> PointCloud | None:
+    """The cloud of a cell's ``Frame`` at ``STRIDE`` (None without depth), computed once
+    per frame: the latest one is kept for the next caller."""
+    if frame is None or getattr(frame, "depth", None) is None:
+        return None
+    if _LAST[0] is not frame:
+        cloud = point_cloud(frame.depth, camera, frame.world_T_camera, frame.image, stride=STRIDE)
+        _LAST[:] = [frame, cloud]
+    return _LAST[1]

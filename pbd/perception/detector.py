@@ -215,6 +215,8 @@ class AprilTagDetector:
             )
         self.max_hamming = max_hamming
         self.min_decision_margin = min_decision_margin
+        self.rejected: list[tuple[TagDetection, str]] = []
+        """What the last ``detect`` decoded and did not keep, with why."""
         self._detector = _SafeDetector(
             families=" ".join(families),
             nthreads=nthreads,
@@ -230,7 +232,7 @@ class AprilTagDetector:
         """The tags decoded within the bit and margin limits; the others, with why, are
         ``rejected`` until the next call."""
         kept: list[TagDetection] = []
-        self.rejected: list[tuple[TagDetection, str]] = []
+        self.rejected = []
         for family, tag_id, hamming, margin, corners in self._detector.detections(as_gray(gray)):
             det = TagDetection(
                 family, tag_id, corners[self._ORDER] - self.CORNER_OFFSET_PX, hamming, margin

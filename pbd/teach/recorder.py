@@ -46,13 +46,11 @@ from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
 from pbd import geometry
-from pbd.perception.depth import point_cloud
+from pbd.perception.depth import frame_cloud
 from pbd.teach import ros2_msgs as M
 from pbd.teach.rosbag import Rosbag2Writer
 
 log = logging.getLogger(__name__)
-POINTS_STRIDE = 4
-"""Every 4th pixel both ways of a depth frame is recorded (19 200 points at 640x480)."""
 FLOAT32 = 7  # sensor_msgs/PointField.FLOAT32
 
 JPEG_QUALITY = 85
@@ -241,10 +239,12 @@ class Recorder:
         if observations:
             self.write_tf(t, [(WORLD, o.instance_id, o.pose) for o in observations])
 
-    def write_points(self, frame, model, stride: int = POINTS_STRIDE) -> None:
+    def write_points(self, frame, model) -> None:
         """A depth frame's points in the world (x, y, z and the grey as intensity,
         float32): ``/camera/depth/points``, a ``sensor_msgs/PointCloud2``."""
-        cloud = point_cloud(frame.depth, model, frame.world_T_camera, frame.image, stride=stride)
+        cloud = frame_cloud(frame, model)
+        if cloud is None:
+            return
         data = np.column_stack((cloud.points, cloud.grey)).astype("<f4")
         fields = [
             {"name": name, "offset": 4 * k, "datatype": FLOAT32, "count": 1}
@@ -377,8 +377,7 @@ class Recorder:
             if self.camera_hz is None or (self.camera_hz > 0 and t >= self._next_camera):
                 self._next_camera = t + (1.0 / self.camera_hz if self.camera_hz else 0.0)
                 self.write_camera(frame, cell.camera.model)
-                if getattr(frame, "depth", None) is not None:
-                    self.write_points(frame, cell.camera.model)
+                self.write_points(frame, cell.camera.model)
 
     def write_base(self, cell) -> None:
         """``/tf_static``: where the robot's base is in the world."""

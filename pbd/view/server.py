@@ -35,7 +35,7 @@ from pbd.dsl.workspace import ObjectDef, ResolvedTask
 from pbd.geometry import Matrix
 from pbd.motion.scene import Body
 from pbd.operator import OperatorRequest, RunState
-from pbd.perception.depth import point_cloud
+from pbd.perception.depth import frame_cloud
 from pbd.view.access import ViewerAccess, pairing_url
 from pbd.view.editor_panel import FrameEditorPanel
 from pbd.view.frame_editor import FrameEditor
@@ -48,7 +48,6 @@ from pbd.view.teleop import GizmoTeleopSource
 log = logging.getLogger(__name__)
 CLOUD_PERIOD_S = 0.5
 """Wall seconds between point clouds sent (a 640x480 cloud at stride 4 is 230 kB)."""
-CLOUD_STRIDE = 4
 
 __all__ = ["QuietHandshakes", "ViewerServer", "check_bindable", "is_loopback"]
 
@@ -258,14 +257,14 @@ class ViewerServer:
     def _on_frame(self, image: Any, result: Any) -> None:
         if self.run_panel is not None:
             self.run_panel.on_frame(image, result)
-        frame = getattr(getattr(self.engine, "eyes", None), "last_frame", None)
         now = self.clock()
-        if frame is None or frame.depth is None or self.scene is None or now < self._next_cloud:
+        if self.scene is None or now < self._next_cloud:
             return
-        self._next_cloud = now + CLOUD_PERIOD_S
-        cloud = point_cloud(frame.depth, self.cell.camera.model, frame.world_T_camera,
-                            frame.image, stride=CLOUD_STRIDE)  # fmt: skip
-        self.scene.show_cloud(cloud.points, cloud.grey)
+        frame = getattr(getattr(self.engine, "eyes", None), "last_frame", None)
+        cloud = frame_cloud(frame, self.cell.camera.model)
+        if cloud is not None:
+            self._next_cloud = now + CLOUD_PERIOD_S
+            self.scene.show_cloud(cloud.points, cloud.grey)
 
     def node_names(self) -> list[str]:
         """Every node of the scene graph (for tests and integrators)."""

@@ -10,7 +10,7 @@ import pytest
 
 from pbd.bt.engine import load_cell
 from pbd.cell.registry import open_cell
-from pbd.geometry import axis_angle, invert, transform
+from pbd.geometry import axis_angle, transform
 from pbd.perception import CameraModel, SimCamera, SimObject, SimScene, SimTable
 from pbd.perception.depth import point_cloud
 
@@ -55,8 +55,6 @@ def test_depth_is_nan_where_nothing_is_and_matches_a_ray_by_hand() -> None:
     depth = SimCamera(camera).render_depth(scene, pose)
     assert np.isnan(depth[0, 0])  # beyond the 0.2 m table
     assert depth[60, 80] == pytest.approx(0.5, abs=1e-5)  # straight down onto it
-    cam_T_world = invert(pose)
-    assert cam_T_world[2, 3] == pytest.approx(0.5)
 
 
 def test_a_cell_whose_camera_delivers_depth_gives_it_with_each_frame(tmp_path) -> None:
