@@ -33,6 +33,7 @@ import struct
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from urllib.parse import parse_qs, urlsplit
 
 TOKEN_BYTES = 16
 """128 bits: out of reach of guessing over a network, short enough to type."""
@@ -131,6 +132,16 @@ def load_or_create(path: Path) -> tuple[SessionSecret, bool]:
         return SessionSecret.parse(text), False
     except AuthError as exc:
         raise AuthError("malformed", f"{path}: {exc}") from None
+
+
+def presented_token(path: str, headers) -> str | None:
+    """The token a WebSocket client presents: ``?token=`` or ``Authorization: Bearer``."""
+    tokens = parse_qs(urlsplit(path).query).get("token")
+    if tokens:
+        return tokens[0]
+    auth = headers.get("Authorization", "") if headers is not None else ""
+    scheme, _, value = auth.partition(" ")
+    return value.strip() if scheme.lower() == "bearer" else None
 
 
 # ------------------------------------------------------------------ signed datagrams

@@ -27,12 +27,18 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
-from urllib.parse import parse_qs, urlsplit
 
 import numpy as np
 
 from pbd import geometry
-from pbd.auth import MAX_MESSAGE_BYTES, AuthError, MessageSigner, MessageVerifier, SessionSecret
+from pbd.auth import (
+    MAX_MESSAGE_BYTES,
+    AuthError,
+    MessageSigner,
+    MessageVerifier,
+    SessionSecret,
+    presented_token,
+)
 from pbd.geometry import Matrix
 
 log = logging.getLogger(__name__)
@@ -467,16 +473,6 @@ class UdpPoseSource:
 CLOSE_UNAUTHENTICATED = 1008
 """WebSocket close code "policy violation": sent with :data:`CLOSE_REASON`."""
 CLOSE_REASON = "pbd: pairing token missing or wrong (connect with ?token=CODE)"
-
-
-def presented_token(path: str, headers) -> str | None:
-    """The token a WebSocket client presents: ``?token=`` or ``Authorization: Bearer``."""
-    tokens = parse_qs(urlsplit(path).query).get("token")
-    if tokens:
-        return tokens[0]
-    auth = headers.get("Authorization", "") if headers is not None else ""
-    scheme, _, value = auth.partition(" ")
-    return value.strip() if scheme.lower() == "bearer" else None
 
 
 def tls_context(cert: Path, key: Path) -> ssl.SSLContext:

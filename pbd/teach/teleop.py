@@ -17,6 +17,14 @@ controller each time teleoperation is activated". Here:
   are rejected (a tracking glitch); a device that really teleported is then
   silent to the multiplexer, which times out to hold; the next good sample
   re-latches.
+- a stream that stalls with the clutch held (the deadman holds the robot) and
+  resumes keeps its latch when the latched mapping's target is within one
+  accepted step (``max_step_m`` / ``max_step_rad``) of where the robot held: the
+  robot then finishes the move it was making and the hand-to-TCP offset is the
+  one the operator set, instead of a re-latch at the held pose that would shift
+  every later target by the lag at the stall and by the hand's motion during
+  it. Farther than a step, it re-latches at the held pose (no jump), and says
+  how far the hand went.
 - targets are clamped into the workspace box; the multiplexer then applies
   its speed, acceleration and box limits and the dual-gain task-space PID
   (slow far, fast near, with hysteresis) on the error between target and
@@ -72,7 +80,7 @@ class TeleopEvent:
 
     time: float
     kind: str
-    """engaged, paused, relatched, jump_rejected, hold, teleop."""
+    """engaged, paused, relatched, resumed, jump_rejected, hold, teleop."""
     message: str
 
 
@@ -162,6 +170,8 @@ class Teleoperator:
         self.rejected = 0
         self._rejecting = False
         self._last_device: Matrix | None = None
+        self._stalled = False
+        """The deadman held the robot with the clutch still latched (the stream went silent)."""
         self._now = 0.0
 
     # ------------------------------------------------------------------ state
@@ -189,6 +199,7 @@ class Teleoperator:
         self._now = now
         device = self.world_T_input @ sample.pose
         if not sample.engaged:
+            self._stalled = False
             if self.engaged:
                 self.engaged = False
                 self.clutch.release()
@@ -197,13 +208,13 @@ class Teleoperator:
                 self._emit("paused", "clutch released: the robot holds")
             self._last_device = device
             return False
-        if not self.engaged or not self.clutch.latched:
-            relatch = self.engaged  # engaged but unlatched: resuming after a hold
+        if self._stalled:
+            self._resume(device)
+        elif not self.engaged or not self.clutch.latched:
             self.engaged = True
             self.clutch.engage(device, self.reference_world())
             self._last_device = device
-            kind = "relatched" if relatch else "engaged"
-            self._emit(kind, "clutch latched at the current TCP pose")
+            self._emit("engaged", "clutch latched at the current TCP pose")
         elif self._jumped(device):
             self.rejected += 1
             if not self._rejecting:  # one event per glitch, not one per sample
@@ -218,6 +229,25 @@ class Teleoperator:
         self.target = target
         self.mux.submit_pose(SOURCE, target, now)
         return True
+
+    def _resume(self, device: Matrix) -> None:
+        """The first sample after a stall: keep the latch if its target is a step away
+        from where the robot held, else re-latch there (see the module's docstring)."""
+        self._stalled = False
+        self._last_device = device
+        held = self.reference_world()
+        target = self.clutch.target(device)
+        dist = float(np.linalg.norm(target[:3, 3] - held[:3, 3]))
+        angle = geometry.rotation_angle(held[:3, :3], target[:3, :3])
+        if dist <= self.config.max_step_m and angle <= self.config.max_step_rad:
+            self._emit("resumed", "input back: the clutch keeps its latch (no offset)")
+            return
+        self.clutch.engage(device, held)
+        self._emit(
+            "relatched",
+            f"input back {dist * 1000:.0f} mm / {angle:.2f} rad from where the robot held: "
+            "clutch latched at the current TCP pose",
+        )
 
     def _jumped(self, device: Matrix) -> bool:
         last = self._last_device
@@ -250,10 +280,9 @@ class Teleoperator:
     # ------------------------------------------------------------------ events
     def _mux_event(self, event: MuxEvent) -> None:
         if event.kind == "switch" and event.current == HOLD and event.reason == "timeout":
-            # Deadman: the stream went silent. The next good sample re-latches
-            # (wherever the controller is by then, the robot does not jump).
-            self.clutch.release()
-            self._last_device = None
+            # Deadman: the stream went silent. The latch is kept: the next good sample
+            # resumes it, or re-latches when the hand went far (:meth:`_resume`).
+            self._stalled = self.engaged and self.clutch.latched
             self.target = None
             self._emit("hold", f"no input for {self.config.timeout:g} s: the robot holds")
         elif event.kind == "switch" and event.current == SOURCE:
