@@ -114,11 +114,35 @@ def _network_source(spec: str, net: NetworkOptions):
     return src, src.close
 
 
+def _xr_source(spec: str, cell, cell_path: Path, objects: dict, net: NetworkOptions):
+    """``--input xr[://HOST:PORT]``: the headset page, paired like every networked input."""
+    from pbd.cli import xr
+    from pbd.teach.xr_input import XrPoseSource
+
+    files = xr.page_files(f"--input {spec}")
+    try:
+        host, port = xr.xr_address(spec)
+    except InputError as exc:
+        fail_usage(f"--input {spec}: {exc}")
+    secret = session_secret(host, net.token_file)
+    tls = xr.xr_tls(host, net.token_file, net.tls_cert, net.tls_key)
+    cell_file, _, _ = load_cell(cell_path)
+    twin = xr.cell_twin(cell, cell_path, cell_file, objects)
+    try:
+        src = XrPoseSource(twin, ssl_context=tls, host=host, port=port, secret=secret, files=files)
+    except OSError as exc:
+        fail_usage(f"cannot serve the XR page on {host}:{port}: {exc}")
+    xr.announce(xr.page_url(host, src.address[1]), secret, "open it on the headset")
+    return src, src.close
+
+
 def _make_source(spec: str, cell, cell_path: Path, objects: dict, net: NetworkOptions, ros2_node):
     """(source, closer, viewer-or-None) for ``--input`` (``ros2_node``: the session's
     ROS 2 node, for ``ros2:NS``)."""
-    if net.tls_cert is not None and not spec.startswith("wss://"):
-        fail_usage("--tls-cert and --tls-key are for --input wss://HOST:PORT")
+    if net.tls_cert is not None and not spec.startswith(("wss://", "xr")):
+        fail_usage("--tls-cert and --tls-key are for --input wss://HOST:PORT or xr")
+    if spec == "xr" or spec.startswith("xr://"):
+        return _xr_source(spec, cell, cell_path, objects, net)
     if spec == "keyboard":
         if not sys.stdin.isatty():
             fail_usage("--input keyboard needs a terminal (stdin is not a TTY)")
@@ -163,8 +187,8 @@ def _make_source(spec: str, cell, cell_path: Path, objects: dict, net: NetworkOp
             show_pairing(secret, "the viewer", viewer.pairing_url)
         return ViewerInput(viewer.teleop), viewer
     fail_usage(
-        f"--input {spec!r}: expected keyboard, viewer, udp://HOST:PORT, ws://HOST:PORT, "
-        "wss://HOST:PORT, spacemouse:/dev/hidrawN, ros2:NAMESPACE or script:FILE"
+        f"--input {spec!r}: expected keyboard, viewer, xr, xr://HOST:PORT, udp://HOST:PORT, "
+        "ws://HOST:PORT, wss://HOST:PORT, spacemouse:/dev/hidrawN, ros2:NAMESPACE or script:FILE"
     )
 
 
@@ -179,7 +203,8 @@ def teach(
         str,
         typer.Option(
             "--input",
-            help="keyboard | viewer | udp://HOST:PORT | ws://HOST:PORT | wss://HOST:PORT | "
+            help="keyboard | viewer | xr (the headset page, https://127.0.0.1:8443) | "
+            "xr://HOST:PORT | udp://HOST:PORT | ws://HOST:PORT | wss://HOST:PORT | "
             "spacemouse:/dev/hidrawN | ros2:NAMESPACE (NS/pose, NS/joy) | script:FILE",
         ),
     ] = "keyboard",
@@ -192,7 +217,12 @@ def teach(
         ),
     ] = None,
     tls_cert: Annotated[
-        Path | None, typer.Option("--tls-cert", help="PEM certificate for --input wss://")
+        Path | None,
+        typer.Option(
+            "--tls-cert",
+            help="PEM certificate for --input wss:// or xr (xr default: a self-signed one "
+            "kept beside --token-file)",
+        ),
     ] = None,
     tls_key: Annotated[
         Path | None, typer.Option("--tls-key", help="PEM private key for --tls-cert")
@@ -305,9 +335,14 @@ def teach(
         if extra is not None:
             closers.insert(0, extra if callable(extra) else extra.stop)
         world_T_input = None
+        if input_ == "xr" or input_.startswith("xr://"):
+            from pbd.teach.xr_input import unregistered
+
+            world_T_input = unregistered(sim.table)
         if registration is not None:
-            world_T_input = load_registration(cell, registration)
-            if world_T_input is None:
+            registered = load_registration(cell, registration)
+            world_T_input = registered if registered is not None else world_T_input
+            if registered is None:
                 typer.echo(
                     f"note: {cell.name} has no registration {registration!r} yet: the input is "
                     "unregistered until three points are taken (key g)",
@@ -325,6 +360,10 @@ def teach(
         )
         reg_name = registration or "controller"
         session.on_registered = lambda reg: save_registration(cell, reg_name, reg)
+        if input_ == "xr" or input_.startswith("xr://"):
+            from pbd.teach.xr_input import XrFeedback
+
+            session.tick_listeners.append(XrFeedback(source))
         if extra is not None and hasattr(extra, "update"):
             session.tick_listeners.append(lambda s: extra.update())
         interactive = sys.stdin.isatty() and sys.stdout.isatty()

@@ -19,6 +19,8 @@ OPEN = "open"
 PERCEIVE = "perceive"
 SAVE = "save"
 """Check and save what was taught into the object library."""
+UNDO = "undo"
+"""Forget the keyframe captured last (a wrong press, or to take it again)."""
 REGISTER_POINT = "register_point"
 """Take the controller's position as the next point of a 3-point registration."""
 
@@ -40,7 +42,9 @@ ASSISTS = {
     ASSIST_HOME: "home",
 }
 
-ALL = frozenset({*KEYFRAMES, NEXT_KEYFRAME, CLOSE, OPEN, PERCEIVE, SAVE, REGISTER_POINT, *ASSISTS})
+ALL = frozenset(
+    {*KEYFRAMES, NEXT_KEYFRAME, CLOSE, OPEN, PERCEIVE, SAVE, UNDO, REGISTER_POINT, *ASSISTS}
+)
 
 VIEWER_BUTTONS = {"grasp": CLOSE, "release": OPEN, "waypoint": NEXT_KEYFRAME}
 """The viewer gizmo's default buttons (grasp, release, waypoint) in this vocabulary

@@ -65,6 +65,20 @@ class KeyframeCapture:
         )
         return kf
 
+    def undo(self) -> Keyframe:
+        """Forget the keyframe captured last; the object or target it latched is forgotten
+        with the last keyframe taught against it. Raises TeachError when there is none."""
+        if not self.keyframes:
+            raise TeachError("no keyframe to undo")
+        last = max(self.keyframes.values(), key=lambda k: k.stamp)
+        del self.keyframes[last.name]
+        if not any(k in self.keyframes for k in B.GRASP_KEYFRAMES):
+            self.grasp_object = self.grasp_object_pose = None
+        if not any(k in self.keyframes for k in B.PLACE_KEYFRAMES):
+            self.place_target = self.place_target_pose = None
+        self.events.emit("undo", f"{last.name} forgotten")
+        return last
+
     def grasp_pose_of(self, instance_id: str) -> Matrix | None:
         """The latched pose of the object being taught, if ``instance_id`` is it."""
         return self.grasp_object_pose if instance_id == self.grasp_object else None

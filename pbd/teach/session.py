@@ -117,6 +117,7 @@ class TeachSession:
             B.OPEN: self.open_gripper,
             B.PERCEIVE: self.perceive,
             B.SAVE: self.save,
+            B.UNDO: self.keyframe_capture.undo,
             B.REGISTER_POINT: self.register_point,
             **{button: partial(self.assist.go, kind) for button, kind in B.ASSISTS.items()},
         }

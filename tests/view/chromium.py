@@ -34,9 +34,11 @@ FLAGS = [
 class Chromium:
     """One headless browser with one page, opened on ``url``."""
 
-    def __init__(self, profile: Path, url: str, timeout: float = 60.0) -> None:
+    def __init__(
+        self, profile: Path, url: str, timeout: float = 60.0, flags: tuple[str, ...] = ()
+    ) -> None:
         self.proc = subprocess.Popen(
-            [str(CHROMIUM), *FLAGS, f"--user-data-dir={profile}", url],
+            [str(CHROMIUM), *FLAGS, *flags, f"--user-data-dir={profile}", url],
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )

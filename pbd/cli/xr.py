@@ -1,0 +1,100 @@
+"""What ``pbd view --xr`` and ``pbd teach --input xr`` share: the page's files, its
+certificate, the twin of the cell and the banner with the pairing.
+
+Every failure here is the environment's (the npm packages not installed, no
+certificate can be made or loaded, the port taken): a one-line error and exit 2.
+"""
+
+from __future__ import annotations
+
+import os
+import ssl
+from pathlib import Path
+
+import typer
+
+from pbd.auth import SessionSecret
+from pbd.cell.cell_file import static_bodies
+from pbd.cell.interfaces import Cell
+from pbd.cli.common import fail_usage
+from pbd.cli.pairing import reachable_host, show_pairing
+from pbd.dsl.cell import CellFile
+from pbd.dsl.objects import ObjectType
+from pbd.teach.sources import InputError, tls_context
+from pbd.view.xr_assets import ModulesMissing, PageFiles
+from pbd.view.xr_certificate import CertificateUnavailable, certificate_paths, ensure_certificate
+from pbd.view.xr_twin import XrTwin
+
+DEFAULT_PORT = 8443
+
+
+def page_files(what: str) -> PageFiles:
+    """The page's files, or exit 2 saying which command installs the packages."""
+    try:
+        return PageFiles()
+    except ModulesMissing as exc:
+        fail_usage(f"{what}: {exc}")
+
+
+def default_certificate_dir() -> Path:
+    """Where the certificate is kept without ``--token-file``: the user's config folder."""
+    base = os.environ.get("XDG_CONFIG_HOME") or str(Path.home() / ".config")
+    return Path(base) / "pbd"
+
+
+def xr_tls(
+    host: str, token_file: Path | None, cert: Path | None, key: Path | None
+) -> ssl.SSLContext:
+    """The page's TLS context: the user's ``--tls-cert/--tls-key``, else the kept
+    self-signed one (made now on first use, and said so)."""
+    if cert is None:
+        cert, key = certificate_paths(token_file or default_certificate_dir() / "xr")
+        try:
+            if ensure_certificate(cert, key, [host]):
+                typer.echo(
+                    f"xr: made a self-signed certificate {cert} (trust it once on the "
+                    "headset: docs/viewer.md, 'The headset page')",
+                    err=True,
+                )
+        except CertificateUnavailable as exc:
+            fail_usage(f"xr: {exc}")
+    try:
+        return tls_context(cert, key)  # type: ignore[arg-type]
+    except (OSError, ValueError) as exc:  # ssl.SSLError is an OSError
+        fail_usage(f"xr: cannot load the certificate {cert} and key {key}: {exc}")
+
+
+def xr_address(spec: str) -> tuple[str, int]:
+    """``xr`` (127.0.0.1:8443) or ``xr://HOST:PORT`` (port 0: any free one)."""
+    if spec == "xr":
+        return "127.0.0.1", DEFAULT_PORT
+    rest = spec[len("xr://") :].rstrip("/")
+    host, sep, port = rest.rpartition(":")
+    if not sep or not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise InputError(f"expected xr or xr://HOST:PORT (port 0 to 65535), found {spec!r}")
+    return host.strip("[]") or "127.0.0.1", int(port)
+
+
+def cell_twin(sim: Cell, cell: Path, cell_file: CellFile, objects: dict[str, ObjectType]) -> XrTwin:
+    """The twin of the cell as the page draws it (the viewer's URDF and obstacles)."""
+    from pbd.cli.view import cell_urdf
+
+    return XrTwin(
+        sim,
+        objects=objects,
+        urdf=cell_urdf(cell_file, cell.parent),
+        obstacles=static_bodies(cell_file, cell.parent),
+    )
+
+
+def announce(url: str, secret: SessionSecret | None, what: str) -> None:
+    """The page's address on stderr, and the pairing (code, QR, tokenised URL) if any."""
+    typer.echo(f"xr: {url} ({what})", err=True)
+    if secret is not None:
+        show_pairing(secret, "the XR page", f"{url}?token={secret.token}")
+
+
+def page_url(host: str, port: int) -> str:
+    """The page's address as other machines reach it."""
+    name = reachable_host(host)
+    return f"https://{f'[{name}]' if ':' in name else name}:{port}/"
