@@ -8,9 +8,10 @@ VENV := .venv
 BIN := $(VENV)/bin
 CORE := $(VENV)/.core
 STAMP := $(VENV)/.installed
-EXTRAS := dev,bench,franka,cluster,ros2,ros2-test
+NODE_STAMP := node_modules/.installed
+EXTRAS := dev,bench,franka,cluster,ros2,ros2-test,xr
 
-.PHONY: run test lint schemas bench clean
+.PHONY: run test lint schemas bench clean xr
 
 $(CORE): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -24,12 +25,26 @@ $(STAMP): $(CORE)
 	$(BIN)/pip install --quiet -e '.[$(EXTRAS)]'
 	touch $(STAMP)
 
+# The headset page's JavaScript packages, from package.json / package-lock.json (npm).
+# `make run` needs none of them. `make xr`: three.js, for `pbd view --xr` and
+# `pbd teach --input xr` users; the tests also take iwer (the headset emulator), and
+# skip, saying why, when npm is missing.
+xr: package.json package-lock.json
+	npm ci --omit=dev --no-audit --no-fund
+
+$(NODE_STAMP): package.json package-lock.json
+	@if command -v npm >/dev/null 2>&1; then \
+		npm ci --no-audit --no-fund && touch $(NODE_STAMP); \
+	else \
+		echo "npm not found: the XR page's tests will skip (apt-get install nodejs npm)"; \
+	fi
+
 ## run: the main job on the embedded default
 run: $(CORE)
 	$(BIN)/pbd run examples/wafer_tray_stacking.json --cell examples/cells/sim_panda.json
 
 ## test: lint and the test suite
-test: $(STAMP)
+test: $(STAMP) $(NODE_STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/pytest --durations=15
 

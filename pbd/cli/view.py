@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -76,11 +77,40 @@ def view(
             "also requires it on loopback",
         ),
     ] = None,
+    xr: Annotated[
+        bool,
+        typer.Option("--xr", help="also serve the headset page (WebXR, HTTPS) on --xr-port"),
+    ] = False,
+    xr_port: Annotated[
+        int, typer.Option("--xr-port", help="port of the headset page (0: any free port)")
+    ] = 8443,
+    tls_cert: Annotated[
+        Path | None,
+        typer.Option(
+            "--tls-cert",
+            help="PEM certificate of the headset page (default: a self-signed one kept "
+            "beside --token-file, made on first use)",
+        ),
+    ] = None,
+    tls_key: Annotated[
+        Path | None, typer.Option("--tls-key", help="PEM private key for --tls-cert")
+    ] = None,
 ) -> None:
     """Serve a live 3D view of a cell until Ctrl-C. Exit 0 on Ctrl-C, 1 invalid files, 2 usage."""
     for path in (cell, *((task,) if task else ())):
         if not path.is_file():
             fail_usage(f"{path}: no such file")
+    if (tls_cert is None) != (tls_key is None):
+        fail_usage("--tls-cert and --tls-key go together")
+    if tls_cert is not None and not xr:
+        fail_usage("--tls-cert and --tls-key are for --xr")
+    if not 0 <= xr_port <= 65535:
+        fail_usage(f"--xr-port {xr_port}: expected 0 to 65535")
+    files = None
+    if xr:
+        from pbd.cli.xr import page_files
+
+        files = page_files("--xr")  # before anything is built: the packages may be missing
     try:
         cell_file, cell_objects, _ = load_cell(cell)
         resolved = load_task(task)[0] if task is not None else None
@@ -95,9 +125,21 @@ def view(
     except (ValueError, OSError) as exc:
         fail_usage(f"cannot build the cell from {cell}: {exc}")
     viewer = start_viewer(sim, cell, cell_file, host, port, task=resolved, token_file=token_file)
+    headset = None
+    if files is not None:
+        from pbd.cli.xr import HeadsetView
+
+        headset = HeadsetView.start(sim, cell, cell_file, objects, files, host, xr_port,
+                                    token_file, tls_cert, tls_key)  # fmt: skip
     try:
-        serve_until_interrupted(viewer, banner=f"viewer: {viewer.url} (Ctrl-C to stop)")
+        serve_until_interrupted(
+            viewer,
+            banner=f"viewer: {viewer.url} (Ctrl-C to stop)",
+            on_refresh=headset.publish if headset is not None else None,
+        )
     finally:
+        if headset is not None:
+            headset.close()
         viewer.stop()
         sim.close()
     raise typer.Exit(EXIT_OK)
@@ -135,8 +177,12 @@ def start_viewer(
     return viewer
 
 
-def serve_until_interrupted(viewer: ViewerServer, banner: str | None = None) -> None:
-    """Keep the view live until Ctrl-C.
+def serve_until_interrupted(
+    viewer: ViewerServer,
+    banner: str | None = None,
+    on_refresh: Callable[[], None] | None = None,
+) -> None:
+    """Keep the view live until Ctrl-C (``on_refresh``: also called at each refresh).
 
     The banner is printed inside the interrupt guard: a Ctrl-C sent as soon as
     it is read (a script, a quick operator) still ends the view cleanly.
@@ -147,6 +193,8 @@ def serve_until_interrupted(viewer: ViewerServer, banner: str | None = None) -> 
         while True:
             time.sleep(1.0 / REFRESH_HZ)
             viewer.update()
+            if on_refresh is not None:
+                on_refresh()
     except KeyboardInterrupt:
         pass
 

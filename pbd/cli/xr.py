@@ -17,12 +17,13 @@ from pbd.auth import SessionSecret
 from pbd.cell.cell_file import static_bodies
 from pbd.cell.interfaces import Cell
 from pbd.cli.common import fail_usage
-from pbd.cli.pairing import reachable_host, show_pairing
+from pbd.cli.pairing import reachable_host, session_secret, show_pairing
 from pbd.dsl.cell import CellFile
 from pbd.dsl.objects import ObjectType
 from pbd.teach.sources import InputError, tls_context
 from pbd.view.xr_assets import ModulesMissing, PageFiles
 from pbd.view.xr_certificate import CertificateUnavailable, certificate_paths, ensure_certificate
+from pbd.view.xr_server import XrServer
 from pbd.view.xr_twin import XrTwin
 
 DEFAULT_PORT = 8443
@@ -98,3 +99,49 @@ def page_url(host: str, port: int) -> str:
     """The page's address as other machines reach it."""
     name = reachable_host(host)
     return f"https://{f'[{name}]' if ':' in name else name}:{port}/"
+
+
+class HeadsetView:
+    """``pbd view --xr``: the headset page watching the cell (its controllers move nothing:
+    teaching is ``pbd teach --input xr``)."""
+
+    def __init__(self, sim: Cell, twin: XrTwin, server: XrServer, world_T_input) -> None:
+        self.sim, self.twin, self.server = sim, twin, server
+        self.world_T_input = world_T_input
+
+    @classmethod
+    def start(
+        cls,
+        sim: Cell,
+        cell: Path,
+        cell_file: CellFile,
+        objects: dict[str, ObjectType],
+        files: PageFiles,
+        host: str,
+        port: int,
+        token_file: Path | None,
+        tls_cert: Path | None,
+        tls_key: Path | None,
+    ) -> HeadsetView:
+        from pbd.teach.registration import load_registration
+        from pbd.teach.xr_input import unregistered
+
+        secret = session_secret(host, token_file)
+        tls = xr_tls(host, token_file, tls_cert, tls_key)
+        twin = cell_twin(sim, cell, cell_file, objects)
+        try:
+            server = XrServer(files, twin.scene_message(), ssl_context=tls, host=host,
+                              port=port, secret=secret)  # fmt: skip
+        except OSError as exc:
+            fail_usage(f"cannot serve the headset page on {host}:{port}: {exc}")
+        registered = load_registration(cell, "controller")
+        world_T_input = registered if registered is not None else unregistered(sim.table)
+        announce(page_url(host, server.port), secret, "the headset page; watch only")
+        return cls(sim, twin, server, world_T_input)
+
+    def publish(self) -> None:
+        """The cell's current state to the connected pages."""
+        self.server.publish_state(self.twin.state_message(world_T_input=self.world_T_input))
+
+    def close(self) -> None:
+        self.server.close()

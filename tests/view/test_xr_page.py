@@ -6,7 +6,7 @@ the page (iwer's emulated Quest 3 installed by the test's init script), the
 controller's pose and buttons read in the page's XR frame loop and sent over the
 paired WebSocket, the teach session reading it like any stream. A page without the
 token is refused at connect and moves nothing. Needs /usr/bin/chromium and the npm
-packages (``make xr-dev``: three and iwer).
+packages (``npm ci``, which ``make test`` runs: three and iwer).
 """
 
 from __future__ import annotations
@@ -42,7 +42,9 @@ def _npm_missing() -> str | None:
     except ModulesMissing as exc:
         return str(exc)
     if not (root / "iwer" / "package.json").is_file():
-        return f"iwer (the headset emulator) is not installed in {root}: run make xr-dev"
+        return (
+            f"iwer (the headset emulator) is not installed in {root}: run npm ci (make test does)"
+        )
     return None
 
 
