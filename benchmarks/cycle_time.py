@@ -7,10 +7,13 @@ Per example (``Engine.load(task, cell, auto_confirm=True)``, run to the end):
   the worst placement error, seen and true, mm;
 - the stop points: the TCP is sampled at every control step of the sim (500 Hz,
   ``cell.on_step``); it is at rest where its linear speed is under
-  :data:`REST_LINEAR_SPEED` and its angular speed under :data:`REST_ANGULAR_SPEED`
-  for at least the shortest stop the cell's jerk allows (:func:`rest_min_s`). Every
-  maximal run of rest is a stop (the trace's first and last samples are stops too);
-  consecutive stops at the same pose are one.
+  :data:`REST_LINEAR_SPEED` and its angular speed under :data:`REST_ANGULAR_SPEED`,
+  however briefly: no motion passes a point at under 1 mm/s faster than one that
+  stops there, and a tracked arm that stops between two trajectories is under it for
+  a few milliseconds only (its feedback takes up the lag, so it stops more abruptly
+  than the reference's jerk-limited taper). Every maximal run of rest is a stop (the
+  trace's first and last samples are stops too); consecutive stops at the same pose
+  are one.
   Every motion between two consecutive stops is one segment;
 - the lower bound through those stops: per segment the time-optimal jerk-limited
   rest-to-rest profile (``ruckig``, one degree of freedom) at the cell's TCP limits
@@ -85,17 +88,6 @@ REST_LINEAR_SPEED = 1e-3
 """TCP linear speed under which the arm is at rest, m/s."""
 REST_ANGULAR_SPEED = 0.01
 """TCP angular speed under which the arm is at rest, rad/s."""
-REST_MIN_SHARE = 0.8
-"""A rest is a stop if it lasts this share of the shortest stop the cell's jerk allows: a
-rest-to-rest stop with no dwell spends 2 sqrt(2 v / j) under v = 1 mm/s (20 ms at
-20 m/s³, 12.6 ms at 50 m/s³), and a 2 ms sampling shows it a sample shorter."""
-
-
-def rest_min_s(jerk: float) -> float:
-    """The shortest rest that is a stop at the cell's TCP jerk limit, s."""
-    return REST_MIN_SHARE * 2.0 * math.sqrt(2.0 * REST_LINEAR_SPEED / jerk)
-
-
 SAME_STOP_M = 5e-5
 """Two consecutive stops nearer than this (and :data:`SAME_STOP_RAD`) are one, m."""
 SAME_STOP_RAD = 5e-4
@@ -193,11 +185,9 @@ def rotation_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray | float:
     return np.arccos(np.clip((trace - 1.0) / 2.0, -1.0, 1.0))
 
 
-def rest_runs(times: np.ndarray, poses: np.ndarray, min_rest_s: float) -> list[tuple[int, int]]:
-    """Sample index ranges ``(first, last)`` where the TCP was at rest for ``min_rest_s``.
-
-    The speeds are those of each interval between two samples; a run touching the
-    trace's start or end counts however short (the arm was at rest before or after)."""
+def rest_runs(times: np.ndarray, poses: np.ndarray) -> list[tuple[int, int]]:
+    """Sample index ranges ``(first, last)`` where the TCP was at rest (the speeds are
+    those of each interval between two samples)."""
     dt = np.diff(times)
     linear = np.linalg.norm(np.diff(poses[:, :3, 3], axis=0), axis=1) / dt
     angular = rotation_angle(poses[:-1], poses[1:]) / dt
@@ -210,16 +200,15 @@ def rest_runs(times: np.ndarray, poses: np.ndarray, min_rest_s: float) -> list[t
         j = i
         while j < n and rest[j]:
             j += 1
-        if times[j] - times[i] >= min_rest_s - 1e-9 or i == 0 or j == n:
-            runs.append((i, j))
+        runs.append((i, j))
         i = j
     return runs
 
 
-def find_stops(times: np.ndarray, poses: np.ndarray, min_rest_s: float) -> tuple[list[Stop], int]:
+def find_stops(times: np.ndarray, poses: np.ndarray) -> tuple[list[Stop], int]:
     """The distinct stops in order (the first and last sample included) and how many
     consecutive rests were merged as the same pose."""
-    runs = rest_runs(times, poses, min_rest_s)
+    runs = rest_runs(times, poses)
     if not runs or runs[0][0] > 0:
         runs.insert(0, (0, 0))
     if runs[-1][1] < len(times) - 1:
@@ -338,10 +327,7 @@ def figures(
     ``clock_at_start``: the cell's clock when the run began (the report's ``sim_time_s``
     is the clock's reading at the end, not the run's length)."""
     data = report.as_json()
-    stops, merged = find_stops(times, poses, rest_min_s(limits.jerk))
-    every_rest, _ = find_stops(times, poses, 0.0)
-    short = len(every_rest) - len(stops)
-    every_rest_motion = sum(s["bound_s"] for s in segments(every_rest, limits, times, poses))
+    stops, merged = find_stops(times, poses)
     segs = segments(stops, limits, times, poses)
     gripper_m, gripper_moving_m = gripper_travel_at_rest(trace, stops)
     gripper_s = gripper_m / gripper_speed
@@ -378,7 +364,6 @@ def figures(
         "placement_true_error_mm": round(max(true) * 1e3, 4) if true else None,
         "stops": len(stops),
         "stops_merged": merged,
-        "short_rests_not_stops": short,
         "segments": len(segs),
         "segments_rotation_bound": sum(s["rotation_bound"] for s in segs),
         "time_account_s": {
@@ -406,9 +391,6 @@ def figures(
         "ratio_to_bound": round(sim / bound, 3),
         "clock_at_start_s": round(clock_at_start, 3),
         "ratio_to_bound_from_run_start": round((sim - clock_at_start) / bound, 3),
-        "bound_with_short_rests_as_stops_s": round(
-            every_rest_motion + gripper_s + camera_s + waits_s, 3
-        ),
         "ratio_to_bound_without_task_waits": round((sim - waits_s) / (bound - waits_s), 3),
         "ur_movel_s": {"motion": round(peer_motion, 3), "total": round(peer, 3)},
         "ratio_to_ur_movel": round(sim / peer, 3),
@@ -586,8 +568,7 @@ def run(names: list[str], franka: bool) -> dict[str, Any]:
     result: dict[str, Any] = {
         "benchmark": "cycle_time",
         "stops": f"TCP at rest (< {REST_LINEAR_SPEED * 1e3:g} mm/s and < "
-        f"{REST_ANGULAR_SPEED:g} rad/s) for >= {REST_MIN_SHARE:g} of the shortest stop the "
-        "cell's TCP jerk allows (2 sqrt(2 v / j)), sampled every control step",
+        f"{REST_ANGULAR_SPEED:g} rad/s), however briefly, sampled every control step",
         "bound": "per segment between consecutive stops the time-optimal jerk-limited "
         f"profile (ruckig {version('ruckig')}, 1 DoF) at the cell's TCP limits over the "
         "straight-line distance and over the rotation angle, the longer; + gripper travel "

@@ -13,9 +13,11 @@ polyline. Two ways to cut it into profiles:
 
 A profile's limits on ds/dt, d²s/dt² and d³s/dt³ are the largest that keep every joint
 within its velocity, acceleration and jerk limits on every segment it covers and the
-TCP within the cell's jerk limit; then the profile is slowed in time until the TCP's
-sampled motion keeps the cell's linear and angular speed and acceleration limits (a
-joint motion's turn, its centripetal part, counts there).
+TCP within the cell's speed, acceleration and jerk limits along the path (through the
+largest TCP rate per unit of s: on a straight line solved at even steps the rate is the
+same everywhere, so the profile runs at the TCP's limits); then the profile is slowed in
+time until the TCP's sampled motion keeps the cell's linear and angular speed and
+acceleration limits (what a joint motion's turn, its centripetal part, adds).
 """
 
 from __future__ import annotations
@@ -136,18 +138,11 @@ def time_parameterize(
         rest = Profile(np.array([points[0], points[0]]), np.zeros(1), np.zeros(1))
         return JointTrajectory((rest,))
     scale = min(max(speed, 1e-3), 1.0)
-    v_max, a_max = robot.v_max * scale, robot.a_max * scale
-    j_max = robot.a_max * JERK_PER_ACCELERATION * scale
     runs = [points[i : i + 2] for i in range(len(points) - 1)] if stops else [points]
     profiles = []
     for run in runs:
         array = np.array(run)
-        deltas = np.abs(np.diff(array, axis=0))
-        peak = float(np.min(v_max / np.maximum(deltas, 1e-12)))
-        accel = float(np.min(a_max / np.maximum(deltas, 1e-12)))
-        jerk = float(np.min(j_max / np.maximum(deltas, 1e-12)))
-        if tcp_limits is not None:  # the TCP's jerk, through the largest rate of the path
-            jerk = min(jerk, tcp_limits.max_linear_jerk * scale / _tcp_rate(robot, array))
+        peak, accel, jerk = _path_limits(robot, array, scale, tcp_limits)
         profile = _profile(array, peak, accel, jerk, None if stops else landing)
         if len(array) > 2:  # through the points, smoothly (natural: unbent at both ends)
             curve = CubicSpline(np.arange(len(array)), array, bc_type="natural")
@@ -156,6 +151,32 @@ def time_parameterize(
             profile = profile.slowed(_tcp_excess(robot, profile, tcp_limits, scale))
         profiles.append(profile)
     return JointTrajectory(tuple(profiles))
+
+
+def _path_limits(
+    robot: RobotModel, points: np.ndarray, scale: float, tcp_limits: SafetyLimits | None
+) -> tuple[float, float, float]:
+    """The largest ds/dt, d²s/dt² and d³s/dt³ along the polyline ``points`` (s = i at
+    ``points[i]``) that keep every joint within ``scale`` of its limits on every segment
+    and the TCP within ``scale`` of the cell's limits, tangentially."""
+    deltas = np.maximum(np.abs(np.diff(points, axis=0)), 1e-12)
+    peak = float(np.min(robot.v_max * scale / deltas))
+    accel = float(np.min(robot.a_max * scale / deltas))
+    jerk = float(np.min(robot.a_max * JERK_PER_ACCELERATION * scale / deltas))
+    if tcp_limits is not None:
+        linear, angular = _tcp_rates(robot, points)
+        peak = min(
+            peak,
+            tcp_limits.max_linear_speed * scale / linear,
+            tcp_limits.max_angular_speed * scale / angular,
+        )
+        accel = min(
+            accel,
+            tcp_limits.max_linear_accel * scale / linear,
+            tcp_limits.max_angular_accel * scale / angular,
+        )
+        jerk = min(jerk, tcp_limits.max_linear_jerk * scale / linear)
+    return peak, accel, jerk
 
 
 def _profile(
@@ -178,15 +199,24 @@ def _profile(
             _ruckig(0.0, 0.0, at, v_land, peak, accel, jerk),
             _ruckig(at, v_land, length, 0.0, v_land, accel, jerk),
         ]
-    s, ds = [0.0], [0.0]
-    for piece in pieces:
-        n = max(1, math.ceil(piece.duration / SAMPLE_PERIOD))
-        for t in np.arange(1, n + 1) * SAMPLE_PERIOD:
-            position, velocity, _ = piece.at_time(min(float(t), piece.duration))
-            s.append(position[0])
-            ds.append(velocity[0])
+    s, ds = _sampled(pieces, 0.0, 0.0)
     s[-1], ds[-1] = length, 0.0
-    return Profile(points, np.array(s), np.array(ds))
+    return Profile(points, s, ds)
+
+
+def _sampled(pieces, s0: float, ds0: float) -> tuple[np.ndarray, np.ndarray]:
+    """(s, ds/dt) every :data:`SAMPLE_PERIOD` through Ruckig's ``pieces`` one after the
+    other in continuous time, from (``s0``, ``ds0``); the last sample at the end (the
+    whole rounded up to a sample)."""
+    ends = np.cumsum([piece.duration for piece in pieces])
+    n = max(1, math.ceil(ends[-1] / SAMPLE_PERIOD - 1e-9))
+    s, ds = [s0], [ds0]
+    for t in np.minimum(np.arange(1, n + 1) * SAMPLE_PERIOD, ends[-1]):
+        k = min(int(np.searchsorted(ends, t)), len(pieces) - 1)
+        position, velocity, _ = pieces[k].at_time(float(t - (ends[k] - pieces[k].duration)))
+        s.append(position[0])
+        ds.append(velocity[0])
+    return np.array(s), np.array(ds)
 
 
 def _ruckig(s0: float, v0: float, s1: float, v1: float, peak: float, accel: float, jerk: float):
@@ -205,13 +235,18 @@ def _ruckig(s0: float, v0: float, s1: float, v1: float, peak: float, accel: floa
     return found
 
 
-def _tcp_rate(robot: RobotModel, points: np.ndarray) -> float:
-    """The largest TCP speed per unit of ds/dt along the polyline, m (never below 0.1 mm)."""
-    rate = 1e-4
+def _tcp_rates(robot: RobotModel, points: np.ndarray) -> tuple[float, float]:
+    """The largest TCP linear (m) and angular (rad) speed per unit of ds/dt along the
+    polyline (never below 0.1 mm, 1 mrad): a limit on ds/dt from a TCP limit holds
+    everywhere on the path, and along a straight line solved at even steps the rate is
+    the same everywhere, so the profile meets the TCP's limits without slowing."""
+    linear, angular = 1e-4, 1e-3
     for start, end in itertools.pairwise(points):
         for q in (start, end):
-            rate = max(rate, float(np.linalg.norm(robot.jacobian(q)[:3] @ (end - start))))
-    return rate
+            twist = robot.jacobian(q) @ (end - start)
+            linear = max(linear, float(np.linalg.norm(twist[:3])))
+            angular = max(angular, float(np.linalg.norm(twist[3:])))
+    return linear, angular
 
 
 def _tcp_excess(robot: RobotModel, profile: Profile, limits: SafetyLimits, scale: float) -> float:

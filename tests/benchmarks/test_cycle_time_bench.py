@@ -73,7 +73,26 @@ def test_stops_of_a_synthetic_trace(bench: ModuleType) -> None:
     x = 0.1 * (3 * x**2 - 2 * x**3)
     poses = np.repeat(np.eye(4)[None], len(times), axis=0)
     poses[:, 0, 3] = x
-    stops, merged = bench.find_stops(times, poses, bench.rest_min_s(50.0))
+    stops, merged = bench.find_stops(times, poses)
     assert merged == 0 and len(stops) == 2
     assert stops[0].left == pytest.approx(0.1, abs=0.02)
     assert stops[1].arrival[0, 3] == pytest.approx(0.1, abs=1e-4)
+
+
+def test_a_stop_between_two_motions_counts_however_brief(bench: ModuleType) -> None:
+    # 20 mm along x, then 20 mm along y, each at a constant acceleration then deceleration
+    # (0.32 m/s²): under 1 mm/s for 8 ms only between them, as a tracked arm stops
+    # between two trajectories, shorter than a jerk-limited taper would be
+    times = np.arange(0.0, 1.0 + 1e-9, 0.002)
+
+    def bang_bang(u: np.ndarray) -> np.ndarray:
+        return 0.02 * np.where(u < 0.5, 2 * u**2, 1 - 2 * (1 - u) ** 2)
+
+    poses = np.repeat(np.eye(4)[None], len(times), axis=0)
+    poses[:, 0, 3] = bang_bang(np.clip(times / 0.5, 0.0, 1.0))
+    poses[:, 1, 3] = bang_bang(np.clip((times - 0.5) / 0.5, 0.0, 1.0))
+    stops, _ = bench.find_stops(times, poses)
+    assert len(stops) == 3
+    assert stops[1].arrival[0, 3] == pytest.approx(0.02, abs=1e-5)
+    assert stops[1].arrival[1, 3] == pytest.approx(0.0, abs=1e-5)
+    assert stops[1].left - stops[1].arrived < 0.010  # a jerk-limited stop at 50 m/s³: 12.6 ms

@@ -292,6 +292,31 @@ def test_a_line_slowed_for_the_tcp_keeps_its_smooth_curve(panda: RobotModel) -> 
     assert np.max(acceleration) <= 0.2 * 1.25
 
 
+def test_a_straight_line_runs_at_the_tcps_limits(panda: RobotModel) -> None:
+    """The TCP's speed and acceleration limits are the profile's own (a straight line
+    solved at even steps has one TCP rate): the line takes the time the 1-DoF optimum at
+    those limits takes, not that optimum slowed until its fastest instant fits."""
+    from ruckig import InputParameter, Ruckig, Trajectory
+
+    from pbd.motion.paths import cartesian_line
+
+    start = panda.fk(panda.home)
+    end = start.copy()
+    end[:3, 3] += (0.0, 0.3, -0.15)
+    path = cartesian_line(panda, start, end, panda.home)
+    limits = SafetyLimits(max_linear_speed=0.5, max_linear_accel=2.0, max_linear_jerk=50.0)
+    trajectory = time_parameterize(panda, path.waypoints, tcp_limits=limits, stops=False)
+    given, optimal = InputParameter(1), Trajectory(1)
+    given.current_position, given.target_position = [0.0], [float(np.linalg.norm(end - start))]
+    given.max_velocity, given.max_acceleration, given.max_jerk = [0.5], [2.0], [50.0]
+    Ruckig(1).calculate(given, optimal)
+    assert optimal.duration <= trajectory.duration <= 1.05 * optimal.duration
+    times = np.arange(0.0, trajectory.duration, 0.01)
+    tcp = np.array([panda.fk(trajectory.sample(t)[0])[:3, 3] for t in times])
+    speed = np.linalg.norm(np.diff(tcp, axis=0), axis=1) / 0.01
+    assert 0.95 * 0.5 <= np.max(speed) <= 0.5 * 1.01
+
+
 def test_a_transfer_ends_within_the_tolerance_a_move_asks(examples: Path) -> None:
     """A Move's tolerance is the trajectory's arrival bar, and the joints it ends at put
     the TCP well inside it (the IK solves to a quarter of it)."""
