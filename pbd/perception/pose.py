@@ -32,7 +32,13 @@ SIGMA_PX = 0.3  # corner noise the candidate choice's reprojection term is scale
 SIGMA_PRIOR_RAD = 0.15
 SIGMA_PLANE_RAD = 0.15
 SIGMA_CORNER_PX = 0.05  # refitted corner noise, for the fusion's MAP weights
-SIGMA_UPRIGHT_RAD = 0.005  # how level a table, how flat a base, how well the camera knows up (0.3°)
+SIGMA_UPRIGHT_RAD = 0.002
+"""How level a table, how flat a base, how well the camera knows up (0.11°): a calibrated
+cell's (the shop-floor preset's camera mount 2 mrad, base 1 mrad). A near tag seen square
+on measures its own tilt no better (0.1 px of corner error on a 109 px tag at 0.2 m tilts
+it 0.4°, which moves a 35 mm part's base 0.25 mm): at 5 mrad that tilt passed into the
+grasp, and the sorting example placed its parts 0.22 mm off in truth (median over 12 sim
+seeds), at 2 mrad 0.07 mm."""
 SIGMA_REST_M = 0.001  # the surface's height as the arm's frame knows it (base calibration)
 
 

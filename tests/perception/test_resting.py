@@ -59,8 +59,10 @@ def test_a_level_fixes_the_height_a_far_tag_off_the_centre_measures_worst():
     tilted = tag @ transform(axis_angle([0, 1, 0], np.radians(1.5))) @ np.linalg.inv(object_T_tag)
     pixels = camera.project(points @ tilted[:3, :3].T + tilted[:3, 3])
     level = float(up_cam @ truth[:3, 3])
-    (free, _), (held, _) = (
-        refine_object_poses([truth], [points], [pixels], camera, up_cam=up_cam, levels=levels)[0]
+    (free, _), (held, _) = (  # the level's effect, at the upright prior of that seed's run
+        refine_object_poses(
+            [truth], [points], [pixels], camera, up_cam=up_cam, levels=levels, sigma_up_rad=0.005
+        )[0]
         for levels in (None, [level])
     )
     height_error = abs(float(up_cam @ (free[:3, 3] - truth[:3, 3])))
