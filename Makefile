@@ -9,7 +9,7 @@ BIN := $(VENV)/bin
 CORE := $(VENV)/.core
 STAMP := $(VENV)/.installed
 NODE_STAMP := node_modules/.installed
-EXTRAS := dev,bench,franka,cluster,ros2,ros2-test,xr
+EXTRAS := dev,bench,franka,cluster,ros2,ros2-test,xr,realsense
 
 .PHONY: run test lint schemas bench clean xr
 

@@ -174,12 +174,13 @@ class CameraSpec(Strict):
     )
     device: Annotated[str | None, _problem(lim.camera_device_problem)] = Field(
         None,
-        description="real backend: OpenCV device index (0..999), absolute path or stream URL",
+        description="real backend: OpenCV device index (0..999), absolute path, stream URL "
+        "or realsense://SERIAL",
     )
     depth: bool = Field(
         False,
         description="deliver depth aligned to the image with each frame (the simulated "
-        "camera renders it; no real backend delivers it yet)",
+        "camera renders it; on the franka backend a realsense:// device measures it)",
     )
     mount_calibration: MountCalibration | None = Field(
         None, description="how the mount was measured (written by `pbd calibrate hand-eye`)"

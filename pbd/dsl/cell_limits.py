@@ -187,15 +187,29 @@ def device_url_problem(url: str) -> str | None:
     return None if rest.split("?")[0] else f"{scheme}:// needs a port or pattern after it"
 
 
+REALSENSE = "realsense://"
+
+
 def camera_device_problem(device: str) -> str | None:
     """Why OpenCV's video capture cannot open ``device``, or None (form only)."""
     if re.fullmatch(r"[0-9]{1,3}", device) or (device.startswith("/") and len(device) > 1):
         return None
+    if device.startswith(REALSENSE):
+        rest = device[len(REALSENSE) :]
+        if re.fullmatch(r"[A-Za-z0-9_-]*", rest) or (rest.startswith("/") and len(rest) > 1):
+            return None
+        return (
+            f"expected {REALSENSE}SERIAL, {REALSENSE} (the first one connected) or "
+            f"{REALSENSE}/path/to/recording.db3"
+        )
     scheme, sep, rest = device.partition("://")
     if sep and scheme in CAMERA_URL_SCHEMES and rest.split("/")[0]:
         return None
     streams = ", ".join(f"{s}://HOST/..." for s in CAMERA_URL_SCHEMES)
-    return f"expected a video device index (0..999), an absolute path (/dev/video0) or {streams}"
+    return (
+        f"expected a video device index (0..999), an absolute path (/dev/video0), {streams} "
+        f"or {REALSENSE}SERIAL"
+    )
 
 
 def _serial_forms() -> str:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import cv2
 import numpy as np
@@ -35,6 +35,14 @@ class FrameSource(Protocol):
     def read(self) -> tuple[np.ndarray, float]: ...
 
     def close(self) -> None: ...
+
+
+@runtime_checkable
+class DepthSource(FrameSource, Protocol):
+    """A source that also measures depth, aligned to its image (metres along the optical
+    axis, NaN where nothing was measured)."""
+
+    def read_depth(self) -> tuple[np.ndarray, np.ndarray, float]: ...
 
 
 class OpenCVCamera:
@@ -155,8 +163,14 @@ def open_source(
     device: str, base_dir: Path, width: int | None = None, height: int | None = None
 ) -> FrameSource:
     """The frame source a URL names: an OpenCV/V4L2 device index (``"0"``) or path
-    (``/dev/video0``), a folder of images or a video file (replays); a relative path is
-    taken from ``base_dir`` (a cell file's folder for its ``camera.device``)."""
+    (``/dev/video0``), a folder of images or a video file (replays), a RealSense
+    (``realsense://SERIAL``, or a recording of one, :mod:`pbd.perception.realsense`); a
+    relative path is taken from ``base_dir`` (a cell file's folder for its
+    ``camera.device``)."""
+    if device.startswith("realsense://"):
+        from pbd.perception.realsense import RealSenseCamera
+
+        return RealSenseCamera(device, width=width, height=height)
     if device.isdigit():
         return OpenCVCamera(int(device), width=width, height=height)
     path = Path(device) if Path(device).is_absolute() else base_dir / device

@@ -7,7 +7,7 @@ from pathlib import Path
 from pbd.cell.cell_file import cell_robot, safety_limits, table_of
 from pbd.cell.errors import CellError
 from pbd.cell.franka.arm import FrankaArm, FrankaClock
-from pbd.cell.franka.camera import SourceCamera
+from pbd.cell.franka.camera import NO_DEPTH, SourceCamera
 from pbd.cell.franka.cell import FrankaCell
 from pbd.cell.franka.limits import keep_within
 from pbd.cell.franka.link_config import LinkConfig
@@ -17,7 +17,7 @@ from pbd.cell.registry import Backend
 from pbd.dsl.cell import CellFile
 from pbd.dsl.objects import ObjectType
 from pbd.perception.camera import CameraModel
-from pbd.perception.sources import SourceError, open_source
+from pbd.perception.sources import DepthSource, SourceError, open_source
 
 
 class NoGripper:
@@ -77,6 +77,9 @@ def build_franka_cell(cell: CellFile, objects: dict[str, ObjectType], base_dir: 
         source = None if c.device is None else open_source(c.device, base_dir, c.width, c.height)
     except SourceError as exc:
         raise CellError(str(exc)) from exc
+    if c.depth and source is not None and not isinstance(source, DepthSource):
+        source.close()
+        raise CellError(NO_DEPTH)
     link = RobotLink(config)
     try:
         g = cell.gripper
@@ -93,6 +96,7 @@ def build_franka_cell(cell: CellFile, objects: dict[str, ObjectType], base_dir: 
         CameraMount(robot.flange_frame, c.mount.matrix()),
         arm.frame_pose,
         clock.now,
+        depth=c.depth,
     )
     del objects  # a real cell's scene is what its camera sees, not a list in the file
     return FrankaCell(cell.name, link, arm, gripper, camera, clock, table_of(cell), safety)

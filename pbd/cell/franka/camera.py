@@ -2,9 +2,11 @@
 
 The source is the cell file's ``camera.device``: an OpenCV/V4L2 device index
 (``"0"``) or path (``/dev/video0``), a folder of images, or a video file (the
-last two replay recordings, e.g. to check a calibration). Intrinsics are the
-camera block's. A frame is stamped on the cell's clock and carries the
-camera's pose at that stamp (hand-eye mount on the arm's frame).
+last two replay recordings, e.g. to check a calibration), or a RealSense
+(``realsense://SERIAL``), whose depth, aligned to the image, each frame carries when the
+camera block asks for it (``depth``). Intrinsics are the camera block's. A frame is
+stamped on the cell's clock and carries the camera's pose at that stamp (hand-eye mount
+on the arm's frame).
 """
 
 from __future__ import annotations
@@ -15,7 +17,9 @@ from pbd.cell.errors import CellError
 from pbd.cell.interfaces import CameraMount, Frame
 from pbd.geometry import Matrix
 from pbd.perception.camera import CameraModel
-from pbd.perception.sources import FrameSource, SourceError
+from pbd.perception.sources import DepthSource, FrameSource, SourceError
+
+NO_DEPTH = "camera.depth is set, but the camera's device delivers no depth (realsense:// does)"
 
 
 class SourceCamera:
@@ -28,7 +32,11 @@ class SourceCamera:
         mount: CameraMount,
         frame_pose: Callable[[str], Matrix],
         clock: Callable[[], float],
+        *,
+        depth: bool = False,
     ) -> None:
+        """``depth``: every frame carries the source's depth (a :class:`DepthSource`)."""
+        self.depth = depth
         self.source = source
         self.model = model
         self.mount = mount
@@ -43,11 +51,17 @@ class SourceCamera:
             raise CellError("this cell has no camera source: set camera.device in the cell file")
         world_T_camera = self.pose()
         stamp = self._clock()
+        depth = None
         try:
-            image, _ = self.source.read()
+            if not self.depth:
+                image, _ = self.source.read()
+            elif isinstance(self.source, DepthSource):
+                image, depth, _ = self.source.read_depth()
+            else:
+                raise CellError(NO_DEPTH)
         except SourceError as exc:
             raise CellError(f"camera: {exc}") from exc
-        return Frame(image, stamp, world_T_camera)
+        return Frame(image, stamp, world_T_camera, depth=depth)
 
     def close(self) -> None:
         if self.source is not None:

@@ -40,6 +40,9 @@ def build_ros2_cell(cell: CellFile, objects: dict[str, ObjectType], base_dir: Pa
     """Join the ROS graph and wait for the robot's first joint state; CellError if none."""
     r = cell.ros2
     assert r is not None
+    if cell.camera.depth:
+        raise CellError("camera.depth: the ros2 backend reads no depth topic (realsense:// on "
+                        "the franka backend and the simulated camera deliver depth)")  # fmt: skip
     robot = cell_robot(cell, base_dir)
     topics = link_topics(cell, robot.joint_names)
     if len(topics.arm_joints) != robot.nq:

@@ -100,7 +100,9 @@ class Truth:
 
 
 class Frames(threading.Thread):
-    """The hand camera on ``FRAME_PORT``: ``frame`` -> ``H W`` line, then H*W grey bytes.
+    """The hand camera on ``FRAME_PORT``: ``frame`` -> ``H W`` line, then H*W grey bytes;
+    ``rgbd`` -> the same, then H*W float32 depths (metres along the optical axis, MuJoCo's
+    depth buffer at the same instant; NaN beyond the far plane).
 
     Rendering (~0.1-0.5 s on a loaded CPU) runs in this thread on its own MjData
     posed from a copy of the physics state, so the physics loop and libfranka's
@@ -119,18 +121,28 @@ class Frames(threading.Thread):
         import mujoco
 
         renderer = mujoco.Renderer(self.sim.model, 480, 640)
+        depth_renderer = mujoco.Renderer(self.sim.model, 480, 640)
+        depth_renderer.enable_depth_rendering()
+        far = self.sim.model.vis.map.zfar * self.sim.model.stat.extent
         while True:
             conn, _ = self.listener.accept()
             with conn, conn.makefile("rb") as lines:
                 for line in lines:
-                    if line.strip() != b"frame":
+                    request = line.strip()
+                    if request not in (b"frame", b"rgbd"):
                         break
                     self.data.qpos[:] = self.sim.data.qpos
                     mujoco.mj_forward(self.sim.model, self.data)
                     renderer.update_scene(self.data, camera="hand_camera")
                     rgb = renderer.render()
                     grey = (rgb @ np.array([0.299, 0.587, 0.114])).clip(0, 255).astype(np.uint8)
-                    conn.sendall(f"{grey.shape[0]} {grey.shape[1]}\n".encode() + grey.tobytes())
+                    reply = f"{grey.shape[0]} {grey.shape[1]}\n".encode() + grey.tobytes()
+                    if request == b"rgbd":
+                        depth_renderer.update_scene(self.data, camera="hand_camera")
+                        depth = depth_renderer.render().astype(np.float32)
+                        depth[depth >= 0.999 * far] = np.nan
+                        reply += depth.tobytes()
+                    conn.sendall(reply)
 
 
 def add_tag(
