@@ -28,6 +28,7 @@ from pbd.cli.common import (
 )
 from pbd.cli.operator_keys import KEYS_HELP, PAUSED_HELP, TerminalKeys
 from pbd.cli.output import check_output, write_output
+from pbd.cli.xr_options import DEFAULT_PORT, TlsCert, TlsKey, XrPort, check_options
 from pbd.dsl.validate import InvalidFiles, load_task
 from pbd.files import did_you_mean
 from pbd.operator import Unattended
@@ -159,6 +160,17 @@ def run(
         bool,
         typer.Option("--ros2", help="publish joint states, TF, events and the tree on ROS 2"),
     ] = False,
+    xr: Annotated[
+        bool,
+        typer.Option(
+            "--xr",
+            help="watch it in a headset: the page (WebXR, HTTPS) on --host:--xr-port "
+            "(implies --realtime)",
+        ),
+    ] = False,
+    xr_port: XrPort = DEFAULT_PORT,
+    tls_cert: TlsCert = None,
+    tls_key: TlsKey = None,
 ) -> None:
     """Run a task on a cell.
 
@@ -178,7 +190,13 @@ def run(
     check_output(record, "--record")
     if perturb is not None and seed is None:
         fail_usage("--perturb draws trial --seed S: give the seed too")
-    options = {"realtime": realtime, "auto_confirm": yes, "wait_for_start": view}
+    check_options(xr, xr_port, tls_cert, tls_key)
+    files = None
+    if xr:
+        from pbd.cli.xr import page_files
+
+        files = page_files("--xr")  # before anything is built: the packages may be missing
+    options = {"realtime": realtime or xr, "auto_confirm": yes, "wait_for_start": view}
     try:
         if seed is None:
             engine = Engine.load(task, cell, **options)
@@ -212,6 +230,13 @@ def run(
         viewer.attach_engine(engine)
         typer.echo(f"viewer: {viewer.url}")
         typer.echo("press Start in the viewer" + (" (or Enter here)" if keys else ""))
+    headset = None
+    if files is not None:
+        from pbd.cli.xr import HeadsetView
+
+        headset = HeadsetView.start(engine.cell, cell, engine.cell_file, engine.ctx.objects, files,
+                                    host, xr_port, None, tls_cert, tls_key)  # fmt: skip
+        headset.watch(engine)
     bridge = None
     if ros2:
         from pbd.cli.ros2 import start_bridge
@@ -225,6 +250,8 @@ def run(
                     viewer.update_if_due()
                 if bridge is not None:
                     bridge.update()
+                if headset is not None:
+                    headset.publish_if_due()
                 if engine.waiting_for_operator:  # a person's pace: no sim time to hurry
                     time.sleep(engine.tick_period)
         report = engine.report()
@@ -244,6 +271,9 @@ def run(
     if bridge is not None:
         bridge.update()
         bridge.node.close()
+    if headset is not None:
+        headset.publish()
+        headset.close()
     engine.close()
     if viewer is None:
         typer.echo(summary(report))

@@ -15,6 +15,7 @@ from pbd.cell.interfaces import Cell
 from pbd.cell.registry import open_cell
 from pbd.cli.common import EXIT_INVALID, EXIT_OK, fail_usage, print_invalid
 from pbd.cli.pairing import reachable_host, session_secret, show_pairing
+from pbd.cli.xr_options import DEFAULT_PORT, TlsCert, TlsKey, XrFlag, XrPort, check_options
 from pbd.control.robot import builtin_names, builtin_urdf_path
 from pbd.dsl.cell import CellFile
 from pbd.dsl.validate import InvalidFiles, load_task
@@ -77,35 +78,16 @@ def view(
             "also requires it on loopback",
         ),
     ] = None,
-    xr: Annotated[
-        bool,
-        typer.Option("--xr", help="also serve the headset page (WebXR, HTTPS) on --xr-port"),
-    ] = False,
-    xr_port: Annotated[
-        int, typer.Option("--xr-port", help="port of the headset page (0: any free port)")
-    ] = 8443,
-    tls_cert: Annotated[
-        Path | None,
-        typer.Option(
-            "--tls-cert",
-            help="PEM certificate of the headset page (default: a self-signed one kept "
-            "beside --token-file, made on first use)",
-        ),
-    ] = None,
-    tls_key: Annotated[
-        Path | None, typer.Option("--tls-key", help="PEM private key for --tls-cert")
-    ] = None,
+    xr: XrFlag = False,
+    xr_port: XrPort = DEFAULT_PORT,
+    tls_cert: TlsCert = None,
+    tls_key: TlsKey = None,
 ) -> None:
     """Serve a live 3D view of a cell until Ctrl-C. Exit 0 on Ctrl-C, 1 invalid files, 2 usage."""
     for path in (cell, *((task,) if task else ())):
         if not path.is_file():
             fail_usage(f"{path}: no such file")
-    if (tls_cert is None) != (tls_key is None):
-        fail_usage("--tls-cert and --tls-key go together")
-    if tls_cert is not None and not xr:
-        fail_usage("--tls-cert and --tls-key are for --xr")
-    if not 0 <= xr_port <= 65535:
-        fail_usage(f"--xr-port {xr_port}: expected 0 to 65535")
+    check_options(xr, xr_port, tls_cert, tls_key)
     files = None
     if xr:
         from pbd.cli.xr import page_files

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import os
 import ssl
+import time
 from pathlib import Path
+from typing import Any
 
 import typer
 
@@ -18,15 +20,17 @@ from pbd.cell.cell_file import static_bodies
 from pbd.cell.interfaces import Cell
 from pbd.cli.common import fail_usage
 from pbd.cli.pairing import reachable_host, session_secret, show_pairing
+from pbd.cli.xr_options import DEFAULT_PORT
 from pbd.dsl.cell import CellFile
 from pbd.dsl.objects import ObjectType
 from pbd.teach.sources import InputError, tls_context
 from pbd.view.xr_assets import ModulesMissing, PageFiles
 from pbd.view.xr_certificate import CertificateUnavailable, certificate_paths, ensure_certificate
 from pbd.view.xr_server import XrServer
-from pbd.view.xr_twin import XrTwin
+from pbd.view.xr_twin import XrTwin, planned_path
 
-DEFAULT_PORT = 8443
+PUBLISH_HZ = 30.0
+"""How often a watching page gets the twin's state, wall clock (the desktop view's rate)."""
 
 
 def page_files(what: str) -> PageFiles:
@@ -102,12 +106,18 @@ def page_url(host: str, port: int) -> str:
 
 
 class HeadsetView:
-    """``pbd view --xr``: the headset page watching the cell (its controllers move nothing:
-    teaching is ``pbd teach --input xr``)."""
+    """``pbd view --xr`` and ``pbd run --xr``: the headset page watching the cell (its
+    controllers move nothing: teaching is ``pbd teach --input xr``); watching a run
+    (:meth:`watch`), the objects where the scene memory believes them, the running
+    steps' targets, the planned path of the arm's trajectory and the camera's points."""
 
     def __init__(self, sim: Cell, twin: XrTwin, server: XrServer, world_T_input) -> None:
         self.sim, self.twin, self.server = sim, twin, server
         self.world_T_input = world_T_input
+        self.engine: Any = None
+        self._path: tuple[object, list] = (None, [])
+        self._frame: object = None
+        self._due = 0.0
 
     @classmethod
     def start(
@@ -139,9 +149,40 @@ class HeadsetView:
         announce(page_url(host, server.port), secret, "the headset page; watch only")
         return cls(sim, twin, server, world_T_input)
 
+    def watch(self, engine: Any) -> None:
+        """Show ``engine``'s run (a :class:`~pbd.bt.engine.Engine`) from now on."""
+        self.engine = engine
+
     def publish(self) -> None:
-        """The cell's current state to the connected pages."""
-        self.server.publish_state(self.twin.state_message(world_T_input=self.world_T_input))
+        """The cell's current state to the connected pages (and a new camera frame's
+        points, when the camera gives depth)."""
+        engine = self.engine
+        if engine is None:
+            self.server.publish_state(self.twin.state_message(world_T_input=self.world_T_input))
+            return
+        goal = self.sim.arm.goal
+        if self._path[0] is not goal:
+            self._path = (goal, planned_path(self.sim))
+        state = self.twin.state_message(
+            memory=engine.memory,
+            world_T_input=self.world_T_input,
+            targets=engine.target_frames(),
+            path=self._path[1],
+        )
+        self.server.publish_state(state)
+        frame = engine.ctx.eyes.last_frame
+        if frame is not None and frame is not self._frame:
+            self._frame = frame
+            cloud = self.twin.cloud_message(frame)
+            if cloud is not None:
+                self.server.publish_cloud(cloud)
+
+    def publish_if_due(self) -> None:
+        """:meth:`publish`, at most :data:`PUBLISH_HZ` times a second of wall time."""
+        now = time.monotonic()
+        if now >= self._due:
+            self._due = now + 1.0 / PUBLISH_HZ
+            self.publish()
 
     def close(self) -> None:
         self.server.close()

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from pbd import geometry
-from pbd.cell.interfaces import Cell
+from pbd.cell.interfaces import Cell, TrajectoryGoal
 from pbd.dsl.objects import ObjectType
 from pbd.geometry import Matrix
 from pbd.motion.scene import Body
@@ -142,6 +142,24 @@ class XrTwin:
         truth = self.cell.truth
         objects = truth.objects() if truth is not None else []
         return [Instance(o.instance_id, o.object_type, o.pose) for o in objects]
+
+
+PATH_POINTS = 64
+"""TCP positions a planned path is drawn through."""
+
+
+def planned_path(cell: Cell) -> list[list[float]]:
+    """The TCP's positions (world) along the trajectory the arm follows now, from its
+    start to its end; none when the arm's goal is not a trajectory."""
+    goal = cell.arm.goal
+    if not isinstance(goal, TrajectoryGoal):
+        return []
+    arm, trajectory = cell.arm, goal.trajectory
+    times = np.linspace(0.0, trajectory.duration, PATH_POINTS)
+    return [
+        (arm.world_T_base @ arm.model.fk(trajectory.sample(float(t))[0]))[:3, 3].tolist()
+        for t in times
+    ]
 
 
 def _type_entry(name: str, otype: ObjectType) -> dict[str, Any]:
