@@ -33,6 +33,7 @@ from pbd.files import did_you_mean
 from pbd.teach.dry_run import dry_run
 from pbd.teach.guidance import ObstacleClearance, viewer_notes
 from pbd.teach.keyboard import KeyboardSource
+from pbd.teach.pacing import WallClockPace
 from pbd.teach.recorder import Recorder, read_recording
 from pbd.teach.registration import load_registration, save_registration
 from pbd.teach.session import TeachOptions, TeachSession
@@ -475,14 +476,11 @@ def _attach_haptics(session: TeachSession, url: str):
 
 def _run_headless(session: TeachSession, done) -> None:
     """No terminal: run as fast as the cell computes for scripts, paced for live inputs."""
-    live = not isinstance(session.source, ScriptSource)
-    start, sim0 = time.monotonic(), session.cell.clock.now()
+    pace = None if isinstance(session.source, ScriptSource) else WallClockPace(session)
     while not done():
         session.tick()
-        if live:
-            lag = (session.cell.clock.now() - sim0) - (time.monotonic() - start)
-            if lag > 0:
-                time.sleep(lag)
+        if pace is not None:
+            pace.wait()
 
 
 def _summary(session: TeachSession, as_json: bool) -> None:

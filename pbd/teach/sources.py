@@ -26,7 +26,7 @@ import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -58,6 +58,13 @@ class TeleopSample:
     buttons: frozenset[str]
     engaged: bool
     stamp: float
+
+
+@runtime_checkable
+class InputWaiter(Protocol):
+    """A source a loop can wait on: its messages arrive on a thread of their own."""
+
+    def wait_for_input(self, timeout_s: float) -> bool: ...
 
 
 class TeleopSource(Protocol):
@@ -330,6 +337,12 @@ class StreamInbox:
             self._handled += 1
             self._arrived.notify_all()
 
+    def wait_for_input(self, timeout_s: float) -> bool:
+        """Block until a sample is there to read (at once if one is), or ``timeout_s``:
+        a paced loop waits for the stream as well as for the clock."""
+        with self._arrived:
+            return self._arrived.wait_for(lambda: self._latest is not None, timeout_s)
+
     def wait_handled(self, count: int, timeout_s: float) -> bool:
         """Block until ``count`` messages in all have been taken in (counted, and a good
         one readable), or ``timeout_s``: a consumer on a clock of its own (a replay, a
@@ -464,6 +477,9 @@ class UdpPoseSource:
     def read(self) -> TeleopSample | None:
         return self.inbox.read()
 
+    def wait_for_input(self, timeout_s: float) -> bool:
+        return self.inbox.wait_for_input(timeout_s)
+
     def close(self) -> None:
         self._closed.set()
         self._thread.join(2.0)
@@ -564,6 +580,9 @@ class WebSocketPoseSource:
 
     def read(self) -> TeleopSample | None:
         return self.inbox.read()
+
+    def wait_for_input(self, timeout_s: float) -> bool:
+        return self.inbox.wait_for_input(timeout_s)
 
     def close(self) -> None:
         self.server.shutdown()

@@ -23,6 +23,7 @@ import numpy as np
 from pbd.teach import buttons as B
 from pbd.teach.guidance import ObstacleClearance, guidance
 from pbd.teach.keyboard import BUTTON_KEYS, HELP, KeyboardSource
+from pbd.teach.pacing import WallClockPace
 from pbd.teach.session import TeachSession
 
 QUIT_KEYS = ("q", "\x03")
@@ -150,9 +151,8 @@ class TerminalLoop:
         saved = termios.tcgetattr(fd)
         tty.setcbreak(fd)
         try:
-            start = self.wall()
-            sim0 = self.session.cell.clock.now()
-            next_draw = start
+            pace = WallClockPace(self.session, wall=self.wall)
+            next_draw = self.wall()
             while not self.quit and not self.finished():
                 self._read_keys()
                 self.session.tick()
@@ -160,9 +160,7 @@ class TerminalLoop:
                 if now >= next_draw:
                     self.draw()
                     next_draw = now + self.redraw_period
-                lag = (self.session.cell.clock.now() - sim0) - (self.wall() - start)
-                if lag > 0:
-                    time.sleep(lag)
+                pace.wait()
             self.draw()
         finally:
             termios.tcsetattr(fd, termios.TCSADRAIN, saved)

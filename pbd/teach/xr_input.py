@@ -77,6 +77,9 @@ class XrPoseSource:
     def read(self) -> TeleopSample | None:
         return self.inbox.read()
 
+    def wait_for_input(self, timeout_s: float) -> bool:
+        return self.inbox.wait_for_input(timeout_s)
+
     def close(self) -> None:
         self.server.close()
 
