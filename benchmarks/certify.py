@@ -176,6 +176,9 @@ def main() -> None:
         "load_average_1min_after": round(os.getloadavg()[0], 2),
     }
     out = ROOT / "benchmarks" / "results" / "certify.json"
+    if out.is_file():  # the sections not run this time stay as the last run left them
+        last = json.loads(out.read_text(encoding="utf-8"))
+        result = {**{k: last[k] for k in ("robustness", "scaling") if k in last}, **result}
     out.write_text(json.dumps(result) + "\n", encoding="utf-8")
     if args.json:
         print(json.dumps(result, indent=2))
