@@ -14,6 +14,9 @@
   page's cloud (every 4th pixel both ways, world frame) and published as fast as the
   server sends it; frames/s the page takes in and applies, and bytes per frame.
 
+The browser runs at the lowest CPU priority (``--browser-niceness``, default 19): the
+headset it emulates renders on its own processor.
+
 Bars (DESIGN.md): pbd's share p99 <= 2 ms; end to end median <= one frame of the
 page's loop and p99 <= two; point cloud >= 15 frames/s.
 
@@ -56,6 +59,11 @@ from pbd.view.xr_certificate import ensure_certificate  # noqa: E402
 
 CELL = ROOT / "examples" / "cells" / "sim_panda.json"
 DT = 0.01
+BROWSER_NICENESS = 19
+"""The emulated headset runs at the lowest CPU priority: a headset renders on its own
+processor, and Chromium rendering the twin in software on the same two cores otherwise
+takes them from pbd's threads (pbd's share p99 4.7 ms beside it at equal priority, 1.6 ms
+for a plain client: the wake-up of a thread that had no core)."""
 
 
 def _ms(values_s) -> dict:
@@ -121,7 +129,7 @@ class Commanded:
         self._thread.join(5)
 
 
-def pose_latency(tmp: Path, n: int) -> dict:
+def pose_latency(tmp: Path, n: int, niceness: int) -> dict:
     cell_file, objects, _ = load_cell(CELL)
     cell = open_cell(cell_file, objects, CELL.parent)
     secret = SessionSecret.generate()
@@ -132,7 +140,7 @@ def pose_latency(tmp: Path, n: int) -> dict:
                           secret=secret)  # fmt: skip
     consumer = Commanded(cell, source)
     url = f"https://127.0.0.1:{source.address[1]}/?token={secret.token}"
-    browser = XrBrowser(tmp / "profile", url)
+    browser = XrBrowser(tmp / "profile", url, niceness=niceness)
     rng = np.random.default_rng(7)
     e2e, share, peer_e2e, peer_share = [], [], [], []
     try:
@@ -228,9 +236,15 @@ def main() -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--poses", type=int, default=200, help="poses of each sender")
     parser.add_argument("--cloud-seconds", type=float, default=5.0)
+    parser.add_argument(
+        "--browser-niceness",
+        type=int,
+        default=BROWSER_NICENESS,
+        help="the emulated headset's CPU priority (0: as pbd's)",
+    )
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        latency = pose_latency(Path(tmp), args.poses)
+        latency = pose_latency(Path(tmp), args.poses, args.browser_niceness)
         cloud = cloud_rate(Path(tmp), args.cloud_seconds)
     frame = latency["page_frame_ms"]
     bars = {
@@ -240,6 +254,7 @@ def main() -> None:
         "point_cloud_ge_15_fps": cloud["frames_per_s"] >= 15.0,
     }
     result = {
+        "browser_niceness": args.browser_niceness,
         "pose_to_command": latency,
         "point_cloud": cloud,
         "bars": bars,

@@ -12,6 +12,7 @@ from __future__ import annotations
 import base64
 import itertools
 import json
+import os
 import subprocess
 import time
 import urllib.request
@@ -35,12 +36,19 @@ class Chromium:
     """One headless browser with one page, opened on ``url``."""
 
     def __init__(
-        self, profile: Path, url: str, timeout: float = 60.0, flags: tuple[str, ...] = ()
+        self,
+        profile: Path,
+        url: str,
+        timeout: float = 60.0,
+        flags: tuple[str, ...] = (),
+        niceness: int = 0,
     ) -> None:
+        """``niceness``: the browser's CPU priority, lowered (its processes inherit it)."""
         self.proc = subprocess.Popen(
             [str(CHROMIUM), *FLAGS, *flags, f"--user-data-dir={profile}", url],
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
+            preexec_fn=(lambda: os.nice(niceness)) if niceness else None,
         )
         port_file = profile / "DevToolsActivePort"
         deadline = time.monotonic() + timeout

@@ -35,8 +35,10 @@ if (location.protocol === 'https:') {
 class XrBrowser:
     """A page of the XR server in headless Chromium, with an emulated Quest 3."""
 
-    def __init__(self, profile: Path, url: str) -> None:
-        self.chromium = Chromium(profile, "about:blank", flags=("--ignore-certificate-errors",))
+    def __init__(self, profile: Path, url: str, niceness: int = 0) -> None:
+        self.chromium = Chromium(
+            profile, "about:blank", flags=("--ignore-certificate-errors",), niceness=niceness
+        )
         self.chromium.call("Page.enable")
         self.chromium.call("Page.addScriptToEvaluateOnNewDocument", source=EMULATOR)
         self.chromium.call("Page.navigate", url=url)
