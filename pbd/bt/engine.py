@@ -34,7 +34,7 @@ from pbd.bt.render import TreeRow, tree_rows
 from pbd.bt.truth import TruthReport
 from pbd.cell.cell_file import cell_configurations, tag_table
 from pbd.cell.errors import CellError
-from pbd.cell.interfaces import Cell
+from pbd.cell.interfaces import Cell, TrajectoryGoal
 from pbd.cell.perception import CellPerception
 from pbd.cell.registry import open_cell
 from pbd.devices.errors import DeviceError
@@ -287,7 +287,10 @@ class Engine:
         faulted while paused accepts no goal until recovered), then the held goal."""
         if self.status == "paused":
             self.cell.recover()
-            self.cell.arm.set_goal(self._paused_goal)
+            goal = self._paused_goal
+            if isinstance(goal, TrajectoryGoal) and self.ctx.motion is not None:
+                goal = self.ctx.motion.resume(goal, self.cell.arm.state().q)
+            self.cell.arm.set_goal(goal)
             self.status = "running"
             if self.ctx.paused_wall_since is not None:
                 self.ctx.paused_wall_total += self.ctx.wall() - self.ctx.paused_wall_since

@@ -250,6 +250,26 @@ class MotionGuard:
             raise TransferRefused(f"{hit[1].describe()} ({fraction:.0%} of the way)")
         return path
 
+    def resume(self, goal: TrajectoryGoal, q_now: np.ndarray) -> TrajectoryGoal:
+        """What is left of ``goal``'s motion from ``q_now``, timed again from rest (a
+        paused trajectory resumed from its start would drive the arm back to where it
+        began): along the rest of the path it was checked on, from its point nearest
+        the arm (a hold stops the arm on the path's tangent, within its deceleration)."""
+        trajectory = goal.trajectory
+        ahead, share = trajectory.remaining(q_now)
+        landing = trajectory.landing
+        if landing is not None:  # the same slowed stretch, a larger share of less path
+            landing = (min(landing[0] / max(share, 1e-9), 1.0), landing[1])
+        timed = time_parameterize(
+            self.robot,
+            ahead,
+            speed=trajectory.speed,
+            tcp_limits=self.tcp_limits,
+            stops=trajectory.stops,
+            landing=landing,
+        )
+        return TrajectoryGoal(timed, goal.position_tolerance, goal.orientation_tolerance)
+
     def transfer_to_joints(
         self,
         scene: MotionScene,

@@ -94,9 +94,16 @@ class Profile:
 
 @dataclass(frozen=True)
 class JointTrajectory:
-    """Joint positions and velocities in time through a list of waypoints."""
+    """Joint positions and velocities in time through a list of waypoints (and how they
+    were timed, so that what is left of them can be timed again the same way)."""
 
     profiles: tuple[Profile, ...]
+    speed: float = 1.0
+    """The share of the limits it runs at."""
+    stops: bool = True
+    """At rest at every waypoint (a planned path), or through them (a line)."""
+    landing: tuple[float, float] | None = None
+    """(share of the path, speed) of a line's slowed last stretch."""
 
     @property
     def duration(self) -> float:
@@ -105,6 +112,24 @@ class JointTrajectory:
     @property
     def end(self) -> np.ndarray:
         return self.profiles[-1].points[-1]
+
+    def remaining(self, q: np.ndarray) -> tuple[list[np.ndarray], float]:
+        """The waypoints still ahead of ``q`` (an arm stopped on the way), ``q`` first,
+        and the share of the path they are: from the point of the path nearest ``q``."""
+        points = [self.profiles[0].points[0]]
+        for profile in self.profiles:
+            points.extend(profile.points[1:])
+        path = np.array(points)
+        q = np.asarray(q, dtype=float)
+        best, nearest = math.inf, 0
+        for i in range(len(path) - 1):
+            delta = path[i + 1] - path[i]
+            f = float(np.clip((q - path[i]) @ delta / max(float(delta @ delta), 1e-18), 0, 1))
+            d = float(np.linalg.norm(path[i] + f * delta - q))
+            if d < best:
+                best, nearest = d, i
+        ahead = [q, *path[nearest + 1 :]]
+        return ahead, (len(path) - 1 - nearest) / max(len(path) - 1, 1)
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(q, dq) at ``t`` seconds from the start (held at the end after it)."""
@@ -150,7 +175,7 @@ def time_parameterize(
         if tcp_limits is not None:
             profile = profile.slowed(_tcp_excess(robot, profile, tcp_limits, scale))
         profiles.append(profile)
-    return JointTrajectory(tuple(profiles))
+    return JointTrajectory(tuple(profiles), scale, stops, None if stops else landing)
 
 
 def _path_limits(

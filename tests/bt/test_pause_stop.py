@@ -2,7 +2,8 @@
 
 Pause in the middle of a Move: the arm decelerates within its acceleration
 limits and holds (joint speeds reach zero and stay there); resume continues
-the same step, no finished step is redone, and the task still succeeds.
+the same step from where the arm stopped (not from the motion's start), no
+finished step is redone, and the task still succeeds.
 Stop: status "stopped", the arm at rest, the running step "interrupted".
 """
 
@@ -73,8 +74,14 @@ def pause_and_resume(engine: Engine) -> dict:
     arm.set_goal = lambda goal: (calls.append("goal"), set_goal(goal))[-1]
     engine.resume()
     engine.cell.recover, arm.set_goal = recover, set_goal
+    end = arm.world_T_base @ arm.model.fk(arm.goal.trajectory.end)
+    to_go = []  # the TCP's distance to where the paused motion ends, tick by tick
+    for _ in range(50):
+        to_go.append(float(np.linalg.norm(arm.tcp_pose()[:3, 3] - end[:3, 3])))
+        engine.tick()
     return {
         "resume_calls": calls,
+        "to_go_after_resume": np.array(to_go),
         "report": engine.run(),
         "before": before,
         "step_at_pause": step_at_pause,
@@ -125,6 +132,15 @@ def test_resume_continues_the_same_step(paused_run: dict) -> None:
     assert all(r.status == "success" for r in report.steps)
     started = Counter(e.pointer for e in paused_run["events"] if e.kind == "step_started")
     assert started == counts
+
+
+def test_resume_goes_on_from_where_the_arm_stopped(paused_run: dict) -> None:
+    """The rest of the paused motion, timed again from rest: the arm heads on to the
+    motion's end, never back to where it began."""
+    to_go = paused_run["to_go_after_resume"]
+    assert to_go[0] > 0.02  # paused well before the end
+    assert np.all(np.diff(to_go) <= 1e-4)
+    assert to_go[-1] < 0.5 * to_go[0]
 
 
 def test_resume_recovers_the_cell_before_it_restores_the_goal(paused_run: dict) -> None:
