@@ -33,10 +33,12 @@ xr: package.json package-lock.json
 	npm ci --omit=dev --no-audit --no-fund
 
 $(NODE_STAMP): package.json package-lock.json
-	@if command -v npm >/dev/null 2>&1; then \
-		npm ci --no-audit --no-fund && touch $(NODE_STAMP); \
-	else \
+	@if ! command -v npm >/dev/null 2>&1; then \
 		echo "npm not found: the XR page's tests will skip (apt-get install nodejs npm)"; \
+	elif npm ci --no-audit --no-fund; then \
+		touch $(NODE_STAMP); \
+	else \
+		echo "npm ci failed: the XR page's tests will skip"; \
 	fi
 
 ## run: the main job on the embedded default
