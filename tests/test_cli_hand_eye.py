@@ -109,14 +109,26 @@ def test_the_true_mount_is_recovered_and_written_into_the_file(calibrated, examp
     assert after.startswith(head) and after.endswith(tail)
 
 
-def test_the_wafer_tray_task_succeeds_after_and_fails_before(calibrated, examples) -> None:
+def _true_errors(report: Path) -> list[float]:
+    placements = json.loads(report.read_text())["placements"]
+    return [p["true_error_m"] for p in placements if p["true_error_m"] is not None]
+
+
+def test_the_trays_land_where_meant_after_and_not_before(calibrated, examples, tmp_path) -> None:
+    """With the wrong mount the first tray lands far from its plate in the simulator's
+    truth (18 mm): the camera sees its own mount error no better than it sees anything,
+    so the run may even report it placed (its checks compare sightings taken through the
+    same wrong mount). Calibrated, the task succeeds and every tray lands within 2 mm."""
     _, cell, _ = calibrated
     task = examples / "wafer_tray_stacking.json"
-    before = _invoke("run", task, "--cell", examples / "cells" / "wrong_mount.json")
-    assert before.exit_code == 1 and "FAILURE" in before.stdout
-    after = _invoke("run", task, "--cell", cell)
+    wrong, right = tmp_path / "wrong.json", tmp_path / "right.json"
+    before = _invoke("run", task, "--cell", examples / "cells" / "wrong_mount.json",
+                     "--json", wrong)  # fmt: skip
+    assert before.exit_code == 1 or max(_true_errors(wrong)) > 0.005, before.output
+    after = _invoke("run", task, "--cell", cell, "--json", right)
     assert after.exit_code == 0, after.output
     assert "SUCCESS" in after.stdout and "3 placement(s)" in after.stdout
+    assert len(_true_errors(right)) == 3 and max(_true_errors(right)) < 0.002
 
 
 def test_recorded_pairs_give_the_same_mount_and_a_dry_run_writes_nothing(calibrated) -> None:
