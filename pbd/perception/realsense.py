@@ -67,6 +67,11 @@ class RealSenseCamera:
                 raise SourceError(f"{url}: no such recording")
             config.enable_device_from_file(target, repeat_playback=False)
         else:
+            serials = [d.get_info(rs.camera_info.serial_number) for d in rs.context().devices]
+            if (target and target not in serials) or not serials:
+                connected = ", ".join(serials) or "none"
+                which = f"with serial {target}" if target else "connected"
+                raise SourceError(f"{url}: no RealSense {which} (connected: {connected})")
             if target:
                 config.enable_device(target)
             config.enable_stream(rs.stream.depth, rs.format.z16, FPS)

@@ -125,8 +125,10 @@ def test_a_recording_replays_its_frames_with_depth_aligned(tmp_path: Path) -> No
 
 
 def test_a_camera_not_connected_is_named(tmp_path: Path) -> None:
-    with pytest.raises(SourceError, match="no RealSense with serial 000000000000"):
+    with pytest.raises(SourceError, match=r"no RealSense with serial 000000000000 \(connected"):
         open_source("realsense://000000000000", tmp_path)
+    with pytest.raises(SourceError, match="no RealSense connected"):
+        open_source("realsense://", tmp_path)
     with pytest.raises(SourceError, match="no such recording"):
         open_source(f"realsense://{tmp_path / 'missing.db3'}", tmp_path)
 
