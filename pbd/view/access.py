@@ -80,6 +80,12 @@ class ViewerAccess:
     def required(self) -> bool:
         return self.secret is not None
 
+    @property
+    def paired(self) -> frozenset[int]:
+        """The client ids of the paired browsers now."""
+        with self._lock:
+            return frozenset(self._paired)
+
     def attach(self, server: viser.ViserServer) -> None:
         """Pair browsers as they connect (a pairing panel for those without the token)."""
         if self.secret is None:

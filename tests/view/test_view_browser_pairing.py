@@ -25,6 +25,7 @@ from pbd.view.server import ViewerServer
 from .chromium import CHROMIUM, Chromium
 from .conftest import make_viewer
 from .test_view_browser import scene_coverage
+from .wire import wait_for
 
 pytestmark = pytest.mark.skipif(
     not CHROMIUM.exists(), reason="Debian's chromium is not installed at /usr/bin/chromium"
@@ -95,7 +96,8 @@ def test_a_page_without_the_token_cannot_move_the_gizmo(examples: Path, tmp_path
         try:
             intruder.wait_for_render(lambda im: scene_coverage(im) > 0.15)
             camera = _client(viewer, known).camera
-            assert viewer.access.panels, "the unpaired page should be offered the pairing panel"
+            offered = wait_for(lambda: bool(viewer.access.panels), 30.0)
+            assert offered, "the unpaired page should be offered the pairing panel"
             hit = _drag_x_arrow(intruder, camera, source.gizmo, lambda: viewer.access.refused > 0)
         finally:
             intruder.close()
@@ -108,7 +110,7 @@ def test_a_page_without_the_token_cannot_move_the_gizmo(examples: Path, tmp_path
         try:
             owner.wait_for_render(lambda im: scene_coverage(im) > 0.15)
             client = _client(viewer, known)
-            assert viewer.access.allows(client.client_id)
+            assert wait_for(lambda: viewer.access.allows(client.client_id), 30.0)
             gizmo = source.gizmo
 
             def gizmo_moved() -> bool:

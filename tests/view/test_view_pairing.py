@@ -76,8 +76,11 @@ def test_a_paired_client_drives_and_an_unpaired_one_cannot_drag_its_frame(
     owner = WireClient(viewer.port, f"/?token={SECRET.token}")
     intruder = WireClient(viewer.port)
     try:
-        assert wait_for(lambda: _connected(viewer, 2))
-        assert len(viewer.access.panels) == 1  # only the intruder sees the pairing panel
+        # both connections handled (viser runs its connect callbacks after it counts the
+        # client): the owner paired by its token, only the intruder given the panel
+        access = viewer.access
+        assert wait_for(lambda: len(access.paired) == 1 and len(access.panels) == 1)
+        assert not access.paired & set(access.panels)
         owner.drag(GIZMO_NAME, *to_viser(target))
         owner.set_value(source.clutch._impl.uuid, True)
         assert wait_for(lambda: source.engaged)
