@@ -37,8 +37,10 @@ SIGMA_UPRIGHT_RAD = 0.002
 cell's (the shop-floor preset's camera mount 2 mrad, base 1 mrad). A near tag seen square
 on measures its own tilt no better (0.1 px of corner error on a 109 px tag at 0.2 m tilts
 it 0.4°, which moves a 35 mm part's base 0.25 mm): at 5 mrad that tilt passed into the
-grasp, and the sorting example placed its parts 0.22 mm off in truth (median over 12 sim
-seeds), at 2 mrad 0.07 mm."""
+grasp, and the sorting example's placements over 12 sim seeds (``pbd certify
+examples/sort_parts.json --cell examples/cells/sim_sorting.json --preset nominal
+--trials 12``) came to rest 0.28 mm off in truth at their 95th percentile, at 2 mrad
+0.13 mm."""
 SIGMA_REST_M = 0.001  # the surface's height as the arm's frame knows it (base calibration)
 
 

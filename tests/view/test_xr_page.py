@@ -24,6 +24,7 @@ from pbd.auth import SessionSecret
 from pbd.bt.engine import load_cell
 from pbd.cell.registry import open_cell
 from pbd.cli.xr import cell_twin
+from pbd.teach.pacing import WallClockPace
 from pbd.teach.session import TeachSession
 from pbd.teach.sources import tls_context
 from pbd.teach.xr_input import XrFeedback, XrPoseSource, unregistered
@@ -82,12 +83,10 @@ class LiveSession:
         self._thread.start()
 
     def _run(self) -> None:
-        start, sim0 = time.monotonic(), self.cell.clock.now()
+        pace = WallClockPace(self.session)  # as pbd teach paces a live input
         while not self._stop.is_set():
             self.session.tick()
-            lag = (self.cell.clock.now() - sim0) - (time.monotonic() - start)
-            if lag > 0:
-                time.sleep(lag)
+            pace.wait()
 
     @property
     def url(self) -> str:

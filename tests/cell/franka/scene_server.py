@@ -121,8 +121,7 @@ class Frames(threading.Thread):
         import mujoco
 
         renderer = mujoco.Renderer(self.sim.model, 480, 640)
-        depth_renderer = mujoco.Renderer(self.sim.model, 480, 640)
-        depth_renderer.enable_depth_rendering()
+        depth_renderer = None  # made at the first rgbd request: most rigs ask for none
         far = self.sim.model.vis.map.zfar * self.sim.model.stat.extent
         while True:
             conn, _ = self.listener.accept()
@@ -138,6 +137,9 @@ class Frames(threading.Thread):
                     grey = (rgb @ np.array([0.299, 0.587, 0.114])).clip(0, 255).astype(np.uint8)
                     reply = f"{grey.shape[0]} {grey.shape[1]}\n".encode() + grey.tobytes()
                     if request == b"rgbd":
+                        if depth_renderer is None:
+                            depth_renderer = mujoco.Renderer(self.sim.model, 480, 640)
+                            depth_renderer.enable_depth_rendering()
                         depth_renderer.update_scene(self.data, camera="hand_camera")
                         depth = depth_renderer.render().astype(np.float32)
                         depth[depth >= 0.999 * far] = np.nan
