@@ -18,7 +18,12 @@ Per example (``Engine.load(task, cell, auto_confirm=True)``, run to the end):
 - the lower bound through those stops: per segment the time-optimal jerk-limited
   rest-to-rest profile (``ruckig``, one degree of freedom) at the cell's TCP limits
   (the cell file's ``safety``) over the straight-line distance and, separately, over the
-  rotation angle between the two stops, the longer of the two; summed. Plus the
+  rotation angle between the two stops, the longer of the two; summed. A segment that
+  passed via-points without stopping (a motion sent to take over from another through
+  a rounded corner, :meth:`Trace.watch_corners`) is as long as the polyline through
+  them or the path the TCP took, the shorter: the bound runs that length at the limits
+  with its turns free, a path a straight line between the stops could not take (the
+  retreat out of a fixture is vertical). Plus the
   gripper's travel while the arm is at rest at the gripper's ``max_speed``, one frame
   period (:data:`FRAME_PERIOD_S`) per camera capture, and the task's own ``Wait``
   durations (a machine's cycle: no program of the task is shorter than it; the ratio
@@ -74,6 +79,7 @@ from environment import version  # noqa: E402  (beside this script)
 
 from pbd.bt.engine import Engine, RunReport  # noqa: E402
 from pbd.bt.primitives.wait import WaitBehaviour  # noqa: E402
+from pbd.cell.interfaces import TrajectoryGoal  # noqa: E402
 from pbd.dsl.cell import CellFile  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results" / "cycle_time.json"
@@ -94,6 +100,8 @@ SAME_STOP_RAD = 5e-4
 AT_STOP_SLACK_S = 0.0011
 """An instant this near a stop's ends is at the stop, s (the sim's clock and the control
 steps' samples differ by float rounding; a 1 kHz robot's samples are 1 ms apart)."""
+CORNER_WINDOW_S = 3.0
+"""A via-point is passed within this long after the motion through it is sent, s."""
 FRAME_PERIOD_S = 1.0 / 30.0
 """One camera frame of the bound, s (a 30 fps camera)."""
 UR_SPEED = 0.25
@@ -146,6 +154,9 @@ class Trace:
     widths: list[float] = field(default_factory=list)
     captures: list[float] = field(default_factory=list)
     """The instants of the camera's captures."""
+    corners: list[tuple[float, np.ndarray]] = field(default_factory=list)
+    """The via-points a motion was sent to pass without stopping: when, and where (the TCP
+    position at the end of the motion it took over from)."""
 
     def sample(self, now: float, pose: np.ndarray, width: float) -> None:
         """The TCP's pose and the gripper's width at ``now``."""
@@ -156,6 +167,19 @@ class Trace:
     def sample_gripper(self, now: float, width: float) -> None:
         self.gripper_times.append(now)
         self.widths.append(width)
+
+    def watch_corners(self, arm: Any, clock: Callable[[], float]) -> None:
+        """Wrap ``arm.set_goal`` so every goal that takes over from another through a rounded
+        corner is counted, with the corner (its fallback starts there, at rest)."""
+        set_goal = arm.set_goal
+
+        def watched(goal: Any) -> None:
+            if isinstance(goal, TrajectoryGoal) and goal.follows and goal.follows[1] > -math.inf:
+                corner = goal.fallback.profiles[0].points[0]
+                self.corners.append((clock(), (arm.world_T_base @ arm.model.fk(corner))[:3, 3]))
+            set_goal(goal)
+
+        arm.set_goal = watched
 
     def count_captures(self, camera: Any, clock: Callable[[], float]) -> None:
         """Wrap ``camera.capture`` so every frame taken is counted (and when)."""
@@ -252,16 +276,30 @@ def trapezoid_time(distance: float, speed: float, accel: float) -> float:
 
 
 def segments(
-    stops: list[Stop], limits: TcpLimits, times: np.ndarray, poses: np.ndarray
+    stops: list[Stop],
+    limits: TcpLimits,
+    times: np.ndarray,
+    poses: np.ndarray,
+    corners: list[tuple[float, np.ndarray]] = (),
 ) -> list[dict[str, float]]:
     """Each motion between two consecutive stops: its travel, its time and peak speed in
-    the run, the bound's and the peer's time."""
-    speed = np.linalg.norm(np.diff(poses[:, :3, 3], axis=0), axis=1) / np.diff(times)
+    the run, the bound's and the peer's time. Its travel is the straight line between the
+    stops, or where it passed via-points without stopping (``corners``), the polyline
+    through them or the path the TCP took, the shorter (a rounded corner is shorter than
+    the polyline): the bound is then the path's at the limits, its turns free."""
+    step_lengths = np.linalg.norm(np.diff(poses[:, :3, 3], axis=0), axis=1)
+    speed = step_lengths / np.diff(times)
+    passed = [(passed_at(times, poses, t, p), p) for t, p in corners]
     out = []
     for a, b in itertools.pairwise(stops):
         i, j = np.searchsorted(times, [a.left, b.arrived])
         peak = float(speed[i:j].max()) if j > i else 0.0
         distance = float(np.linalg.norm(b.arrival[:3, 3] - a.departure[:3, 3]))
+        via = [p for t, p in sorted(passed, key=lambda c: c[0]) if a.left < t < b.arrived]
+        if via:
+            points = [a.departure[:3, 3], *via, b.arrival[:3, 3]]
+            polyline = sum(float(np.linalg.norm(q - p)) for p, q in itertools.pairwise(points))
+            distance = min(polyline, float(step_lengths[i:j].sum()))
         angle = float(rotation_angle(a.departure, b.arrival))
         linear = optimal_time(distance, limits.speed, limits.accel, limits.jerk)
         angular = optimal_time(
@@ -273,6 +311,7 @@ def segments(
         out.append(
             {
                 "start_s": a.left,
+                "via_points": len(via),
                 "distance_m": distance,
                 "angle_rad": angle,
                 "run_s": b.arrived - a.left,
@@ -283,6 +322,16 @@ def segments(
             }
         )
     return out
+
+
+def passed_at(times: np.ndarray, poses: np.ndarray, sent: float, corner: np.ndarray) -> float:
+    """When the TCP came nearest ``corner`` after the motion through it was ``sent``
+    (within :data:`CORNER_WINDOW_S`)."""
+    i, j = np.searchsorted(times, [sent, sent + CORNER_WINDOW_S])
+    if j <= i:
+        return sent
+    near = np.linalg.norm(poses[i:j, :3, 3] - corner, axis=1)
+    return float(times[i + int(np.argmin(near))])
 
 
 def gripper_travel_at_rest(trace: Trace, stops: list[Stop]) -> tuple[float, float]:
@@ -328,7 +377,7 @@ def figures(
     is the clock's reading at the end, not the run's length)."""
     data = report.as_json()
     stops, merged = find_stops(times, poses)
-    segs = segments(stops, limits, times, poses)
+    segs = segments(stops, limits, times, poses, trace.corners)
     gripper_m, gripper_moving_m = gripper_travel_at_rest(trace, stops)
     gripper_s = gripper_m / gripper_speed
     camera_s = len(trace.captures) * FRAME_PERIOD_S
@@ -365,6 +414,7 @@ def figures(
         "stops": len(stops),
         "stops_merged": merged,
         "segments": len(segs),
+        "via_points_passed": sum(s["via_points"] for s in segs),
         "segments_rotation_bound": sum(s["rotation_bound"] for s in segs),
         "time_account_s": {
             "segments_run": round(run_s, 3),
@@ -418,6 +468,7 @@ def run_example(name: str) -> dict[str, Any]:
         c.clock.now(), c.arm.tcp_pose(), c.gripper.status().width_m
     )
     trace.count_captures(sim.camera, sim.clock.now)
+    trace.watch_corners(sim.arm, sim.clock.now)
     clock_at_start = sim.clock.now()
     started = time.perf_counter()
     try:
@@ -498,6 +549,7 @@ def run_franka() -> dict[str, Any]:
             cell = engine.cell
             cell.camera.source = MujocoHandCamera(franky.host)
             trace.count_captures(cell.camera, cell.clock.now)
+            trace.watch_corners(cell.arm, cell.clock.now)
             engine.tick_listeners.append(tick)
             arm = cell.arm
             first = arm.state()

@@ -29,7 +29,7 @@ from pbd.bt.compiler import Compiler, step_title
 from pbd.bt.context import Event, RunContext
 from pbd.bt.joint_checks import require_fitting_joints
 from pbd.bt.motion_guard import MotionGuard
-from pbd.bt.primitives.base import StepRecord
+from pbd.bt.primitives.base import StepRecord, passing
 from pbd.bt.render import TreeRow, tree_rows
 from pbd.bt.truth import TruthReport
 from pbd.cell.cell_file import cell_configurations, tag_table
@@ -236,7 +236,8 @@ class Engine:
             self.ctx.paused_total += self.tick_period
         else:
             try:
-                self.tree.tick()
+                if self.root.status is not Status.SUCCESS:  # done: the arm still arriving
+                    self.tree.tick()
                 clock.wait(self.tick_period)
             except (CellError, DeviceError) as exc:
                 # The cell cannot be trusted to advance: interrupt and hold, no settling.
@@ -246,8 +247,10 @@ class Engine:
                 self._finish("failure")
                 return self.status
             self.memory.update_held(self.cell.arm.tcp_pose(), clock.now())
-            if self.root.status in (Status.SUCCESS, Status.FAILURE):
-                self._finish("success" if self.root.status is Status.SUCCESS else "failure")
+            if self.root.status is Status.FAILURE:
+                self._finish("failure")
+            elif self.root.status is Status.SUCCESS and passing(self.ctx) is None:
+                self._finish("success")
             elif clock.now() > self.max_sim_time:
                 self._halt()
                 self._over_time = True

@@ -17,8 +17,9 @@ far the IK misses), the goal configuration touches something, or no path was fou
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -39,16 +40,20 @@ from pbd.control.safety import SafetyLimits
 from pbd.dsl.cell import CellFile
 from pbd.dsl.objects import ObjectType
 from pbd.geometry import Matrix
-from pbd.motion.paths import CartesianPath, cartesian_line
+from pbd.motion.blend import round_corner
+from pbd.motion.paths import CartesianPath, cartesian_line, cartesian_path
 from pbd.motion.planner import NoPath, Plan, plan_transfer
 from pbd.motion.robot_collision import RobotCollision, robot_collision
 from pbd.motion.scene import Body, MotionScene
-from pbd.motion.trajectory import time_parameterize
+from pbd.motion.trajectory import JointTrajectory, Profile, taking_over, time_parameterize
 from pbd.perception.scene_memory import ObjectEstimate
 
 ARRIVAL = (0.0005, 0.005)
 """Within (m, rad) of its end's TCP pose a motion counts as arrived, unless a step asks
 for another (a Move's ``tolerance``): a pose goal's default."""
+HEADING_TOLERANCE = 0.05
+"""The arm must be heading this near (rad) straight at a motion's end for the next motion
+to round the corner there (it is on that motion's line, not in a curve of its own)."""
 
 
 def seen_table(static: list[Body], estimates: list[ObjectEstimate]) -> list[Body]:
@@ -172,16 +177,20 @@ class MotionGuard:
         *,
         speed: float = 1.0,
         tolerance: tuple[float, float] = ARRIVAL,
+        blend: float = 0.0,
     ) -> Transfer:
         """The trajectory from ``q_now`` to the TCP at ``world_T_target``, proven clear: the
         TCP's straight line where the arm can follow it clear of everything (the way a
         taught motion goes, a carried object kept as it was held), else a joint motion to
         the IK's solution, planned where the straight joint motion is blocked;
         :class:`TransferRefused` naming why when none can be made. ``tolerance``: (m, rad)
-        within which the arm counts as arrived (a Move's own; the IK solves tighter)."""
+        within which the arm counts as arrived (a Move's own; the IK solves tighter).
+        ``blend``: how far before the end the next motion may take over (a straight line's)."""
         start = self.world_T_base @ self.robot.fk(q_now)
         try:  # the TCP's straight line first: what is carried stays level, as it was taught
-            goal = self.line(scene, q_now, start, world_T_target, speed=speed, tolerance=tolerance)
+            goal = self.line(
+                scene, q_now, start, world_T_target, speed=speed, tolerance=tolerance, blend=blend
+            )
         except TransferRefused:
             pass
         else:
@@ -211,11 +220,13 @@ class MotionGuard:
         speed: float = 1.0,
         landing: tuple[float, float] | None = None,
         tolerance: tuple[float, float] = ARRIVAL,
+        blend: float = 0.0,
     ) -> TrajectoryGoal:
         """The trajectory along the straight TCP line from ``world_T_start`` (where the arm
         is, at ``q_now``) to ``world_T_goal``, once the whole arm is proven clear along it:
         what is sent is the joint path that was checked. ``landing`` = (metres, speed):
-        the line's last metres at that fraction of its speed (before a contact)."""
+        the line's last metres at that fraction of its speed (before a contact); ``blend``:
+        how far before its end (m) the next motion may take over without a stop."""
         path = self.line_path(scene, q_now, world_T_start, world_T_goal)
         share = None
         if landing is not None:
@@ -229,7 +240,7 @@ class MotionGuard:
             stops=False,
             landing=share,
         )
-        return TrajectoryGoal(trajectory, *tolerance)
+        return TrajectoryGoal(trajectory, *tolerance, blend=blend)
 
     def line_path(
         self, scene: MotionScene, q_now: np.ndarray, world_T_start: Matrix, world_T_goal: Matrix
@@ -250,25 +261,80 @@ class MotionGuard:
             raise TransferRefused(f"{hit[1].describe()} ({fraction:.0%} of the way)")
         return path
 
+    def take_over(
+        self, scene: MotionScene, passing: TrajectoryGoal, at: float, then: TrajectoryGoal
+    ) -> TrajectoryGoal:
+        """``then`` (planned from ``passing``'s end, at rest there) as a goal that takes over
+        from ``passing`` at ``at`` seconds on its clock without stopping: through the corner
+        rounded within ``passing.blend`` where both are straight TCP lines and the rounded
+        path is clear in ``scene``; else ``then`` run from rest at ``passing``'s end."""
+        rounded = self._rounded(scene, passing, at, then) if passing.blend > 0 else None
+        leaves, trajectory = (-math.inf, then.trajectory) if rounded is None else rounded
+        return replace(
+            then, trajectory=trajectory, follows=(passing.token, leaves), fallback=then.trajectory
+        )
+
+    def _rounded(
+        self, scene: MotionScene, passing: TrajectoryGoal, at: float, then: TrajectoryGoal
+    ) -> tuple[float, JointTrajectory] | None:
+        """(the instant it leaves ``passing``, the trajectory) through the rounded corner."""
+        followed = passing.trajectory
+        if followed.stops or then.trajectory.stops:  # a joint motion: no straight line to round
+            return None
+        t_c, q_c = followed.instant(at)
+        if t_c >= followed.duration:
+            return None
+        corner, end = self.robot.fk(followed.end), self.robot.fk(then.trajectory.end)
+        start = self.robot.fk(q_c)
+        heading = (self.robot.jacobian(q_c) @ followed.sample(t_c)[1])[:3]
+        toward = corner[:3, 3] - start[:3, 3]
+        norms = float(np.linalg.norm(heading)) * float(np.linalg.norm(toward))
+        if norms < 1e-12 or heading @ toward < math.cos(HEADING_TOLERANCE) * norms:
+            return None
+        curve = round_corner(start, corner, end, passing.blend)
+        if curve is None:
+            return None
+        path = cartesian_path(self.robot, curve.poses[1:], q_c)
+        if not path.reached or scene.first_contact(path.q) is not None:
+            return None
+        trajectory = taking_over(
+            self.robot,
+            followed,
+            t_c,
+            path.waypoints,
+            (curve.enters, curve.leaves, curve.curvature, curve.step),
+            speed=then.trajectory.speed,
+            tcp_limits=self.tcp_limits,
+        )
+        return None if trajectory is None else (t_c, trajectory)
+
     def resume(self, goal: TrajectoryGoal, q_now: np.ndarray) -> TrajectoryGoal:
         """What is left of ``goal``'s motion from ``q_now``, timed again from rest (a
         paused trajectory resumed from its start would drive the arm back to where it
         began): along the rest of the path it was checked on, from its point nearest
-        the arm (a hold stops the arm on the path's tangent, within its deceleration)."""
+        the arm (a hold stops the arm on the path's tangent, within its deceleration);
+        each of its profiles still ahead as its own (a motion that took over from another
+        without stopping: both paths as checked, at rest between them)."""
         trajectory = goal.trajectory
-        ahead, share = trajectory.remaining(q_now)
+        runs, share = trajectory.remaining(q_now)
         landing = trajectory.landing
         if landing is not None:  # the same slowed stretch, a larger share of less path
             landing = (min(landing[0] / max(share, 1e-9), 1.0), landing[1])
-        timed = time_parameterize(
-            self.robot,
-            ahead,
-            speed=trajectory.speed,
-            tcp_limits=self.tcp_limits,
-            stops=trajectory.stops,
-            landing=landing,
-        )
-        return TrajectoryGoal(timed, goal.position_tolerance, goal.orientation_tolerance)
+        profiles: list[Profile] = []
+        last_landing = None
+        for k, run in enumerate(runs):
+            timed = time_parameterize(
+                self.robot,
+                run,
+                speed=trajectory.speed,
+                tcp_limits=self.tcp_limits,
+                stops=trajectory.stops,
+                landing=landing if k == len(runs) - 1 else None,
+            )
+            profiles.extend(timed.profiles)
+            last_landing = timed.landing
+        resumed = JointTrajectory(tuple(profiles), trajectory.speed, trajectory.stops, last_landing)
+        return replace(goal, trajectory=resumed, follows=None, fallback=None)
 
     def transfer_to_joints(
         self,

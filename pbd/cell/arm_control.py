@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 
@@ -69,8 +70,16 @@ class ArmController:
     """Follows one goal at a time from the measured joint state, within the safety limits."""
 
     def __init__(
-        self, model: RobotModel, world_T_base: Matrix, safety: SafetyLimits, state: StateFn
+        self,
+        model: RobotModel,
+        world_T_base: Matrix,
+        safety: SafetyLimits,
+        state: StateFn,
+        clock: Callable[[], float] | None = None,
     ) -> None:
+        """``clock``: the cell's time, for a controller that judges progress but is never
+        stepped (a twin of one in another process): a trajectory's clock is then the time
+        since its goal was set, not the periods stepped."""
         warm_up()  # the compiled kernels load now, not in the first control periods
         self.model = model
         self.world_T_base = world_T_base
@@ -89,6 +98,8 @@ class ArmController:
         self.goal: Goal | None = None
         self._elapsed = 0.0
         """Time since the goal was set, s (a trajectory's clock)."""
+        self._clock = clock
+        self._set_at = clock() if clock is not None else 0.0
         self._tracking = False
         self._trajectory_end: tuple[Goal | None, Matrix] = (None, np.eye(4))
         """A trajectory's end TCP pose (base frame), computed once per goal."""
@@ -96,11 +107,23 @@ class ArmController:
         """The pose goal's target in the base frame, computed once per goal."""
 
     # -- goals ----------------------------------------------------------------
+    @property
+    def elapsed(self) -> float:
+        """Seconds on the goal's clock."""
+        if self._clock is not None:
+            return self._clock() - self._set_at
+        return self._elapsed
+
     def set_goal(self, goal: Goal | None) -> None:
-        """Start a new goal from the current state (no jump); None holds."""
+        """Start a new goal from the current state (no jump); None holds. A trajectory that
+        follows the one being tracked takes over from it on the same clock."""
         self._tracking = False
         if goal is self.goal:
             return
+        if isinstance(goal, TrajectoryGoal) and goal.follows is not None:
+            goal = self._taking_over(goal)
+            if goal is None:
+                return
         if isinstance(goal, PoseGoal) and not self.safety.contains(goal.target[:3, 3]):
             raise GoalRejected(
                 f"TCP target {_xyz(goal.target[:3, 3])} m is outside the cell's workspace box "
@@ -109,6 +132,7 @@ class ArmController:
         q, dq = self._state()
         self.goal = goal
         self._elapsed = 0.0
+        self._set_at = self._clock() if self._clock is not None else 0.0
         if isinstance(goal, PoseGoal):
             self.pose_controller.reset(q)
             self.filter.reset(self._tcp_twist(q, dq))
@@ -118,6 +142,24 @@ class ArmController:
         elif isinstance(goal, JointGoal):
             self.joint_controller.reset(dq)
             self.joint_controller.v_max = self.model.v_max * min(goal.speed, 1.0)
+
+    def _taking_over(self, goal: TrajectoryGoal) -> TrajectoryGoal | None:
+        """A following goal installed on the followed one's clock (None: done), or what to
+        start afresh: in time, the arm goes on without stopping; too late to leave the
+        followed motion where the new one does, it ends that motion and then runs the
+        fallback from rest; the followed goal no longer tracked (it ended, a hold), the
+        fallback alone from where the arm is. All three end where the goal ends."""
+        assert goal.follows is not None and goal.fallback is not None
+        token, leaves = goal.follows
+        current, elapsed = self.goal, self.elapsed
+        if isinstance(current, TrajectoryGoal) and current.token == token:
+            if elapsed <= leaves:
+                self.goal = goal
+                return None
+            if elapsed < current.trajectory.duration:
+                self.goal = replace(goal, trajectory=current.trajectory.then(goal.fallback))
+                return None
+        return replace(goal, trajectory=goal.fallback, follows=None, fallback=None)
 
     def track(self, target: Matrix, speed: float = 1.0) -> None:
         """Follow a streamed TCP target: the PID keeps its state between updates."""
@@ -164,7 +206,7 @@ class ArmController:
             rot = rotation_angle(pose[:3, :3], end[:3, :3])
             ok = pos <= goal.position_tolerance and rot <= goal.orientation_tolerance
             err = float(np.max(np.abs(goal.trajectory.end - q)))
-            return Progress(ok and settled, pos, rot, err)
+            return Progress(ok and settled, pos, rot, err, self.elapsed)
         return Progress(settled, 0.0, 0.0)
 
     # -- one control period -----------------------------------------------------

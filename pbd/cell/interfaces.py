@@ -15,8 +15,9 @@ arm). Callers command goals, then let time pass with ``cell.clock.wait(dt)``.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -83,7 +84,20 @@ class TrajectoryGoal:
     position_tolerance: float = 0.0005
     """How close the TCP must come to where the trajectory's end puts it, m (as a pose goal)."""
     orientation_tolerance: float = 0.005
+    blend: float = 0.0
+    """How far before its end (m) the next motion may take over from this one without the
+    arm stopping at the end (a via-point); 0: the arm stops there."""
+    follows: tuple[int, float] | None = None
+    """(token, t): this motion takes over from the goal with that token at ``t`` seconds on
+    its clock (``trajectory`` is that goal's until then, so the clock runs on)."""
+    fallback: JointTrajectory | None = None
+    """With ``follows``: the same motion from rest at the followed goal's end, what runs
+    after it when this goal comes too late to take over (that goal already past ``t``)."""
+    token: int = field(default_factory=lambda: next(_TOKENS))
+    """Names this goal to a goal that follows it (kept through a pickle to another process)."""
 
+
+_TOKENS = itertools.count(1)
 
 Goal = PoseGoal | JointGoal | TrajectoryGoal
 
@@ -96,6 +110,8 @@ class Progress:
     position_error: float
     orientation_error: float
     joint_error: float = 0.0
+    elapsed: float = 0.0
+    """Seconds on a trajectory goal's clock (how far along it the arm is meant to be)."""
 
 
 @dataclass(frozen=True)

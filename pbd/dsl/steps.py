@@ -40,6 +40,13 @@ ObjectRef = Annotated[
 ]
 
 
+BLEND = 0.03
+"""How far before a via-point (m) a step's motion may by default be left for the next
+step's, without the arm stopping there (as a UR program's blend radius)."""
+MAX_BLEND = 0.1
+"""The largest blend a step may ask for, m."""
+
+
 class Tolerance(Strict):
     """When a motion counts as arrived."""
 
@@ -68,6 +75,13 @@ class Move(StepBase):
         description="fraction of the cell's motion limits (speed, acceleration and jerk alike)",
     )
     tolerance: Tolerance = Field(default_factory=Tolerance)
+    blend: float = Field(
+        BLEND,
+        ge=0,
+        le=MAX_BLEND,
+        description="how far before the pose (m) the arm may leave it for the next step's "
+        "transfer without stopping there; 0: it stops (a pose target's straight line only)",
+    )
     timeout: float = Field(15.0, gt=0, description="seconds before the step fails")
 
     @model_validator(mode="after")
@@ -112,6 +126,13 @@ class Grasp(StepBase):
     type: Literal["Grasp"]
     object: ObjectRef
     force: float | None = Field(None, gt=0, description="override of the taught force, N")
+    blend: float = Field(
+        BLEND,
+        ge=0,
+        le=MAX_BLEND,
+        description="how far before the post-grasp (m) the arm may leave the retreat for the "
+        "next step's transfer without stopping there; 0: it stops",
+    )
     timeout: float = Field(30.0, gt=0, description="seconds before the step fails")
 
 

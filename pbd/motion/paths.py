@@ -79,9 +79,22 @@ def cartesian_line(
     travel = float(np.linalg.norm(base_T_end[:3, 3] - base_T_start[:3, 3]))
     turn = rotation_angle(base_T_start[:3, :3], base_T_end[:3, :3])
     n = max(1, int(np.ceil(max(travel / CARTESIAN_STEP, turn / CARTESIAN_ROTATION_STEP))))
+    targets = interpolate(base_T_start, base_T_end, np.linspace(0.0, 1.0, n + 1)[1:])
+    return cartesian_path(robot, targets, q_start, resolution)
+
+
+def cartesian_path(
+    robot: RobotModel,
+    targets: Sequence[Matrix] | np.ndarray,
+    q_start: np.ndarray,
+    resolution: float = RESOLUTION,
+) -> CartesianPath:
+    """The joints of a TCP path through ``targets`` (base frame, each a small step from the
+    one before; the first a step from where the arm is), from ``q_start``: each solved
+    with the IK seeded at the one before."""
     q = np.asarray(q_start, dtype=float)
     solved = [q]
-    for target in interpolate(base_T_start, base_T_end, np.linspace(0.0, 1.0, n + 1)[1:]):
+    for target in targets:
         result = solve_ik(
             robot,
             target,

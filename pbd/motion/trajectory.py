@@ -11,6 +11,10 @@ polyline. Two ways to cut it into profiles:
   millimetres, so its segments turn by tiny angles): one profile over the whole
   polyline, never stopping on the way.
 
+A motion may also take over from one still running (:func:`taking_over`: a retreat into
+the next transfer through a rounded corner): its trajectory is the running one's up to
+a sample's instant, then a profile that starts from the state the arm is in there.
+
 A profile's limits on ds/dt, d²s/dt² and d³s/dt³ are the largest that keep every joint
 within its velocity, acceleration and jerk limits on every segment it covers and the
 TCP within the cell's speed, acceleration and jerk limits along the path (through the
@@ -85,11 +89,36 @@ class Profile:
         f = x - i
         s = self.s[i] + f * (self.s[i + 1] - self.s[i])
         ds = self.ds[i] + f * (self.ds[i + 1] - self.ds[i])
+        q, tangent = self.at(s)
+        return q, tangent * ds
+
+    def at(self, s: float) -> tuple[np.ndarray, np.ndarray]:
+        """(q, dq/ds) at ``s`` along the path."""
         if self.curve is not None:
-            return self.curve(s), self.curve(s, 1) * ds
+            return self.curve(s), self.curve(s, 1)
         k = min(int(s), len(self.points) - 2)
         delta = self.points[k + 1] - self.points[k]
-        return self.points[k] + (s - k) * delta, ds * delta
+        return self.points[k] + (s - k) * delta, delta
+
+    def state(self, t: float) -> tuple[float, float, float]:
+        """(s, ds/dt, d²s/dt²) at ``t`` seconds into the profile (a sample's instant)."""
+        i = min(max(round(t / SAMPLE_PERIOD), 0), len(self.s) - 1)
+        lo, hi = max(i - 1, 0), min(i + 1, len(self.ds) - 1)
+        dds = (self.ds[hi] - self.ds[lo]) / ((hi - lo) * SAMPLE_PERIOD) if hi > lo else 0.0
+        return float(self.s[i]), float(self.ds[i]), float(dds)
+
+    def cut(self, t: float) -> Profile:
+        """The profile up to ``t`` seconds (a sample's instant): where another motion
+        takes over from this one without stopping."""
+        i = min(max(round(t / SAMPLE_PERIOD), 0), len(self.s) - 1)
+        return Profile(self.points, self.s[: i + 1], self.ds[: i + 1], self.curve)
+
+    def path(self) -> list[np.ndarray]:
+        """The waypoints the profile covers (a cut one: those before its end, and its end)."""
+        end = float(self.s[-1])
+        if end >= len(self.points) - 1 - 1e-9:
+            return list(self.points)
+        return [*self.points[: math.floor(end) + 1], self.at(end)[0]]
 
 
 @dataclass(frozen=True)
@@ -113,23 +142,57 @@ class JointTrajectory:
     def end(self) -> np.ndarray:
         return self.profiles[-1].points[-1]
 
-    def remaining(self, q: np.ndarray) -> tuple[list[np.ndarray], float]:
-        """The waypoints still ahead of ``q`` (an arm stopped on the way), ``q`` first,
-        and the share of the path they are: from the point of the path nearest ``q``."""
-        points = [self.profiles[0].points[0]]
-        for profile in self.profiles:
-            points.extend(profile.points[1:])
-        path = np.array(points)
+    @property
+    def slows_at(self) -> float:
+        """When the arm begins to slow for the end: the last instant of the last profile
+        at its top speed (where a motion that takes over still has room to round a corner)."""
+        last = self.profiles[-1]
+        top = int(np.flatnonzero(last.ds >= 0.999 * float(np.max(last.ds)))[-1])
+        return self.duration - last.duration + top * SAMPLE_PERIOD
+
+    def then(self, other: JointTrajectory) -> JointTrajectory:
+        """This trajectory, and ``other`` from where it ends, at rest there."""
+        return JointTrajectory(
+            self.profiles + other.profiles, other.speed, self.stops and other.stops, other.landing
+        )
+
+    def remaining(self, q: np.ndarray) -> tuple[list[list[np.ndarray]], float]:
+        """The waypoints still ahead of ``q`` (an arm stopped on the way), ``q`` first, one
+        list per profile still to run (a blended motion's path is its own, the arm at rest
+        between two profiles), and the share of the last profile's path they hold: from
+        the point of the path nearest ``q``."""
+        runs = [profile.path() for profile in self.profiles]
         q = np.asarray(q, dtype=float)
-        best, nearest = math.inf, 0
-        for i in range(len(path) - 1):
-            delta = path[i + 1] - path[i]
-            f = float(np.clip((q - path[i]) @ delta / max(float(delta @ delta), 1e-18), 0, 1))
-            d = float(np.linalg.norm(path[i] + f * delta - q))
-            if d < best:
-                best, nearest = d, i
-        ahead = [q, *path[nearest + 1 :]]
-        return ahead, (len(path) - 1 - nearest) / max(len(path) - 1, 1)
+        best, nearest = math.inf, (0, 0)
+        for r, run in enumerate(runs):
+            for i in range(len(run) - 1):
+                delta = run[i + 1] - run[i]
+                f = float(np.clip((q - run[i]) @ delta / max(float(delta @ delta), 1e-18), 0, 1))
+                d = float(np.linalg.norm(run[i] + f * delta - q))
+                if d < best:
+                    best, nearest = d, (r, i)
+        r, i = nearest
+        ahead = [[q, *runs[r][i + 1 :]], *runs[r + 1 :]]
+        last = runs[-1]
+        share = (len(last) - 1 - i) / max(len(last) - 1, 1) if r == len(runs) - 1 else 1.0
+        return ahead, share
+
+    def locate(self, t: float) -> tuple[int, float]:
+        """Which profile runs at ``t`` seconds from the start, and the time into it."""
+        for k, profile in enumerate(self.profiles[:-1]):
+            if t < profile.duration:
+                return k, t
+            t -= profile.duration
+        return len(self.profiles) - 1, min(t, self.profiles[-1].duration)
+
+    def instant(self, t: float) -> tuple[float, np.ndarray]:
+        """The first sample's instant at or after ``t`` (where another motion can take over
+        from this one) and the configuration there."""
+        k, t_in = self.locate(t)
+        profile = self.profiles[k]
+        i = min(math.ceil(t_in / SAMPLE_PERIOD - 1e-9), len(profile.s) - 1)
+        start = sum(p.duration for p in self.profiles[:k])
+        return start + i * SAMPLE_PERIOD, profile.at(float(profile.s[i]))[0]
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(q, dq) at ``t`` seconds from the start (held at the end after it)."""
@@ -176,6 +239,81 @@ def time_parameterize(
             profile = profile.slowed(_tcp_excess(robot, profile, tcp_limits, scale))
         profiles.append(profile)
     return JointTrajectory(tuple(profiles), scale, stops, None if stops else landing)
+
+
+BLEND_EXCESS = 1.02
+"""A rounded corner whose sampled motion exceeds a limit by more than this factor is
+timed again slower through its curve."""
+
+
+def taking_over(
+    robot: RobotModel,
+    followed: JointTrajectory,
+    at: float,
+    points: list[np.ndarray],
+    corner: tuple[float, float, float, float],
+    *,
+    speed: float,
+    tcp_limits: SafetyLimits,
+) -> JointTrajectory | None:
+    """``followed`` until ``at`` seconds (a sample's instant), then on along ``points``
+    without stopping: ``points[0]`` is where ``followed`` is at ``at`` (on its straight
+    TCP line), the rest a TCP path at even steps through a rounded corner, ``corner`` =
+    (where its curve enters and leaves, in steps; its largest curvature, 1/m; the step,
+    m). The curve is run at one speed, the fastest its curvature allows within the TCP's
+    acceleration across the path; before it the arm slows to that speed from the state
+    ``followed`` left it in, after it speeds up and comes to rest at the end. None when no
+    such timing keeps the limits (the arm then stops at the corner)."""
+    scale = min(max(speed, 1e-3), 1.0)
+    array = np.array(points)
+    enters, leaves, curvature, step = corner
+    k, t_in = followed.locate(at)
+    profile = followed.profiles[k]
+    s_followed, ds_followed, dds_followed = profile.state(t_in)
+    q0, tangent = profile.at(s_followed)
+    rate = float(np.linalg.norm((robot.jacobian(q0) @ tangent)[:3]))  # TCP m per unit of s
+    ds0, dds0 = ds_followed * rate / step, dds_followed * rate / step
+    peak, accel, jerk = _path_limits(robot, array, scale, tcp_limits)
+    across = tcp_limits.max_linear_accel * scale
+    v_curve = min(peak, math.sqrt(across / curvature) / step if curvature > 0 else peak)
+    length = float(len(array) - 1)
+    curve = CubicSpline(np.arange(len(array)), array, bc_type="natural")
+    for _ in range(4):
+        try:
+            pieces = [
+                _ruckig(0.0, ds0, enters, v_curve, peak, accel, jerk, a0=dds0),
+                _ruckig(enters, v_curve, leaves, v_curve, v_curve, accel, jerk),
+                _ruckig(leaves, v_curve, length, 0.0, peak, accel, jerk),
+            ]
+        except ValueError:
+            return None
+        s, ds = _sampled(pieces, 0.0, ds0)
+        s[-1], ds[-1] = length, 0.0
+        if np.any(np.diff(s) < -1e-9):  # it could not slow in time: it would go back
+            return None
+        timed = Profile(array, s, ds, curve)
+        excess = max(
+            _tcp_excess(robot, timed, tcp_limits, scale), _joint_excess(robot, timed, scale)
+        )
+        if excess <= BLEND_EXCESS:
+            kept = (*followed.profiles[:k], profile.cut(t_in))
+            return JointTrajectory((*kept, timed), scale, False, None)
+        v_curve /= excess
+    return None
+
+
+def _joint_excess(robot: RobotModel, profile: Profile, scale: float) -> float:
+    """How many times slower ``profile`` would have to run for every joint to keep
+    ``scale`` of its velocity and acceleration limits (sampled as the TCP is)."""
+    n = max(8, int(profile.duration * TCP_SAMPLES_PER_S))
+    dt = profile.duration / n
+    q = np.array([profile.sample(i * dt)[0] for i in range(n + 1)])
+    velocity = np.diff(q, axis=0) / dt
+    ratios = [float(np.max(np.abs(velocity) / (robot.v_max * scale)))]
+    if n >= 2:
+        accel = np.abs(np.diff(velocity, axis=0)) / dt
+        ratios.append(math.sqrt(float(np.max(accel / (robot.a_max * scale)))))
+    return max(1.0, *ratios)
 
 
 def _path_limits(
@@ -244,12 +382,22 @@ def _sampled(pieces, s0: float, ds0: float) -> tuple[np.ndarray, np.ndarray]:
     return np.array(s), np.array(ds)
 
 
-def _ruckig(s0: float, v0: float, s1: float, v1: float, peak: float, accel: float, jerk: float):
-    """Ruckig's time-optimal 1-DoF motion from (s0, v0) to (s1, v1) within the limits."""
+def _ruckig(
+    s0: float,
+    v0: float,
+    s1: float,
+    v1: float,
+    peak: float,
+    accel: float,
+    jerk: float,
+    a0: float = 0.0,
+):
+    """Ruckig's time-optimal 1-DoF motion from (s0, v0, a0) to (s1, v1) within the limits."""
     from ruckig import InputParameter, Result, Ruckig, Trajectory
 
     given = InputParameter(1)
     given.current_position, given.current_velocity = [s0], [v0]
+    given.current_acceleration = [a0]
     given.target_position, given.target_velocity = [s1], [v1]
     given.max_velocity, given.max_acceleration, given.max_jerk = [peak], [accel], [jerk]
     found = Trajectory(1)

@@ -18,6 +18,7 @@ FRANKA_CI = {
     "test_the_cell_implements_the_interface",
     "test_joint_goal_arrives",
     "test_a_planned_trajectory_arrives_and_its_recorded_joints_are_clear",
+    "test_a_trajectory_taking_over_passes_the_corner_without_stopping",
     "test_hold_while_moving_decelerates_within_the_joint_limits_and_comes_to_rest",
     "test_pose_goal_outside_the_workspace_is_rejected_and_the_arm_stays",
     "test_tcp_speed_never_exceeds_the_safety_limit[franka-joint]",

@@ -261,21 +261,24 @@ POST = 0.06
 """Edge of the cube set in the way of the straight joint motion, m."""
 
 
+def _table(rig: Rig) -> Body:
+    t = rig.cell.table
+    slab = np.eye(4)
+    slab[:3, 3] = (t.center_x, t.center_y, -0.5)
+    return Body("table", Box((t.size_x, t.size_y, 1.0)), slab, "table")
+
+
 def _scene_with_a_post(rig: Rig, q_start: np.ndarray, q_goal: np.ndarray) -> MotionScene:
     """The table, and a cube where the TCP passes halfway along the straight joint motion
     (left out if it would touch the arm at either end)."""
     cell = rig.cell
-    t = cell.table
-    slab = np.eye(4)
-    slab[:3, 3] = (t.center_x, t.center_y, -0.5)
-    table = Body("table", Box((t.size_x, t.size_y, 1.0)), slab, "table")
     collision = robot_collision(cell.robot)
     middle = state_tcp(rig, 0.5 * (q_start + q_goal))
     post = Body("post", Box((POST, POST, POST)), middle)
-    scene = MotionScene(collision, cell.arm.world_T_base, [table, post])
+    scene = MotionScene(collision, cell.arm.world_T_base, [_table(rig), post])
     if scene.contact(q_start) is None and scene.contact(q_goal) is None:
         return scene
-    return MotionScene(collision, cell.arm.world_T_base, [table])
+    return MotionScene(collision, cell.arm.world_T_base, [_table(rig)])
 
 
 def test_a_planned_trajectory_arrives_and_its_recorded_joints_are_clear(rig: Rig) -> None:
@@ -304,6 +307,48 @@ def test_a_planned_trajectory_arrives_and_its_recorded_joints_are_clear(rig: Rig
     )
     assert near(arm.tcp_pose(), rig.target_tcp, 0.002)
     assert scene.first_contact(through(recorded)) is None
+
+
+def test_a_trajectory_taking_over_passes_the_corner_without_stopping(rig: Rig) -> None:
+    """A straight TCP line up, taken over before the arm slows by a line across (a Grasp's
+    retreat into a Place's transfer): the arm passes the corner moving, on the clock of
+    the motion it took over from, and arrives where the second line ends."""
+    from pbd.bt.motion_guard import MotionGuard
+
+    cell, arm = rig.cell, rig.cell.arm
+    if cell.robot.urdf is None:
+        pytest.skip("the backend's robot has no URDF, so no collision model")
+    go(rig, rig.free_tcp)
+    q_start = arm.state().q
+    collision = robot_collision(cell.robot)
+    scene = MotionScene(collision, arm.world_T_base, [_table(rig)])
+    guard = MotionGuard(cell.robot, arm.world_T_base, collision, [], {}, cell.safety)
+    start = state_tcp(rig, q_start)
+    corner, end = start.copy(), start.copy()
+    corner[2, 3] += 0.06
+    end[:3, 3] += (0.0, 0.12, 0.06)
+    first = guard.line(scene, q_start, start, corner, blend=0.02)
+    then = guard.line(scene, first.trajectory.end, corner, end)
+    arm.set_goal(first)
+    cell.clock.wait(rig.control_period)
+    goal = guard.take_over(scene, first, arm.progress().elapsed + 0.1, then)
+    assert goal.follows is not None and goal.follows[1] > 0  # the corner was rounded
+    arm.set_goal(goal)
+    states = [arm.state()]
+
+    def arrived() -> bool:
+        states.append(arm.state())
+        return arm.progress().arrived
+
+    assert wait_until(rig, arrived, goal.trajectory.duration + MOVE_TIMEOUT_S), arm.progress()
+    assert near(state_tcp(rig, arm.state().q), end, 0.001)
+    times = np.array([s.time for s in states])
+    tcp = np.array([state_tcp(rig, s.q)[:3, 3] for s in states])
+    nearest = int(np.argmin(np.linalg.norm(tcp - corner[:3, 3], axis=1)))
+    assert 0.0005 < np.linalg.norm(tcp[nearest] - corner[:3, 3]) < 0.02
+    around = slice(max(nearest - 5, 0), nearest + 6)  # a few control periods either side
+    travelled = np.linalg.norm(tcp[around][-1] - tcp[around][0])
+    assert travelled / (times[around][-1] - times[around][0]) > 0.05  # moving, not stopped
 
 
 def test_hold_while_moving_decelerates_within_the_joint_limits_and_comes_to_rest(rig: Rig) -> None:

@@ -18,7 +18,7 @@ import py_trees
 from py_trees.common import Status
 
 from pbd.bt.context import RunContext
-from pbd.cell.interfaces import GoalRejected, JointGoal, PoseGoal
+from pbd.cell.interfaces import GoalRejected, JointGoal, PoseGoal, TrajectoryGoal
 from pbd.dsl.files import TaskFile
 from pbd.geometry import Matrix
 
@@ -29,6 +29,16 @@ class StepFailure(Exception):
 
 FAILURES = (StepFailure, GoalRejected)
 """What ends a step as a failure with its message (a refused goal included)."""
+
+
+def passing(ctx: RunContext) -> TrajectoryGoal | None:
+    """The motion the arm is on if it may be blended into the next and has not arrived
+    (a step that ended with it ended before the arm stopped)."""
+    arm = ctx.cell.arm
+    goal = arm.goal
+    if isinstance(goal, TrajectoryGoal) and goal.blend > 0 and not arm.progress().arrived:
+        return goal
+    return None
 
 
 PhaseKind = Literal["motion", "gripper", "looking", "waiting"]
@@ -43,6 +53,9 @@ class Phase:
     start: Callable[[], None]
     poll: Callable[[], bool]
     kind: PhaseKind = "motion"
+    takes_over: bool = False
+    """Its start sends a motion that takes over from one the arm is still passing (a
+    transfer); any other first phase of a step waits for the arm to arrive."""
 
 
 @dataclass
@@ -146,6 +159,10 @@ class Primitive(py_trees.behaviour.Behaviour):
         self.targets = dict
         try:
             self.phases = self.plan()
+            if passing(self.ctx) is not None and not (self.phases and self.phases[0].takes_over):
+                arm = self.ctx.cell.arm
+                arrive = Phase("arriving", lambda: None, lambda: arm.progress().arrived)
+                self.phases.insert(0, arrive)
             if self.phases:
                 self.phases[0].start()
         except FAILURES as failure:

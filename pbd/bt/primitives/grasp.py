@@ -21,7 +21,13 @@ from py_trees.common import Status
 
 from pbd import geometry
 from pbd.bt.primitives.base import Phase, Primitive, StepFailure
-from pbd.bt.primitives.clearance import LANDING, first_free_transfer, line_goal, transfer_goal
+from pbd.bt.primitives.clearance import (
+    LANDING,
+    arriving,
+    first_free_transfer,
+    line_goal,
+    transfer_goal,
+)
 from pbd.bt.primitives.look_at import VIEW_TURNS, tcp_pose_viewing
 from pbd.dsl.objects import ObjectType
 from pbd.dsl.steps import Grasp
@@ -167,7 +173,11 @@ class GraspBehaviour(Primitive):
         def still_holding() -> bool:
             if not gripper.status().object_detected:
                 raise StepFailure(f"{instance} slipped out of the gripper while retreating")
-            return ctx.cell.arm.progress().arrived
+            return arriving(ctx)
+
+        def retreat() -> None:
+            what = "retreating to post-grasp"
+            ctx.cell.arm.set_goal(line_goal(ctx, what, tcp(2), blend=self.step.blend))
 
         look = {"replanned": False, "tries": 0, "above": False}
 
@@ -225,7 +235,9 @@ class GraspBehaviour(Primitive):
             return refreshed()
 
         return [
-            Phase("opening and moving to pre-grasp", open_and_go, opened_and_arrived),
+            Phase(
+                "opening and moving to pre-grasp", open_and_go, opened_and_arrived, takes_over=True
+            ),
             Phase("looking from pre-grasp", lambda: None, arrived_then_refreshed, "looking"),
             self.motion(
                 "approaching",
@@ -233,9 +245,5 @@ class GraspBehaviour(Primitive):
             ),
             Phase("closing", close, closed, "gripper"),
             Phase("verifying closure", lambda: None, stable, "gripper"),
-            Phase(
-                "retreating to post-grasp",
-                lambda: ctx.cell.arm.set_goal(line_goal(ctx, "retreating to post-grasp", tcp(2))),
-                still_holding,
-            ),
+            Phase("retreating to post-grasp", retreat, still_holding),
         ]

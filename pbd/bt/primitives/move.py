@@ -36,7 +36,8 @@ class MoveBehaviour(Primitive):
         target = pose_to_world(self.ctx, pose)
         self.targets = lambda: {"move": target}
         tol = (step.tolerance.position, step.tolerance.orientation)
-        return [transfer_phase(self, "moving TCP", lambda: target, speed=step.speed, tolerance=tol)]
+        rules = {"speed": step.speed, "tolerance": tol, "blend": step.blend}
+        return [transfer_phase(self, "moving TCP", lambda: target, **rules)]
 
     def _joints(self) -> Sequence[float] | np.ndarray:
         """The step's joints, or its configuration: the task's own, else the cell's."""

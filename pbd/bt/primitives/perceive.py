@@ -53,16 +53,18 @@ class PerceiveBehaviour(Primitive):
 
     def plan(self) -> list[Phase]:
         ctx, step = self.ctx, self.step
-        start = ctx.active_time()
-        seen_since = ctx.now()
+        began = {"active": 0.0, "clock": 0.0}  # when the look begins (the arm arrived)
         seen: dict[str, ObjectObservation] = {}
+
+        def begin() -> None:
+            began.update(active=ctx.active_time(), clock=ctx.now())
 
         def look() -> bool:
             seen.update((o.instance_id, o) for o in ctx.look())
             refs = self.refs()
-            hits = [self.found(r, seen_since) for r in refs]
+            hits = [self.found(r, began["clock"]) for r in refs]
             done = {"all": all(hits), "any": any(hits), "none": False}[step.require]
-            elapsed = ctx.active_time() - start
+            elapsed = ctx.active_time() - began["active"]
             if done and elapsed >= self.MIN_LOOK_S:
                 return True
             if elapsed >= step.timeout:
@@ -75,4 +77,4 @@ class PerceiveBehaviour(Primitive):
                 )
             return False
 
-        return [Phase("looking", lambda: None, look, "looking")]
+        return [Phase("looking", begin, look, "looking")]

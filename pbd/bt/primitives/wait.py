@@ -18,15 +18,14 @@ class WaitBehaviour(Primitive):
         return None
 
     def plan(self) -> list[Phase]:
-        start = self.ctx.active_time()
-        duration = self.step.duration
+        ctx, duration = self.ctx, self.step.duration
+        began = {"at": 0.0}  # when the wait begins (after the arm arrives, if it is moving)
+
+        def begin() -> None:
+            began["at"] = ctx.active_time()
+
         return [
-            Phase(
-                "waiting",
-                lambda: None,
-                lambda: self.ctx.active_time() - start >= duration,
-                "waiting",
-            )
+            Phase("waiting", begin, lambda: ctx.active_time() - began["at"] >= duration, "waiting")
         ]
 
 

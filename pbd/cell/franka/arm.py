@@ -39,7 +39,9 @@ class FrankaArm:
         self.link = link_
         self.model = model
         self.world_T_base = world_T_base
-        self.controller = ArmController(model, world_T_base, safety, link_.joint_state)
+        self.controller = ArmController(
+            model, world_T_base, safety, link_.joint_state, clock=lambda: self.state().time
+        )
 
     @property
     def goal(self) -> Goal | None:

@@ -1,0 +1,158 @@
+"""A corner between two straight TCP lines, rounded: how a motion passes a via-point
+without stopping there (as a UR program's blend radius).
+
+The TCP leaves the first line ``radius`` before the corner and joins the second
+``radius`` after it, along a quintic tangent to both lines where it leaves and joins
+them, with no curvature there: the acceleration across the path rises from nothing as
+the TCP enters the curve rather than stepping. The orientation turns as each line
+turns it, and in the curve from one line's to the other's at a rate that starts as the
+first line's and ends as the second's (a cubic in the turned angle): a retreat that
+does not turn into a transfer that does begins turning smoothly, not at once. The
+whole path is given at even steps of its length (as a line's), so a profile along it
+runs at the TCP's limits everywhere but in the curve.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from pbd.geometry import Matrix, interpolate
+from pbd.motion.paths import CARTESIAN_STEP
+
+SMALLEST_RADIUS = 0.002
+"""A corner rounded less than this (m) is not worth it: the arm stops there."""
+STRAIGHT = 1e-3
+"""Two lines within this angle (rad) of each other need no curve between them."""
+CURVE_SAMPLES = 400
+"""Samples of the quintic the path's length and curvature are measured on."""
+
+
+@dataclass(frozen=True)
+class RoundedCorner:
+    """TCP poses (base frame) along line, curve, line at even steps of the length."""
+
+    poses: np.ndarray
+    """(n + 1, 4, 4), the first where the arm is, the last the second line's end."""
+    enters: float
+    """Where the curve begins, in steps from the first pose."""
+    leaves: float
+    """Where it ends, in steps."""
+    curvature: float
+    """The curve's largest curvature, 1/m (0: the lines are one)."""
+    step: float
+    """The steps' length, m."""
+
+
+def round_corner(start: Matrix, corner: Matrix, end: Matrix, radius: float) -> RoundedCorner | None:
+    """The path from ``start`` (on the line into ``corner``) to ``end`` (the second line's
+    end) rounded within ``radius`` of the corner; the radius shrinks to what is left of the
+    first line and half the second. None where there is too little to round."""
+    p0, pc, p1 = start[:3, 3], corner[:3, 3], end[:3, 3]
+    into, out = pc - p0, p1 - pc
+    first, second = float(np.linalg.norm(into)), float(np.linalg.norm(out))
+    r = min(radius, first, second / 2)
+    if r < SMALLEST_RADIUS:
+        return None
+    d_in, d_out = into / first, out / second
+    enter_f, leave_f = 1.0 - r / first, r / second
+    entry = interpolate(start, corner, np.array([enter_f]))[0]
+    exit_ = interpolate(corner, end, np.array([leave_f]))[0]
+    u = np.linspace(0.0, 1.0, CURVE_SAMPLES + 1)
+    curve, velocity, accel = _quintic(entry[:3, 3], exit_[:3, 3], d_in, d_out, u)
+    arcs = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(curve, axis=0), axis=1))])
+    speed = np.linalg.norm(velocity, axis=1)
+    bend = np.linalg.norm(np.cross(velocity, accel), axis=1) / np.maximum(speed, 1e-12) ** 3
+    curvature = 0.0 if np.arccos(np.clip(d_in @ d_out, -1, 1)) < STRAIGHT else float(bend.max())
+    lengths = [first - r, float(arcs[-1]), second - r]
+    turning = _turning(start, corner, end, entry, exit_, first, second, lengths[1])
+    total = sum(lengths)
+    n = max(2, int(np.ceil(total / CARTESIAN_STEP)))
+    step = total / n
+    poses = np.empty((n + 1, 4, 4))
+    for k, at in enumerate(np.linspace(0.0, total, n + 1)):
+        if at <= lengths[0]:
+            poses[k] = interpolate(start, entry, np.array([at / max(lengths[0], 1e-12)]))[0]
+        elif at <= lengths[0] + lengths[1]:
+            along = at - lengths[0]
+            pose = interpolate(entry, exit_, np.array([turning(along / lengths[1])]))[0]
+            pose[:3, 3] = _point_at(curve, arcs, along)
+            poses[k] = pose
+        else:
+            f = (at - lengths[0] - lengths[1]) / max(lengths[2], 1e-12)
+            poses[k] = interpolate(exit_, end, np.array([min(f, 1.0)]))[0]
+    poses[0], poses[-1] = start, end
+    return RoundedCorner(
+        poses, lengths[0] / step, (lengths[0] + lengths[1]) / step, curvature, step
+    )
+
+
+def _turning(
+    start: Matrix,
+    corner: Matrix,
+    end: Matrix,
+    entry: Matrix,
+    exit_: Matrix,
+    first: float,
+    second: float,
+    arc: float,
+):
+    """The share of the turn from ``entry``'s orientation to ``exit_``'s at a share of the
+    curve's length: a cubic whose rate at both ends is each line's turning rate (about
+    the curve's turn axis)."""
+    turn = _world_rotvec(entry, exit_)
+    angle = float(np.linalg.norm(turn))
+    if angle < 1e-9:
+        return lambda u: u
+    axis = turn / angle
+    m0 = float(_world_rotvec(start, corner) @ axis) / first * arc / angle
+    m1 = float(_world_rotvec(corner, end) @ axis) / second * arc / angle
+
+    def share(u: float) -> float:
+        return (u**3 - 2 * u**2 + u) * m0 + (-2 * u**3 + 3 * u**2) + (u**3 - u**2) * m1
+
+    return share
+
+
+def _world_rotvec(a: Matrix, b: Matrix) -> np.ndarray:
+    """The rotation from ``a``'s orientation to ``b``'s as a vector in the world frame."""
+    return a[:3, :3] @ Rotation.from_matrix(a[:3, :3].T @ b[:3, :3]).as_rotvec()
+
+
+def _quintic(
+    a: np.ndarray, b: np.ndarray, d_in: np.ndarray, d_out: np.ndarray, u: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Position, first and second derivative in u of the quintic from ``a`` heading
+    ``d_in`` to ``b`` heading ``d_out``, unbent at both ends (tangents as long as the chord)."""
+    chord = float(np.linalg.norm(b - a))
+    m0, m1 = chord * d_in, chord * d_out
+    u = u[:, None]
+    h = [
+        1 - 10 * u**3 + 15 * u**4 - 6 * u**5,
+        u - 6 * u**3 + 8 * u**4 - 3 * u**5,
+        -4 * u**3 + 7 * u**4 - 3 * u**5,
+        10 * u**3 - 15 * u**4 + 6 * u**5,
+    ]
+    dh = [
+        -30 * u**2 + 60 * u**3 - 30 * u**4,
+        1 - 18 * u**2 + 32 * u**3 - 15 * u**4,
+        -12 * u**2 + 28 * u**3 - 15 * u**4,
+        30 * u**2 - 60 * u**3 + 30 * u**4,
+    ]
+    ddh = [
+        -60 * u + 180 * u**2 - 120 * u**3,
+        -36 * u + 96 * u**2 - 60 * u**3,
+        -24 * u + 84 * u**2 - 60 * u**3,
+        60 * u - 180 * u**2 + 120 * u**3,
+    ]
+    terms = (a, m0, m1, b)
+    return tuple(sum(c * t for c, t in zip(basis, terms, strict=True)) for basis in (h, dh, ddh))
+
+
+def _point_at(curve: np.ndarray, arcs: np.ndarray, along: float) -> np.ndarray:
+    """The curve's point ``along`` metres of its length from its start."""
+    i = int(np.clip(np.searchsorted(arcs, along) - 1, 0, len(arcs) - 2))
+    f = (along - arcs[i]) / max(arcs[i + 1] - arcs[i], 1e-15)
+    return curve[i] + min(max(f, 0.0), 1.0) * (curve[i + 1] - curve[i])
