@@ -73,7 +73,7 @@ def scene_obstacles(
 def held_in_hand(estimate: ObjectEstimate, otype: ObjectType, world_T_tcp: Matrix) -> Held:
     """The held object as the memory has it in the hand (not as taught)."""
     d = otype.dimensions
-    return Held(estimate.instance_id, (d.x, d.y, d.z), geometry.invert(world_T_tcp) @ estimate.pose)
+    return Held(estimate.instance_id, (d.x, d.y, d.z), estimate.tcp_T_object(world_T_tcp))
 
 
 @dataclass(frozen=True)

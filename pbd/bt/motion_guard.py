@@ -131,7 +131,7 @@ class MotionGuard:
             d = otype.dimensions
             size = (d.x, d.y, d.z)
             if e.held:
-                held = held_body(e.instance_id, size, geometry.invert(world_T_tcp) @ e.pose)
+                held = held_body(e.instance_id, size, e.tcp_T_object(world_T_tcp))
             else:
                 bodies.append(object_body(e.instance_id, size, e.pose))
         return MotionScene(

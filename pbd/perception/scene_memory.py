@@ -66,10 +66,20 @@ class ObjectEstimate:
     lost: bool = False
     pose_stamp: float = math.nan
     tag_ids: tuple[int, ...] = ()
+    in_hand: np.ndarray | None = None
+    """tcp_T_object while held: where the grasp put it in the hand."""
 
     def age(self, now: float) -> float:
         """Seconds since the instance was last seen."""
         return now - self.last_seen
+
+    def tcp_T_object(self, world_T_tcp: np.ndarray) -> np.ndarray:
+        """Where the object is relative to the TCP at ``world_T_tcp``: a held one where the
+        grasp put it in the hand (its world pose was carried with the TCP of the last
+        update, which an arm still moving has left since), else from the two poses."""
+        if self.in_hand is not None:
+            return self.in_hand
+        return np.linalg.inv(world_T_tcp) @ self.pose
 
 
 @dataclass(frozen=True)
@@ -161,14 +171,20 @@ class SceneMemory:
         track = self._require(instance_id)
         track.tcp_T_object = np.array(tcp_T_object, dtype=float)
         track.pending.clear()
-        track.estimate = replace(track.estimate, held=True, lost=False)
+        track.estimate = replace(
+            track.estimate, held=True, lost=False, in_hand=track.tcp_T_object.copy()
+        )
 
     def detach(self, instance_id: str, world_T_object: np.ndarray, now: float) -> None:
         """The gripper released the instance at ``world_T_object`` (e.g. after a place)."""
         track = self._require(instance_id)
         track.tcp_T_object = None
         track.estimate = replace(
-            track.estimate, pose=np.array(world_T_object, dtype=float), held=False, pose_stamp=now
+            track.estimate,
+            pose=np.array(world_T_object, dtype=float),
+            held=False,
+            pose_stamp=now,
+            in_hand=None,
         )
         self._maybe_moved(track, now)
 

@@ -134,6 +134,24 @@ def test_held_object_moves_with_the_tcp_and_ignores_sightings(memory, events):
     assert events[-1].kind == "moved" and events[-1].stamp == 4.0
 
 
+def test_a_held_object_is_where_the_grasp_put_it_in_the_hand_however_the_arm_moved(memory):
+    """Its world pose is carried with the TCP of the last update; an arm that moved on
+    since (a real one, within a tick) still holds it where it was grasped."""
+    memory.update([obs(0.1, 1.0)], now=1.0)
+    world_T_tcp = transform(None, (0.1, 0.2, 0.15))
+    tcp_T_object = np.linalg.inv(world_T_tcp) @ memory.get("tray#1").pose
+    memory.attach("tray#1", tcp_T_object)
+    memory.update_held(world_T_tcp, now=2.0)
+    moved_on = transform(None, (0.1, 0.2, 0.158))  # 8 mm further up, not yet updated
+    est = memory.get("tray#1")
+    assert est.tcp_T_object(moved_on) == pytest.approx(tcp_T_object)
+    assert np.linalg.inv(moved_on) @ est.pose != pytest.approx(tcp_T_object)
+    memory.detach("tray#1", transform(None, (0.4, 0.0, 0.0)), now=3.0)
+    placed = memory.get("tray#1")
+    assert placed.in_hand is None
+    assert placed.tcp_T_object(moved_on) == pytest.approx(np.linalg.inv(moved_on) @ placed.pose)
+
+
 def test_instances_are_filtered_by_type_and_sorted(memory):
     memory.update(
         [

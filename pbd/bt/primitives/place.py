@@ -81,7 +81,7 @@ class PlaceBehaviour(Primitive):
         params = ctx.objects[type_name].place_on.get(key)
         if params is None:
             raise StepFailure(f"{type_name} has no taught placement on {key!r}")
-        obj_T_tcp = geometry.invert(held.pose) @ ctx.cell.arm.tcp_pose()
+        obj_T_tcp = geometry.invert(held.tcp_T_object(ctx.cell.arm.tcp_pose()))
         frames: dict[str, np.ndarray] = {}
 
         def aim(world_T_target: np.ndarray) -> None:
