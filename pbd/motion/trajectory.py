@@ -273,17 +273,28 @@ def taking_over(
     q0, tangent = profile.at(s_followed)
     rate = float(np.linalg.norm((robot.jacobian(q0) @ tangent)[:3]))  # TCP m per unit of s
     ds0, dds0 = ds_followed * rate / step, dds_followed * rate / step
-    peak, accel, jerk = _path_limits(robot, array, scale, tcp_limits)
-    across = tcp_limits.max_linear_accel * scale
-    v_curve = min(peak, math.sqrt(across / curvature) / step if curvature > 0 else peak)
     length = float(len(array) - 1)
+    bounds = (0.0, enters, leaves, length)
+    before, within, after = (  # each stretch at its own limits: only one may turn the tool
+        _path_limits(
+            robot,
+            array[math.floor(a) : max(math.ceil(b), math.floor(a) + 1) + 1],
+            scale,
+            tcp_limits,
+        )
+        for a, b in itertools.pairwise(bounds)
+    )
+    across = tcp_limits.max_linear_accel * scale
+    v_curve = min(before[0], within[0], after[0])
+    if curvature > 0:
+        v_curve = min(v_curve, math.sqrt(across / curvature) / step)
     curve = CubicSpline(np.arange(len(array)), array, bc_type="natural")
     for _ in range(4):
         try:
             pieces = [
-                _ruckig(0.0, ds0, enters, v_curve, peak, accel, jerk, a0=dds0),
-                _ruckig(enters, v_curve, leaves, v_curve, v_curve, accel, jerk),
-                _ruckig(leaves, v_curve, length, 0.0, peak, accel, jerk),
+                _ruckig(0.0, ds0, enters, v_curve, *before, a0=dds0),
+                _ruckig(enters, v_curve, leaves, v_curve, v_curve, *within[1:]),
+                _ruckig(leaves, v_curve, length, 0.0, *after),
             ]
         except ValueError:
             return None

@@ -8,6 +8,8 @@ Panda model with the sim cell's limits; the controller is the shared arm control
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -16,7 +18,7 @@ from pbd.cell.arm_control import ArmController
 from pbd.cell.interfaces import TrajectoryGoal
 from pbd.control.robot import RobotModel
 from pbd.control.safety import SafetyLimits
-from pbd.geometry import rotation_angle
+from pbd.geometry import axis_angle, rotation_angle
 from pbd.motion.blend import round_corner
 from pbd.motion.paths import CARTESIAN_STEP
 from pbd.motion.robot_collision import finger_boxes, robot_collision
@@ -47,16 +49,18 @@ def _guard(panda: RobotModel) -> MotionGuard:
     return MotionGuard(panda, np.eye(4), collision, [], {}, LIMITS)
 
 
-def _corner(panda: RobotModel, bodies: list[Body] = ()):
-    """A retreat straight up into a transfer across, as a Grasp into a Place makes them."""
+def _corner(panda: RobotModel, bodies: list[Body] = (), *, turn: float = 0.0, speed=1.0):
+    """A retreat straight up into a transfer across (turning the tool ``turn`` rad about
+    the vertical), as a Grasp into a Place makes them."""
     guard = _guard(panda)
     scene = MotionScene(guard.collision, np.eye(4), list(bodies), width=0.08)
     start = panda.fk(panda.home)
     corner, end = start.copy(), start.copy()
     corner[:3, 3] += (0.0, 0.0, RISE)
     end[:3, 3] += (0.0, ACROSS, RISE)
-    first = guard.line(scene, panda.home, start, corner, blend=RADIUS)
-    then = guard.line(scene, first.trajectory.end, corner, end)
+    end[:3, :3] = axis_angle((0.0, 0.0, 1.0), turn)[:3, :3] @ end[:3, :3]
+    first = guard.line(scene, panda.home, start, corner, blend=RADIUS, speed=speed)
+    then = guard.line(scene, first.trajectory.end, corner, end, speed=speed)
     return guard, scene, first, then, corner, end
 
 
@@ -118,6 +122,24 @@ def test_a_motion_taken_over_runs_on_through_the_corner_within_the_limits(
     q = np.array([trajectory.sample(t)[0] for t in times])
     assert np.all(np.abs(np.diff(q, axis=0) / 0.01) <= panda.v_max * 1.01)
     assert goal.fallback is then.trajectory
+
+
+def test_a_corner_into_a_transfer_that_turns_the_tool_is_rounded_too(panda: RobotModel) -> None:
+    """Half speed (a carried tray) into a transfer that turns the tool 70°: the turn holds
+    the second line's speed down, not the first's, so the arm arriving fast on the first
+    still slows into the curve in time."""
+    guard, scene, first, then, _, end = _corner(panda, turn=np.radians(70), speed=0.5)
+    goal = guard.take_over(scene, first, 0.25, then)
+    assert goal.follows[1] > 0  # rounded
+    trajectory = goal.trajectory
+    times = np.arange(0.0, trajectory.duration, 0.01)
+    poses = [panda.fk(trajectory.sample(t)[0]) for t in times]
+    tcp = np.array([p[:3, 3] for p in poses])
+    speed = np.linalg.norm(np.diff(tcp, axis=0), axis=1) / 0.01
+    assert speed.max() <= 0.25 * 1.02
+    spin = [rotation_angle(a[:3, :3], b[:3, :3]) / 0.01 for a, b in itertools.pairwise(poses)]
+    assert max(spin) <= 0.5 * 1.02  # half the 1 rad/s
+    assert rotation_angle(panda.fk(trajectory.end)[:3, :3], end[:3, :3]) < 1e-3
 
 
 def test_a_rounded_corner_that_would_touch_something_is_not_taken(panda: RobotModel) -> None:
