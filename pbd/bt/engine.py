@@ -249,8 +249,11 @@ class Engine:
             self.memory.update_held(self.cell.arm.tcp_pose(), clock.now())
             if self.root.status is Status.FAILURE:
                 self._finish("failure")
-            elif self.root.status is Status.SUCCESS and passing(self.ctx) is None:
-                self._finish("success")
+            elif self.root.status is Status.SUCCESS:
+                if passing(self.ctx) is None:
+                    self._finish("success")
+                else:
+                    self._charge_arrival()
             elif clock.now() > self.max_sim_time:
                 self._halt()
                 self._over_time = True
@@ -361,6 +364,13 @@ class Engine:
     def confirm(self) -> None:
         """The operator's answer to a Confirm step."""
         self.ctx.confirmations += 1
+
+    def _charge_arrival(self) -> None:
+        """The task is done but its last motion still ends (nothing took over from it):
+        the tick's time is that motion's, so the step that sent it is charged."""
+        last = self.records()[-1]
+        last.duration_s += self.tick_period
+        last.time_s["motion"] = last.time_s.get("motion", 0.0) + self.tick_period
 
     def _finish(self, status: str) -> None:
         if self.finished:

@@ -17,6 +17,7 @@ far the IK misses), the goal configuration touches something, or no path was fou
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, replace
@@ -40,8 +41,8 @@ from pbd.control.safety import SafetyLimits
 from pbd.dsl.cell import CellFile
 from pbd.dsl.objects import ObjectType
 from pbd.geometry import Matrix
-from pbd.motion.blend import round_corner
-from pbd.motion.paths import CartesianPath, cartesian_line, cartesian_path
+from pbd.motion.blend import round_corner, round_joint_corner
+from pbd.motion.paths import RESOLUTION, CartesianPath, cartesian_line, cartesian_path, through
 from pbd.motion.planner import NoPath, Plan, plan_transfer
 from pbd.motion.robot_collision import RobotCollision, robot_collision
 from pbd.motion.scene import Body, MotionScene
@@ -208,7 +209,9 @@ class MotionGuard:
                 f"the pose is not reachable within the joint limits (the IK misses it by "
                 f"{ik.position_error * 1000:.1f} mm, {np.degrees(ik.rotation_error):.1f} deg)"
             )
-        return self.transfer_to_joints(scene, q_now, ik.q, speed=speed, tolerance=tolerance)
+        return self.transfer_to_joints(
+            scene, q_now, ik.q, speed=speed, tolerance=tolerance, blend=blend
+        )
 
     def line(
         self,
@@ -277,36 +280,81 @@ class MotionGuard:
     def _rounded(
         self, scene: MotionScene, passing: TrajectoryGoal, at: float, then: TrajectoryGoal
     ) -> tuple[float, JointTrajectory] | None:
-        """(the instant it leaves ``passing``, the trajectory) through the rounded corner."""
+        """(the instant it leaves ``passing``, the trajectory) through the rounded corner:
+        between two straight TCP lines a curve of the TCP, else one of the joints."""
         followed = passing.trajectory
-        if followed.stops or then.trajectory.stops:  # a joint motion: no straight line to round
-            return None
+        k, _ = followed.locate(at)
         t_c, q_c = followed.instant(at)
-        if t_c >= followed.duration:
+        if k < len(followed.profiles) - 1 or t_c >= followed.duration:
+            return None  # on a planned path's earlier segment: it stops at its corners
+        if followed.stops or then.trajectory.stops:
+            rounded = self._joint_corner(followed, t_c, q_c, then.trajectory, passing.blend)
+        else:
+            rounded = self._tcp_corner(followed, t_c, q_c, then.trajectory, passing.blend)
+        if rounded is None:
             return None
-        corner, end = self.robot.fk(followed.end), self.robot.fk(then.trajectory.end)
+        points, curve = rounded
+        if scene.first_contact(through(points)) is not None:
+            return None
+        trajectory = taking_over(
+            self.robot,
+            followed,
+            t_c,
+            list(points),
+            curve,
+            speed=then.trajectory.speed,
+            tcp_limits=self.tcp_limits,
+            then=then.trajectory.profiles[1:],
+        )
+        return None if trajectory is None else (t_c, trajectory)
+
+    def _tcp_corner(
+        self,
+        followed: JointTrajectory,
+        t_c: float,
+        q_c: np.ndarray,
+        then: JointTrajectory,
+        blend: float,
+    ) -> tuple[np.ndarray, tuple[float, float]] | None:
+        """The joints through the rounded corner of two straight TCP lines, solved from
+        ``q_c`` (on the first line, heading for its end)."""
+        corner, end = self.robot.fk(followed.end), self.robot.fk(then.end)
         start = self.robot.fk(q_c)
         heading = (self.robot.jacobian(q_c) @ followed.sample(t_c)[1])[:3]
         toward = corner[:3, 3] - start[:3, 3]
         norms = float(np.linalg.norm(heading)) * float(np.linalg.norm(toward))
         if norms < 1e-12 or heading @ toward < math.cos(HEADING_TOLERANCE) * norms:
             return None
-        curve = round_corner(start, corner, end, passing.blend)
+        curve = round_corner(start, corner, end, blend)
         if curve is None:
             return None
         path = cartesian_path(self.robot, curve.poses[1:], q_c)
-        if not path.reached or scene.first_contact(path.q) is not None:
+        if not path.reached:
             return None
-        trajectory = taking_over(
-            self.robot,
-            followed,
-            t_c,
-            path.waypoints,
-            (curve.enters, curve.leaves, curve.curvature, curve.step),
-            speed=then.trajectory.speed,
-            tcp_limits=self.tcp_limits,
-        )
-        return None if trajectory is None else (t_c, trajectory)
+        return np.array(path.waypoints), (curve.enters, curve.leaves)
+
+    def _joint_corner(
+        self,
+        followed: JointTrajectory,
+        t_c: float,
+        q_c: np.ndarray,
+        then: JointTrajectory,
+        blend: float,
+    ) -> tuple[np.ndarray, tuple[float, float]] | None:
+        """The joints through the rounded corner between the rest of the followed motion's
+        last profile from ``q_c`` and the next motion's first, in joint space."""
+        last = followed.profiles[-1]
+        s_c, s_end = last.state(t_c - (followed.duration - last.duration))[0], float(last.s[-1])
+        ahead = [q_c, *last.path()[math.floor(s_c) + 1 :]]
+        travel = sum(float(np.max(np.abs(b - a))) for a, b in itertools.pairwise(ahead))
+        n = max(2, math.ceil(travel / RESOLUTION))  # evenly along it, as the profile ran
+        before = np.array([last.at(s)[0] for s in np.linspace(s_c, s_end, n + 1)])
+        after = through(then.profiles[0].path())
+        rounded = round_joint_corner(before, after, lambda q: self.robot.fk(q)[:3, 3], blend)
+        if rounded is None:
+            return None
+        points, enters, leaves = rounded
+        return points, (float(enters), float(leaves))
 
     def resume(self, goal: TrajectoryGoal, q_now: np.ndarray) -> TrajectoryGoal:
         """What is left of ``goal``'s motion from ``q_now``, timed again from rest (a
@@ -344,8 +392,10 @@ class MotionGuard:
         *,
         speed: float = 1.0,
         tolerance: tuple[float, float] = ARRIVAL,
+        blend: float = 0.0,
     ) -> Transfer:
-        """The trajectory from ``q_now`` to ``q_goal``, checked and planned where blocked."""
+        """The trajectory from ``q_now`` to ``q_goal``, checked and planned where blocked;
+        ``blend``: how far before its end (m) the next motion may take over."""
         try:
             plan = plan_transfer(scene, q_now, q_goal)
         except NoPath as exc:
@@ -353,4 +403,4 @@ class MotionGuard:
         trajectory = time_parameterize(
             self.robot, plan.waypoints, speed=self._speed(scene, speed), tcp_limits=self.tcp_limits
         )
-        return Transfer(TrajectoryGoal(trajectory, *tolerance), plan)
+        return Transfer(TrajectoryGoal(trajectory, *tolerance, blend=blend), plan)

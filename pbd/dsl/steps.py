@@ -79,8 +79,8 @@ class Move(StepBase):
         BLEND,
         ge=0,
         le=MAX_BLEND,
-        description="how far before the pose (m) the arm may leave it for the next step's "
-        "transfer without stopping there; 0: it stops (a pose target's straight line only)",
+        description="how far before its target (m) the arm may leave the motion for the "
+        "next step's transfer without stopping there; 0: it stops",
     )
     timeout: float = Field(15.0, gt=0, description="seconds before the step fails")
 

@@ -1,5 +1,7 @@
-"""A corner between two straight TCP lines, rounded: how a motion passes a via-point
-without stopping there (as a UR program's blend radius).
+"""A corner between two motions, rounded: how a motion passes a via-point without
+stopping there (as a UR program's blend radius).
+
+Between two straight TCP lines (:func:`round_corner`):
 
 The TCP leaves the first line ``radius`` before the corner and joins the second
 ``radius`` after it, along a quintic tangent to both lines where it leaves and joins
@@ -10,10 +12,17 @@ first line's and ends as the second's (a cubic in the turned angle): a retreat t
 does not turn into a transfer that does begins turning smoothly, not at once. The
 whole path is given at even steps of its length (as a line's), so a profile along it
 runs at the TCP's limits everywhere but in the curve.
+
+Where either motion is a joint motion (:func:`round_joint_corner`), the same quintic in
+joint space: from the point of the first motion's joint path ``radius`` of TCP travel
+before the corner to the point of the second's as far after it, tangent to both paths,
+so each motion keeps its own path up to the curve; the curve's points as far apart as
+the paths' beside it (a spline through them then runs at one rate along all three).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,10 +33,8 @@ from pbd.motion.paths import CARTESIAN_STEP
 
 SMALLEST_RADIUS = 0.002
 """A corner rounded less than this (m) is not worth it: the arm stops there."""
-STRAIGHT = 1e-3
-"""Two lines within this angle (rad) of each other need no curve between them."""
 CURVE_SAMPLES = 400
-"""Samples of the quintic the path's length and curvature are measured on."""
+"""Samples of the quintic its length is measured on."""
 
 
 @dataclass(frozen=True)
@@ -40,10 +47,6 @@ class RoundedCorner:
     """Where the curve begins, in steps from the first pose."""
     leaves: float
     """Where it ends, in steps."""
-    curvature: float
-    """The curve's largest curvature, 1/m (0: the lines are one)."""
-    step: float
-    """The steps' length, m."""
 
 
 def round_corner(start: Matrix, corner: Matrix, end: Matrix, radius: float) -> RoundedCorner | None:
@@ -61,11 +64,8 @@ def round_corner(start: Matrix, corner: Matrix, end: Matrix, radius: float) -> R
     entry = interpolate(start, corner, np.array([enter_f]))[0]
     exit_ = interpolate(corner, end, np.array([leave_f]))[0]
     u = np.linspace(0.0, 1.0, CURVE_SAMPLES + 1)
-    curve, velocity, accel = _quintic(entry[:3, 3], exit_[:3, 3], d_in, d_out, u)
-    arcs = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(curve, axis=0), axis=1))])
-    speed = np.linalg.norm(velocity, axis=1)
-    bend = np.linalg.norm(np.cross(velocity, accel), axis=1) / np.maximum(speed, 1e-12) ** 3
-    curvature = 0.0 if np.arccos(np.clip(d_in @ d_out, -1, 1)) < STRAIGHT else float(bend.max())
+    curve = _quintic(entry[:3, 3], exit_[:3, 3], d_in, d_out, u)
+    arcs = _travel(curve)
     lengths = [first - r, float(arcs[-1]), second - r]
     turning = _turning(start, corner, end, entry, exit_, first, second, lengths[1])
     total = sum(lengths)
@@ -84,9 +84,44 @@ def round_corner(start: Matrix, corner: Matrix, end: Matrix, radius: float) -> R
             f = (at - lengths[0] - lengths[1]) / max(lengths[2], 1e-12)
             poses[k] = interpolate(exit_, end, np.array([min(f, 1.0)]))[0]
     poses[0], poses[-1] = start, end
-    return RoundedCorner(
-        poses, lengths[0] / step, (lengths[0] + lengths[1]) / step, curvature, step
-    )
+    return RoundedCorner(poses, lengths[0] / step, (lengths[0] + lengths[1]) / step)
+
+
+def round_joint_corner(
+    before: np.ndarray,
+    after: np.ndarray,
+    tcp: Callable[[np.ndarray], np.ndarray],
+    radius: float,
+) -> tuple[np.ndarray, int, int] | None:
+    """The joint path from ``before[0]`` (where the arm is; ``before`` runs densely to the
+    corner) on along ``after`` (densely from the corner), its corner rounded within
+    ``radius`` of TCP travel (``tcp``: a configuration's TCP position), and where the curve
+    begins and ends in it; None where there is too little to round."""
+    to_corner = _travel(np.array([tcp(q) for q in before[::-1]]))[::-1]
+    from_corner = _travel(np.array([tcp(q) for q in after]))
+    r = min(radius, float(to_corner[0]), float(from_corner[-1]) / 2)
+    if r < SMALLEST_RADIUS or len(before) < 2 or len(after) < 2:
+        return None
+    enter = int(np.flatnonzero(to_corner >= r)[-1])
+    leave = int(np.flatnonzero(from_corner >= r)[0])
+    q_in, q_out = before[enter], after[leave]
+    d_in = before[min(enter + 1, len(before) - 1)] - before[max(enter - 1, 0)]
+    d_out = after[min(leave + 1, len(after) - 1)] - after[leave - 1]
+    d_in, d_out = d_in / np.linalg.norm(d_in), d_out / np.linalg.norm(d_out)
+    beside = [-np.diff(to_corner)[max(enter - 1, 0) : enter + 1], np.diff(from_corner)]
+    step = float(np.mean(np.concatenate([beside[0], beside[1][leave - 1 : leave + 1]])))
+    dense = np.linspace(0.0, 1.0, CURVE_SAMPLES + 1)
+    arcs = _travel(np.array([tcp(q) for q in _quintic(q_in, q_out, d_in, d_out, dense)]))
+    n = max(4, int(np.ceil(arcs[-1] / max(step, 1e-6))))
+    even = np.interp(np.linspace(0.0, arcs[-1], n + 1), arcs, dense)  # even steps of the TCP
+    curve = _quintic(q_in, q_out, d_in, d_out, even)
+    points = np.vstack([before[: enter + 1], curve[1:-1], after[leave:]])
+    return points, enter, enter + n
+
+
+def _travel(points: np.ndarray) -> np.ndarray:
+    """The distance along ``points`` from the first to each."""
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
 
 
 def _turning(
@@ -123,32 +158,17 @@ def _world_rotvec(a: Matrix, b: Matrix) -> np.ndarray:
 
 def _quintic(
     a: np.ndarray, b: np.ndarray, d_in: np.ndarray, d_out: np.ndarray, u: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Position, first and second derivative in u of the quintic from ``a`` heading
-    ``d_in`` to ``b`` heading ``d_out``, unbent at both ends (tangents as long as the chord)."""
+) -> np.ndarray:
+    """Points at ``u`` of the quintic from ``a`` heading ``d_in`` to ``b`` heading
+    ``d_out``, unbent at both ends (tangents as long as the chord, no second derivative)."""
     chord = float(np.linalg.norm(b - a))
-    m0, m1 = chord * d_in, chord * d_out
     u = u[:, None]
-    h = [
-        1 - 10 * u**3 + 15 * u**4 - 6 * u**5,
-        u - 6 * u**3 + 8 * u**4 - 3 * u**5,
-        -4 * u**3 + 7 * u**4 - 3 * u**5,
-        10 * u**3 - 15 * u**4 + 6 * u**5,
-    ]
-    dh = [
-        -30 * u**2 + 60 * u**3 - 30 * u**4,
-        1 - 18 * u**2 + 32 * u**3 - 15 * u**4,
-        -12 * u**2 + 28 * u**3 - 15 * u**4,
-        30 * u**2 - 60 * u**3 + 30 * u**4,
-    ]
-    ddh = [
-        -60 * u + 180 * u**2 - 120 * u**3,
-        -36 * u + 96 * u**2 - 60 * u**3,
-        -24 * u + 84 * u**2 - 60 * u**3,
-        60 * u - 180 * u**2 + 120 * u**3,
-    ]
-    terms = (a, m0, m1, b)
-    return tuple(sum(c * t for c, t in zip(basis, terms, strict=True)) for basis in (h, dh, ddh))
+    return (
+        (1 - 10 * u**3 + 15 * u**4 - 6 * u**5) * a
+        + (u - 6 * u**3 + 8 * u**4 - 3 * u**5) * chord * d_in
+        + (-4 * u**3 + 7 * u**4 - 3 * u**5) * chord * d_out
+        + (10 * u**3 - 15 * u**4 + 6 * u**5) * b
+    )
 
 
 def _point_at(curve: np.ndarray, arcs: np.ndarray, along: float) -> np.ndarray:

@@ -251,28 +251,31 @@ def taking_over(
     followed: JointTrajectory,
     at: float,
     points: list[np.ndarray],
-    corner: tuple[float, float, float, float],
+    curve: tuple[float, float],
     *,
     speed: float,
     tcp_limits: SafetyLimits,
+    then: tuple[Profile, ...] = (),
 ) -> JointTrajectory | None:
     """``followed`` until ``at`` seconds (a sample's instant), then on along ``points``
-    without stopping: ``points[0]`` is where ``followed`` is at ``at`` (on its straight
-    TCP line), the rest a TCP path at even steps through a rounded corner, ``corner`` =
-    (where its curve enters and leaves, in steps; its largest curvature, 1/m; the step,
-    m). The curve is run at one speed, the fastest its curvature allows within the TCP's
-    acceleration across the path; before it the arm slows to that speed from the state
-    ``followed`` left it in, after it speeds up and comes to rest at the end. None when no
-    such timing keeps the limits (the arm then stops at the corner)."""
+    without stopping: ``points[0]`` is where ``followed`` is at ``at``, ``curve`` = where
+    the rounded corner between its two motions begins and ends (in points). The curve is
+    run at one speed, the fastest its tightest bend allows within the TCP's acceleration
+    across the path; before it the arm slows to that speed from the state ``followed``
+    left it in, after it speeds up and comes to rest at the end (``then``: the profiles
+    after that rest, a planned path's). None when no such timing keeps the limits (the
+    arm then stops at the corner)."""
     scale = min(max(speed, 1e-3), 1.0)
     array = np.array(points)
-    enters, leaves, curvature, step = corner
+    enters, leaves = curve
     k, t_in = followed.locate(at)
     profile = followed.profiles[k]
     s_followed, ds_followed, dds_followed = profile.state(t_in)
     q0, tangent = profile.at(s_followed)
-    rate = float(np.linalg.norm((robot.jacobian(q0) @ tangent)[:3]))  # TCP m per unit of s
-    ds0, dds0 = ds_followed * rate / step, dds_followed * rate / step
+    tcp = np.array([robot.fk(q)[:3, 3] for q in array])
+    steps = np.linalg.norm(np.diff(tcp, axis=0), axis=1)
+    rate = float(np.linalg.norm((robot.jacobian(q0) @ tangent)[:3])) / max(steps[0], 1e-9)
+    ds0, dds0 = ds_followed * rate, dds_followed * rate  # in units of the new path
     length = float(len(array) - 1)
     bounds = (0.0, enters, leaves, length)
     before, within, after = (  # each stretch at its own limits: only one may turn the tool
@@ -284,12 +287,9 @@ def taking_over(
         )
         for a, b in itertools.pairwise(bounds)
     )
-    across = tcp_limits.max_linear_accel * scale
-    v_curve = min(before[0], within[0], after[0])
-    if curvature > 0:
-        v_curve = min(v_curve, math.sqrt(across / curvature) / step)
-    curve = CubicSpline(np.arange(len(array)), array, bc_type="natural")
-    for _ in range(4):
+    v_curve = min(before[0], within[0], after[0], _curve_speed(tcp, curve, tcp_limits, scale))
+    spline = CubicSpline(np.arange(len(array)), array, bc_type="natural")
+    for _ in range(6):
         try:
             pieces = [
                 _ruckig(0.0, ds0, enters, v_curve, *before, a0=dds0),
@@ -302,15 +302,64 @@ def taking_over(
         s[-1], ds[-1] = length, 0.0
         if np.any(np.diff(s) < -1e-9):  # it could not slow in time: it would go back
             return None
-        timed = Profile(array, s, ds, curve)
-        excess = max(
-            _tcp_excess(robot, timed, tcp_limits, scale), _joint_excess(robot, timed, scale)
-        )
-        if excess <= BLEND_EXCESS:
+        timed = Profile(array, s, ds, spline)
+        excess = _excess_by_piece(robot, timed, pieces, tcp_limits, scale)
+        if max(excess) <= BLEND_EXCESS:
             kept = (*followed.profiles[:k], profile.cut(t_in))
-            return JointTrajectory((*kept, timed), scale, False, None)
-        v_curve /= excess
+            return JointTrajectory((*kept, timed, *then), scale, False, None)
+        # what a joint motion's turn adds (its centripetal part) slows its own stretch
+        before, after = _slower(before, excess[0]), _slower(after, excess[2])
+        v_curve = min(v_curve / excess[1], before[0], after[0])
     return None
+
+
+def _excess_by_piece(
+    robot: RobotModel, profile: Profile, pieces, limits: SafetyLimits, scale: float
+) -> list[float]:
+    """How many times slower each piece's stretch of ``profile`` would have to run to keep
+    the TCP's and the joints' limits (1 for a piece too short to sample)."""
+    ends = np.concatenate([[0.0], np.cumsum([piece.duration for piece in pieces])])
+    excess = []
+    for t0, t1 in itertools.pairwise(ends):
+        i0, i1 = round(t0 / SAMPLE_PERIOD), min(round(t1 / SAMPLE_PERIOD), len(profile.s) - 1)
+        if i1 - i0 < 2:
+            excess.append(1.0)
+            continue
+        part = Profile(
+            profile.points, profile.s[i0 : i1 + 1], profile.ds[i0 : i1 + 1], profile.curve
+        )
+        excess.append(
+            max(_tcp_excess(robot, part, limits, scale), _joint_excess(robot, part, scale))
+        )
+    return excess
+
+
+def _slower(limits: tuple[float, float, float], k: float) -> tuple[float, float, float]:
+    """Path limits (rate, its acceleration, its jerk) for the same motion ``k`` times slower."""
+    if k <= BLEND_EXCESS:
+        return limits
+    peak, accel, jerk = limits
+    return peak / k, accel / k**2, jerk / k**3
+
+
+def _curve_speed(
+    tcp: np.ndarray, curve: tuple[float, float], limits: SafetyLimits, scale: float
+) -> float:
+    """The rate of the path parameter (points per second) at which the TCP's positions
+    ``tcp`` keep the acceleration limit across the path in the curve: v² times the
+    tightest bend (the turn between two steps over their length)."""
+    lo, hi = max(math.floor(curve[0]), 1), min(math.ceil(curve[1]), len(tcp) - 2)
+    steps = np.diff(tcp, axis=0)
+    lengths = np.maximum(np.linalg.norm(steps, axis=1), 1e-12)
+    bend, mean = 0.0, float(np.mean(lengths[lo - 1 : hi + 1]))
+    for i in range(lo, hi + 1):
+        cos = float(steps[i - 1] @ steps[i]) / (lengths[i - 1] * lengths[i])
+        bend = max(
+            bend, math.acos(min(max(cos, -1.0), 1.0)) / (0.5 * (lengths[i - 1] + lengths[i]))
+        )
+    if bend <= 0.0:
+        return math.inf
+    return math.sqrt(limits.max_linear_accel * scale / bend) / mean
 
 
 def _joint_excess(robot: RobotModel, profile: Profile, scale: float) -> float:

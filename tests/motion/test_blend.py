@@ -84,7 +84,8 @@ def test_a_rounded_corner_leaves_and_joins_its_lines_tangentially() -> None:
     assert np.allclose(heading[leaves:], (0, 1, 0), atol=1e-6)  # on the second
     turns = np.arccos(np.clip(np.sum(heading[1:] * heading[:-1], axis=1), -1, 1))
     assert turns.max() < 0.2  # no kink: the curve turns a little at every step
-    assert 1 / rounded.curvature > 0.01  # the tightest bend of the 30 mm blend
+    assert turns[: enters - 1].max() < 1e-6 and turns[leaves + 1 :].max() < 1e-6  # lines
+    assert steps[0] / turns.max() > 0.01  # the tightest bend of the 30 mm blend, m
 
 
 def test_corners_too_small_to_round_are_not() -> None:
@@ -140,6 +141,31 @@ def test_a_corner_into_a_transfer_that_turns_the_tool_is_rounded_too(panda: Robo
     spin = [rotation_angle(a[:3, :3], b[:3, :3]) / 0.01 for a, b in itertools.pairwise(poses)]
     assert max(spin) <= 0.5 * 1.02  # half the 1 rad/s
     assert rotation_angle(panda.fk(trajectory.end)[:3, :3], end[:3, :3]) < 1e-3
+
+
+def test_a_line_into_a_joint_motion_is_rounded_in_joint_space(panda: RobotModel) -> None:
+    """A Move to a pose into a Move to a configuration (a task's way home): the corner is
+    a curve of the joints, tangent to both motions' paths, within the limits."""
+    guard, scene, first, _, corner, _ = _corner(panda)
+    home = panda.home + np.array([0.4, 0.2, 0.0, 0.3, 0.0, -0.2, 0.0])
+    then = guard.transfer_to_joints(scene, first.trajectory.end, home).goal
+    assert then.trajectory.stops  # a joint motion
+    goal = guard.take_over(scene, first, 0.05, then)
+    assert goal.follows[1] > 0
+    trajectory = goal.trajectory
+    assert np.allclose(trajectory.end, home)
+    times = np.arange(0.0, trajectory.duration, 0.01)
+    tcp = _tcp(panda, trajectory, times)
+    velocity = np.diff(tcp, axis=0) / 0.01
+    speed = np.linalg.norm(velocity, axis=1)
+    accel = np.linalg.norm(np.diff(velocity, axis=0), axis=1) / 0.01
+    assert speed.max() <= 0.5 * 1.02 and accel.max() <= 2.0 * 1.05
+    q = np.array([trajectory.sample(t)[0] for t in times])
+    assert np.all(np.abs(np.diff(q, axis=0) / 0.01) <= panda.v_max * 1.01)
+    near = np.linalg.norm(tcp - corner[:3, 3], axis=1)
+    assert 0.0005 < near.min() < RADIUS
+    assert speed[int(np.argmin(near))] > 0.1  # passed moving
+    assert trajectory.duration < first.trajectory.duration + then.trajectory.duration - 0.05
 
 
 def test_a_rounded_corner_that_would_touch_something_is_not_taken(panda: RobotModel) -> None:

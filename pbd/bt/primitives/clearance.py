@@ -120,7 +120,9 @@ def transfer_goal(
     q_now, scene = _scene_now(ctx, guard, grasping, support, q_from)
     try:
         if isinstance(target, JointGoal):
-            transfer = guard.transfer_to_joints(scene, q_now, target.q, speed=target.speed)
+            transfer = guard.transfer_to_joints(
+                scene, q_now, target.q, speed=target.speed, blend=blend
+            )
         else:
             arrival = ARRIVAL if tolerance is None else tolerance
             transfer = guard.transfer(

@@ -31,7 +31,7 @@ class MoveBehaviour(Primitive):
             if not arm.model.within_limits(q):
                 raise StepFailure("joint target is outside the joint limits")
             goal = JointGoal(q, tolerance=step.tolerance.orientation, speed=step.speed)
-            return [transfer_phase(self, "moving joints", lambda: goal)]
+            return [transfer_phase(self, "moving joints", lambda: goal, blend=step.blend)]
         pose = step.pose if step.pose is not None else self.task.poses[step.to]
         target = pose_to_world(self.ctx, pose)
         self.targets = lambda: {"move": target}
