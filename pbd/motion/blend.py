@@ -22,6 +22,7 @@ the paths' beside it (a spline through them then runs at one rate along all thre
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -116,7 +117,26 @@ def round_joint_corner(
     even = np.interp(np.linspace(0.0, arcs[-1], n + 1), arcs, dense)  # even steps of the TCP
     curve = _quintic(q_in, q_out, d_in, d_out, even)
     points = np.vstack([before[: enter + 1], curve[1:-1], after[leave:]])
-    return points, enter, enter + n
+    return _even(points, tcp, (enter, enter + n))
+
+
+def _even(
+    points: np.ndarray, tcp: Callable[[np.ndarray], np.ndarray], curve: tuple[int, int]
+) -> tuple[np.ndarray, int, int]:
+    """``points`` again at even steps of the TCP's travel along them (the joint paths on
+    either side of the curve step unevenly: a spline through them would speed the TCP up
+    and slow it down at one rate of its parameter), and where the curve now begins and
+    ends."""
+    travel = _travel(np.array([tcp(q) for q in points]))
+    n = max(2, int(np.ceil(travel[-1] / float(np.median(np.diff(travel))))))
+    at = np.linspace(0.0, travel[-1], n + 1)
+    index = np.arange(len(points), dtype=float)
+    where = np.interp(at, travel, index)
+    lo = np.minimum(np.floor(where).astype(int), len(points) - 2)
+    f = (where - lo)[:, None]
+    even = points[lo] * (1 - f) + points[lo + 1] * f
+    enters, leaves = (float(np.interp(travel[i], at, np.arange(n + 1))) for i in curve)
+    return even, math.floor(enters), math.ceil(leaves)
 
 
 def _travel(points: np.ndarray) -> np.ndarray:

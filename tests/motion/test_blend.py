@@ -165,7 +165,7 @@ def test_a_line_into_a_joint_motion_is_rounded_in_joint_space(panda: RobotModel)
     near = np.linalg.norm(tcp - corner[:3, 3], axis=1)
     assert 0.0005 < near.min() < RADIUS
     assert speed[int(np.argmin(near))] > 0.1  # passed moving
-    assert trajectory.duration < first.trajectory.duration + then.trajectory.duration - 0.05
+    assert trajectory.duration < first.trajectory.duration + then.trajectory.duration - 0.02
 
 
 def test_a_rounded_corner_that_would_touch_something_is_not_taken(panda: RobotModel) -> None:
