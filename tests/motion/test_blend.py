@@ -68,6 +68,15 @@ def _tcp(panda: RobotModel, trajectory, times: np.ndarray) -> np.ndarray:
     return np.array([panda.fk(trajectory.sample(t)[0])[:3, 3] for t in times])
 
 
+def _sampled(panda: RobotModel, trajectory, dt: float = 0.01):
+    """The TCP along ``trajectory`` every ``dt``: times, positions, speeds, accelerations."""
+    times = np.arange(0.0, trajectory.duration, dt)
+    tcp = _tcp(panda, trajectory, times)
+    velocity = np.diff(tcp, axis=0) / dt
+    accel = np.linalg.norm(np.diff(velocity, axis=0), axis=1) / dt
+    return times, tcp, np.linalg.norm(velocity, axis=1), accel
+
+
 def test_a_rounded_corner_leaves_and_joins_its_lines_tangentially() -> None:
     start, corner, end = _at(0.5, 0.0, 0.2), _at(0.5, 0.0, 0.3), _at(0.5, 0.3, 0.3)
     rounded = round_corner(start, corner, end, RADIUS)
@@ -106,11 +115,7 @@ def test_a_motion_taken_over_runs_on_through_the_corner_within_the_limits(
     before = np.arange(0.0, leaves, PERIOD)
     for t in before:  # the same motion up to where it takes over
         assert np.allclose(trajectory.sample(t)[0], first.trajectory.sample(t)[0], atol=1e-9)
-    times = np.arange(0.0, trajectory.duration, 0.01)
-    tcp = _tcp(panda, trajectory, times)
-    velocity = np.diff(tcp, axis=0) / 0.01
-    speed = np.linalg.norm(velocity, axis=1)
-    accel = np.linalg.norm(np.diff(velocity, axis=0), axis=1) / 0.01
+    times, tcp, speed, accel = _sampled(panda, trajectory)
     assert speed.max() <= 0.5 * 1.02 and accel.max() <= 2.0 * 1.05
     corner_at = int(np.argmin(np.linalg.norm(tcp - corner[:3, 3], axis=1)))
     assert 0.001 < np.linalg.norm(tcp[corner_at] - corner[:3, 3]) < RADIUS
@@ -154,11 +159,7 @@ def test_a_line_into_a_joint_motion_is_rounded_in_joint_space(panda: RobotModel)
     assert goal.follows[1] > 0
     trajectory = goal.trajectory
     assert np.allclose(trajectory.end, home)
-    times = np.arange(0.0, trajectory.duration, 0.01)
-    tcp = _tcp(panda, trajectory, times)
-    velocity = np.diff(tcp, axis=0) / 0.01
-    speed = np.linalg.norm(velocity, axis=1)
-    accel = np.linalg.norm(np.diff(velocity, axis=0), axis=1) / 0.01
+    times, tcp, speed, accel = _sampled(panda, trajectory)
     assert speed.max() <= 0.5 * 1.02 and accel.max() <= 2.0 * 1.05
     q = np.array([trajectory.sample(t)[0] for t in times])
     assert np.all(np.abs(np.diff(q, axis=0) / 0.01) <= panda.v_max * 1.01)
