@@ -10,7 +10,11 @@ same suite ran in the foreground. The child restores Python's own handler first.
 
 from __future__ import annotations
 
+import signal
+import subprocess
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 PBD = [
     sys.executable,
@@ -19,3 +23,20 @@ PBD = [
     "from pbd.cli import main; main()",
 ]
 """argv prefix of a ``pbd`` command that Ctrl-C (SIGINT) interrupts, as on a terminal."""
+
+
+@contextmanager
+def reaped(proc: subprocess.Popen) -> Iterator[subprocess.Popen]:
+    """``proc``, killed on the way out if it still runs (a failed test leaves no process)."""
+    try:
+        yield proc
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+def interrupt(proc: subprocess.Popen, timeout: float) -> tuple:
+    """Ctrl-C ``proc`` as a terminal would and wait for it to exit: (stdout, stderr)."""
+    proc.send_signal(signal.SIGINT)
+    return proc.communicate(timeout=timeout)

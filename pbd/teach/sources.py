@@ -419,7 +419,24 @@ UDP_BUDGET_WINDOW_S = 0.01
 beyond that it sleeps out the window and the kernel drops what its buffer cannot hold."""
 
 
-class UdpPoseSource:
+class InboxSource:
+    """A teach source whose messages a network thread puts into its :class:`StreamInbox`:
+    the engine reads, waits and counts through the inbox."""
+
+    inbox: StreamInbox
+
+    @property
+    def stats(self) -> StreamStats:
+        return self.inbox.stats
+
+    def read(self) -> TeleopSample | None:
+        return self.inbox.read()
+
+    def wait_for_input(self, timeout_s: float) -> bool:
+        return self.inbox.wait_for_input(timeout_s)
+
+
+class UdpPoseSource(InboxSource):
     """Pose stream over UDP (XR headsets, handheld trackers): one JSON sample per datagram.
 
     With a ``secret`` every datagram must be signed (:func:`pbd.auth.sign`,
@@ -447,10 +464,6 @@ class UdpPoseSource:
         self._thread = threading.Thread(target=self._receive, name="teleop-udp", daemon=True)
         self._thread.start()
 
-    @property
-    def stats(self) -> StreamStats:
-        return self.inbox.stats
-
     @classmethod
     def from_url(cls, url: str, *, secret: SessionSecret | None = None) -> UdpPoseSource:
         """``udp://HOST:PORT`` (the address to listen on)."""
@@ -473,12 +486,6 @@ class UdpPoseSource:
             budget -= 1
             if budget <= 0:
                 time.sleep(max(0.0, window_end - now))
-
-    def read(self) -> TeleopSample | None:
-        return self.inbox.read()
-
-    def wait_for_input(self, timeout_s: float) -> bool:
-        return self.inbox.wait_for_input(timeout_s)
 
     def close(self) -> None:
         self._closed.set()
@@ -505,7 +512,7 @@ def tls_context(cert: Path, key: Path) -> ssl.SSLContext:
     return context
 
 
-class WebSocketPoseSource:
+class WebSocketPoseSource(InboxSource):
     """Pose stream over WebSocket (browser-based XR, WebXR): one JSON sample per message.
 
     Serves ``ws://HOST:PORT`` (``wss://`` with an ``ssl_context``) on a
@@ -538,10 +545,6 @@ class WebSocketPoseSource:
             target=self.server.serve_forever, name="teleop-websocket", daemon=True
         )
         self._thread.start()
-
-    @property
-    def stats(self) -> StreamStats:
-        return self.inbox.stats
 
     @classmethod
     def from_url(
@@ -577,12 +580,6 @@ class WebSocketPoseSource:
                 self.inbox.put(message.encode() if isinstance(message, str) else message, sender)
         except ConnectionClosed:  # e.g. a message over the size limit (1009)
             pass
-
-    def read(self) -> TeleopSample | None:
-        return self.inbox.read()
-
-    def wait_for_input(self, timeout_s: float) -> bool:
-        return self.inbox.wait_for_input(timeout_s)
 
     def close(self) -> None:
         self.server.shutdown()

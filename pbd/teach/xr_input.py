@@ -21,7 +21,7 @@ from pbd.auth import SessionSecret
 from pbd.cell.interfaces import Table
 from pbd.geometry import Matrix
 from pbd.teach import buttons as B
-from pbd.teach.sources import StreamInbox, StreamStats, TeleopSample
+from pbd.teach.sources import InboxSource, StreamInbox
 from pbd.view.xr_assets import PageFiles
 from pbd.view.xr_server import XrServer
 from pbd.view.xr_twin import XrTwin
@@ -42,7 +42,7 @@ def unregistered(table: Table) -> Matrix:
     return geometry.transform(rotation, origin)
 
 
-class XrPoseSource:
+class XrPoseSource(InboxSource):
     """The XR page's controller stream as a teach source (``read() -> TeleopSample | None``)."""
 
     def __init__(
@@ -69,16 +69,6 @@ class XrPoseSource:
             on_refused=self.inbox.refuse,
         )
         self.address = self.server.address
-
-    @property
-    def stats(self) -> StreamStats:
-        return self.inbox.stats
-
-    def read(self) -> TeleopSample | None:
-        return self.inbox.read()
-
-    def wait_for_input(self, timeout_s: float) -> bool:
-        return self.inbox.wait_for_input(timeout_s)
 
     def close(self) -> None:
         self.server.close()

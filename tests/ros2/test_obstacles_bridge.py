@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import subprocess
 import sys
 import threading
@@ -16,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from interruptible import PBD
+from interruptible import PBD, interrupt, reaped
 
 pytest.importorskip("cyclonedds", reason="the ros2 extra is not installed: pip install 'pbd[ros2]'")
 
@@ -205,14 +204,9 @@ def test_the_commands_publish_the_cell_files_obstacles(command: str, tmp_path: P
             env={**os.environ, **env}, stdin=subprocess.DEVNULL,
             stdout=subprocess.PIPE, stderr=subprocess.PIPE,
         )  # fmt: skip
-        try:
+        with reaped(proc):
             got = arrived.wait(60.0)
-            proc.send_signal(signal.SIGINT)
-            _, err = proc.communicate(timeout=60)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
+            _, err = interrupt(proc, 60)
     finally:
         reader.close()
     assert got, (sorted(frames), len(arrays), ticking.is_set(), err.decode()[-2000:])

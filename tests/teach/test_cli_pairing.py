@@ -9,14 +9,13 @@ from __future__ import annotations
 import json
 import os
 import re
-import signal
 import subprocess
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-from interruptible import PBD
+from interruptible import PBD, interrupt, reaped
 from typer.testing import CliRunner
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
@@ -92,7 +91,7 @@ def test_teach_over_websocket_pairs_and_counts_the_refused(tmp_path: Path) -> No
         "--objects", str(examples / "objects" / "trays.json"),
         "--input", "ws://127.0.0.1:0", "--token-file", str(token_file), "--json",
     )  # fmt: skip
-    try:
+    with reaped(proc):
         match, banner = _read_until(proc.stderr, r"ws://127\.0\.0\.1:(\d+)/\?token=(\w+)")
         port, token = int(match.group(1)), match.group(2)
         secret = SessionSecret.parse(token_file.read_text())
@@ -108,12 +107,7 @@ def test_teach_over_websocket_pairs_and_counts_the_refused(tmp_path: Path) -> No
                 ws.send(stream_message(np.eye(4), True, float(k)))
             ws.send(b"{not json")
             time.sleep(1.0)
-        proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        out, err = interrupt(proc, 60)
     assert proc.returncode == 0, err
     report = json.loads(out[out.index("{") :])
     assert report["input"] == {"received": 7, "malformed": 1, "unauthenticated": 1,
@@ -125,17 +119,12 @@ def test_view_with_a_token_file_prints_the_pairing_url(tmp_path: Path) -> None:
     token_file = tmp_path / "token"
     proc = _pbd("view", "--cell", str(examples / "cells" / "sim_panda.json"), "--port", "0",
                 "--token-file", str(token_file))  # fmt: skip
-    try:
+    with reaped(proc):
         match, banner = _read_until(proc.stderr, r"(http://127\.0\.0\.1:\d+/\?websocket=\S+)")
         secret = SessionSecret.parse(token_file.read_text())
         assert secret.pairing_code in banner
         assert secret.token in match.group(1)
         assert proc.stdout.readline().startswith("viewer: ")  # serving: Ctrl-C is handled
-        proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        _, err = interrupt(proc, 60)
     assert proc.returncode == 0, err
     assert "warning" not in banner + err  # loopback: no exposure warning

@@ -20,7 +20,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
-from interruptible import PBD
+from interruptible import PBD, reaped
 
 from .chromium import CHROMIUM, Chromium
 from .conftest import REPO
@@ -112,7 +112,7 @@ def test_the_run_panel_starts_answers_pauses_and_stops_a_run(examples: Path, tmp
     proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env)  # fmt: skip
     out = Output(proc.stdout)
-    try:
+    with reaped(proc):
         url = out.wait_for("viewer: http://127.0.0.1:").split()[1]
         browser = Chromium(tmp_path / "profile", url)
         try:
@@ -143,11 +143,7 @@ def test_the_run_panel_starts_answers_pauses_and_stops_a_run(examples: Path, tmp
         finally:
             browser.close()
         out.wait_for("the viewer stays at")
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(signal.SIGINT)  # its output is read by ``out``: wait, not communicate
         proc.wait(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
     assert proc.returncode == 1, proc.stderr.read()
     assert any(line.startswith("STOPPED: ") for line in out.lines)

@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import subprocess
 import urllib.request
 from pathlib import Path
 
 import pytest
-from interruptible import PBD
+from interruptible import PBD, interrupt, reaped
 from typer.testing import CliRunner
 
 from pbd.cli import app
@@ -52,18 +51,13 @@ def test_serves_the_cell_until_interrupted(examples: Path) -> None:
     ]  # fmt: skip
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=env)  # fmt: skip
-    try:
+    with reaped(proc):
         line = proc.stdout.readline()
         assert line.startswith("viewer: http://127.0.0.1:"), line
         url = line.split()[1]
         with urllib.request.urlopen(url, timeout=10) as response:
             assert response.status == 200
-        proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        _, err = interrupt(proc, 30)
     assert proc.returncode == 0, err
     assert "warning" not in err  # loopback: no exposure warning
 
@@ -76,7 +70,7 @@ def test_a_browser_is_shown_the_cells_obstacles(examples: Path) -> None:
            "--port", "0"]  # fmt: skip
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=env)  # fmt: skip
-    try:
+    with reaped(proc):
         line = proc.stdout.readline()
         assert line.startswith("viewer: http://127.0.0.1:"), line
         port = int(line.split()[1].rstrip("/").rsplit(":", 1)[1])
@@ -90,12 +84,7 @@ def test_a_browser_is_shown_the_cells_obstacles(examples: Path) -> None:
             nodes = client.read_scene(wall_placed, timeout=30.0)
         finally:
             client.close()
-        proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        _, err = interrupt(proc, 30)
     assert proc.returncode == 0, err
     wall = {m["type"]: m for m in nodes.get("/obstacles/wall", [])}
     assert set(wall) >= {"BoxMessage", "SetPositionMessage"}, sorted(nodes)

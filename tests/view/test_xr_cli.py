@@ -4,7 +4,6 @@ HTTPS with the certificate made on first use, and clear errors with exit code 2.
 from __future__ import annotations
 
 import os
-import signal
 import ssl
 import stat
 import subprocess
@@ -12,7 +11,7 @@ import urllib.request
 from pathlib import Path
 
 import pytest
-from interruptible import PBD
+from interruptible import PBD, interrupt, reaped
 from typer.testing import CliRunner
 
 from pbd.cli import app
@@ -73,7 +72,7 @@ def test_view_xr_serves_the_page_with_a_kept_certificate(examples: Path, tmp_pat
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=env)  # fmt: skip
     err = ""
-    try:
+    with reaped(proc):
         lines = []
         while not any(line.startswith("xr: https://") for line in lines):
             line = proc.stderr.readline()
@@ -96,11 +95,6 @@ def test_view_xr_serves_the_page_with_a_kept_certificate(examples: Path, tmp_pat
             with pytest.raises(urllib.error.HTTPError) as refused:
                 urllib.request.urlopen(url + path, context=context, timeout=30)
             assert refused.value.code == 404
-        proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        _, err = interrupt(proc, 30)
     assert proc.returncode == 0, err
     assert "Traceback" not in err

@@ -32,6 +32,7 @@ from pbd.view.xr_assets import ModulesMissing, modules_dir
 from pbd.view.xr_certificate import certificate_paths, ensure_certificate
 
 from .chromium import CHROMIUM
+from .wire import wait_for
 from .xr_browser import XrBrowser
 
 REPO = Path(__file__).resolve().parents[2]
@@ -96,12 +97,9 @@ class LiveSession:
         return [e.kind for e in list(self.session.events)]
 
     def wait(self, predicate, what: str, timeout: float = 60.0) -> None:
-        deadline = time.monotonic() + timeout
-        while not predicate():
-            if time.monotonic() > deadline:
-                events = [(e.kind, e.message) for e in list(self.session.events)][-12:]
-                raise AssertionError(f"timed out waiting for {what}; events {events}")
-            time.sleep(0.05)
+        if not wait_for(predicate, timeout):
+            events = [(e.kind, e.message) for e in list(self.session.events)][-12:]
+            raise AssertionError(f"timed out waiting for {what}; events {events}")
 
     def close(self) -> None:
         self._stop.set()
