@@ -34,6 +34,11 @@ Per example (``Engine.load(task, cell, auto_confirm=True)``, run to the end):
   numbers read as rad/s and rad/s² as URScript does) plus the same gripper, camera
   and waiting time.
 
+Per example also: how each via-point passed without stopping was passed (``via_points``:
+the TCP's nearest distance, its speed there, its largest acceleration within
+:data:`NEAR_CORNER_S`), and the same task run with ``"blend": 0`` on every Grasp and
+Move (``sim_time_s_every_blend_0``: what passing via-points gains).
+
 ``--franka`` also runs the wafer task on franky-sim (the Franka backend against
 MuJoCo, tests/cell/franka's set-up: ``FrankySim``, ``franka_copy``,
 ``MujocoHandCamera``; about 40 s of wall time, so off by default). Robot time is the
@@ -61,6 +66,7 @@ import json
 import math
 import os
 import platform
+import shutil
 import sys
 import tempfile
 import time
@@ -102,6 +108,8 @@ AT_STOP_SLACK_S = 0.0011
 steps' samples differ by float rounding; a 1 kHz robot's samples are 1 ms apart)."""
 CORNER_WINDOW_S = 3.0
 """A via-point is passed within this long after the motion through it is sent, s."""
+NEAR_CORNER_S = 0.2
+"""The TCP's acceleration is reported within this long of passing a via-point, s."""
 FRAME_PERIOD_S = 1.0 / 30.0
 """One camera frame of the bound, s (a 30 fps camera)."""
 UR_SPEED = 0.25
@@ -334,6 +342,26 @@ def passed_at(times: np.ndarray, poses: np.ndarray, sent: float, corner: np.ndar
     return float(times[i + int(np.argmin(near))])
 
 
+def passing_figures(
+    times: np.ndarray, poses: np.ndarray, sent: float, corner: np.ndarray
+) -> dict[str, float]:
+    """How the TCP passed a via-point: its nearest distance to it, its speed there, and its
+    largest acceleration within :data:`NEAR_CORNER_S` of that instant, sampled as traced
+    (every control step)."""
+    at = passed_at(times, poses, sent, corner)
+    i = int(np.searchsorted(times, at))
+    lo, hi = np.searchsorted(times, [at - NEAR_CORNER_S, at + NEAR_CORNER_S])
+    p, t = poses[lo : hi + 1, :3, 3], times[lo : hi + 1]
+    velocity = np.diff(p, axis=0) / np.diff(t)[:, None]
+    accel = np.linalg.norm(np.diff(velocity, axis=0), axis=1) / np.diff(t)[1:]
+    speed = np.linalg.norm(velocity, axis=1)
+    return {
+        "nearest_mm": round(float(np.linalg.norm(poses[i, :3, 3] - corner)) * 1e3, 2),
+        "speed_mps": round(float(speed[min(i - lo, len(speed) - 1)]), 3),
+        "max_accel_mps2": round(float(accel.max()), 2) if len(accel) else 0.0,
+    }
+
+
 def gripper_travel_at_rest(trace: Trace, stops: list[Stop]) -> tuple[float, float]:
     """The gripper's travel (m) while the arm stood at a stop, and while it moved."""
     t = np.asarray(trace.gripper_times)
@@ -378,6 +406,7 @@ def figures(
     data = report.as_json()
     stops, merged = find_stops(times, poses)
     segs = segments(stops, limits, times, poses, trace.corners)
+    corners = [passing_figures(times, poses, t, p) for t, p in trace.corners]
     gripper_m, gripper_moving_m = gripper_travel_at_rest(trace, stops)
     gripper_s = gripper_m / gripper_speed
     camera_s = len(trace.captures) * FRAME_PERIOD_S
@@ -415,6 +444,7 @@ def figures(
         "stops_merged": merged,
         "segments": len(segs),
         "via_points_passed": sum(s["via_points"] for s in segs),
+        "via_points": corners,
         "segments_rotation_bound": sum(s["rotation_bound"] for s in segs),
         "time_account_s": {
             "segments_run": round(run_s, 3),
@@ -492,7 +522,33 @@ def run_example(name: str) -> dict[str, Any]:
         "cell": str(cell.relative_to(ROOT)),
         "wall_s": round(wall, 2),
         **result,
+        "sim_time_s_every_blend_0": round(time_without_blends(task, cell), 3),
     }
+
+
+def time_without_blends(task: Path, cell: Path) -> float:
+    """The task's simulated time with ``"blend": 0`` on every Grasp and Move (its own
+    and its included tasks'): what passing via-points gains, in the same run."""
+    with tempfile.TemporaryDirectory() as tmp:
+        copy = Path(tmp) / "examples"
+        shutil.copytree(EXAMPLES, copy)
+        for path in [copy / task.name, *(copy / "tasks").glob("*.json")]:
+            data = json.loads(path.read_text(encoding="utf-8"))
+            _stop_everywhere(data.get("steps", []))
+            path.write_text(json.dumps(data), encoding="utf-8")
+        engine = Engine.load(copy / task.name, copy / cell.relative_to(EXAMPLES), auto_confirm=True)
+        try:
+            return float(engine.run().sim_time_s)
+        finally:
+            engine.close()
+
+
+def _stop_everywhere(steps: list[dict[str, Any]]) -> None:
+    for step in steps:
+        if step.get("type") in ("Grasp", "Move"):
+            step["blend"] = 0
+        for key in ("steps", "alternatives"):
+            _stop_everywhere(step.get(key, []))
 
 
 def joints_between_ticks(
