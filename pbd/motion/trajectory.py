@@ -100,9 +100,13 @@ class Profile:
         delta = self.points[k + 1] - self.points[k]
         return self.points[k] + (s - k) * delta, delta
 
+    def sample_index(self, t: float) -> int:
+        """The sample at ``t`` seconds into the profile (a sample's instant)."""
+        return min(max(round(t / SAMPLE_PERIOD), 0), len(self.s) - 1)
+
     def state(self, t: float) -> tuple[float, float, float]:
         """(s, ds/dt, d²s/dt²) at ``t`` seconds into the profile (a sample's instant)."""
-        i = min(max(round(t / SAMPLE_PERIOD), 0), len(self.s) - 1)
+        i = self.sample_index(t)
         lo, hi = max(i - 1, 0), min(i + 1, len(self.ds) - 1)
         dds = (self.ds[hi] - self.ds[lo]) / ((hi - lo) * SAMPLE_PERIOD) if hi > lo else 0.0
         return float(self.s[i]), float(self.ds[i]), float(dds)
@@ -110,7 +114,7 @@ class Profile:
     def cut(self, t: float) -> Profile:
         """The profile up to ``t`` seconds (a sample's instant): where another motion
         takes over from this one without stopping."""
-        i = min(max(round(t / SAMPLE_PERIOD), 0), len(self.s) - 1)
+        i = self.sample_index(t)
         return Profile(self.points, self.s[: i + 1], self.ds[: i + 1], self.curve)
 
     def path(self) -> list[np.ndarray]:
@@ -321,7 +325,7 @@ def _excess_by_piece(
     ends = np.concatenate([[0.0], np.cumsum([piece.duration for piece in pieces])])
     excess = []
     for t0, t1 in itertools.pairwise(ends):
-        i0, i1 = round(t0 / SAMPLE_PERIOD), min(round(t1 / SAMPLE_PERIOD), len(profile.s) - 1)
+        i0, i1 = profile.sample_index(t0), profile.sample_index(t1)
         if i1 - i0 < 2:
             excess.append(1.0)
             continue
